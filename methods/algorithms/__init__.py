@@ -1,0 +1,1 @@
+"""One module per shadow method; each registers itself (``methods.registry``)."""

@@ -1,0 +1,150 @@
+"""Turning scene objects into float64 triangles ``[T, 3, 3]``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def rotation_matrix(degrees_xyz) -> np.ndarray:
+    """Rotation by Euler angles (degrees) about x, then y, then z."""
+    ax, ay, az = np.radians(np.asarray(degrees_xyz, dtype=np.float64))
+    cx, sx, cy, sy, cz, sz = np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay), np.cos(az), np.sin(az)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def quad_triangles(points: np.ndarray) -> np.ndarray:
+    """Split a planar convex quad ``p0 p1 p2 p3`` along ``p0-p2``."""
+    p = np.asarray(points, dtype=np.float64)
+    return np.stack([p[[0, 1, 2]], p[[0, 2, 3]]])
+
+
+def box_triangles(center, size, rotation=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The 12 triangles of a box with half-extents ``size/2``, rotated about its centre."""
+    h = np.asarray(size, dtype=np.float64) / 2.0
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64) * h
+    corners = corners @ rotation_matrix(rotation).T + np.asarray(center, dtype=np.float64)
+    # corner index = 4*ix + 2*iy + iz
+    faces = [
+        (0, 1, 3, 2), (4, 6, 7, 5),  # x = -, x = +
+        (0, 4, 5, 1), (2, 3, 7, 6),  # y = -, y = +
+        (0, 2, 6, 4), (1, 5, 7, 3),  # z = -, z = +
+    ]
+    return np.concatenate([quad_triangles(corners[list(f)]) for f in faces])
+
+
+def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit icosphere: ``20 * 4**subdivisions`` triangles, vertices on the sphere."""
+    t = (1.0 + 5.0 ** 0.5) / 2.0
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t),
+             (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    v = np.array(verts, dtype=np.float64)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    f = np.array(faces, dtype=np.int64)
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+        mid = v[unique[:, 0]] + v[unique[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        m = inverse.reshape(3, -1) + len(v)  # midpoints of edges 01, 12, 20
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        f = np.concatenate([np.stack([a, m[0], m[2]], 1), np.stack([b, m[1], m[0]], 1),
+                            np.stack([c, m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
+        v = np.concatenate([v, mid])
+    return v, f
+
+
+def sphere_triangles(center, radius: float, subdivisions: int) -> np.ndarray:
+    v, f = icosphere(subdivisions)
+    return v[f] * radius + np.asarray(center, dtype=np.float64)
+
+
+def icosphere_chord_error(subdivisions: int) -> float:
+    """Largest distance (relative to the radius) between the unit sphere and
+    the icosphere's facets, measured at the facet centroids."""
+    v, f = icosphere(subdivisions)
+    return float(1.0 - np.linalg.norm(v[f].mean(axis=1), axis=1).min())
+
+
+class MeshFormatError(ValueError):
+    pass
+
+
+def load_mesh(path: Path) -> np.ndarray:
+    """Triangles of an OBJ (v/f, polygons fan-split) or ASCII PLY file."""
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        return _load_obj(path)
+    if suffix == ".ply":
+        return _load_ply(path)
+    raise MeshFormatError(f"unsupported mesh format {suffix!r} (use .obj or ASCII .ply)")
+
+
+def _fan(vertices: np.ndarray, polygons: list[list[int]]) -> np.ndarray:
+    tris = [(poly[0], poly[i], poly[i + 1]) for poly in polygons for i in range(1, len(poly) - 1)]
+    if not tris:
+        raise MeshFormatError("no faces")
+    idx = np.array(tris, dtype=np.int64)
+    if idx.min() < 0 or idx.max() >= len(vertices):
+        raise MeshFormatError(f"face index out of range (mesh has {len(vertices)} vertices)")
+    return vertices[idx]
+
+
+def _load_obj(path: Path) -> np.ndarray:
+    vertices, polygons = [], []
+    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+        parts = line.split("#", 1)[0].split()
+        if not parts:
+            continue
+        try:
+            if parts[0] == "v":
+                vertices.append([float(x) for x in parts[1:4]])
+            elif parts[0] == "f":
+                poly = []
+                for tok in parts[1:]:
+                    i = int(tok.split("/")[0])
+                    poly.append(i - 1 if i > 0 else len(vertices) + i)
+                if len(poly) < 3:
+                    raise MeshFormatError(f"line {lineno}: a face needs 3 or more vertices")
+                polygons.append(poly)
+        except ValueError as exc:
+            raise MeshFormatError(f"line {lineno}: {exc}") from exc
+    v = np.array(vertices, dtype=np.float64).reshape(-1, 3)
+    return _fan(v, polygons)
+
+
+def _load_ply(path: Path) -> np.ndarray:
+    lines = path.read_text(errors="replace").splitlines()
+    if not lines or lines[0].strip() != "ply":
+        raise MeshFormatError("not a PLY file")
+    n_vertex = n_face = 0
+    body = None
+    for i, line in enumerate(lines[1:], 1):
+        parts = line.split()
+        if parts[:1] == ["format"] and parts[1] != "ascii":
+            raise MeshFormatError(f"PLY format {parts[1]!r} is not supported (ASCII only)")
+        if parts[:2] == ["element", "vertex"]:
+            n_vertex = int(parts[2])
+        if parts[:2] == ["element", "face"]:
+            n_face = int(parts[2])
+        if parts[:1] == ["end_header"]:
+            body = i + 1
+            break
+    if body is None:
+        raise MeshFormatError("PLY header has no end_header")
+    try:
+        v = np.array([[float(x) for x in lines[body + k].split()[:3]] for k in range(n_vertex)], dtype=np.float64)
+        polygons = []
+        for k in range(n_face):
+            nums = [int(x) for x in lines[body + n_vertex + k].split()]
+            polygons.append(nums[1:1 + nums[0]])
+    except (IndexError, ValueError) as exc:
+        raise MeshFormatError(f"PLY body: {exc}") from exc
+    return _fan(v.reshape(-1, 3), polygons)

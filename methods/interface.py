@@ -1,0 +1,145 @@
+"""The method interface: every shadow method is a ``Method`` subclass with
+named parameters (build or render), named build stages that are timed and
+sized apart, and a render that returns the shared ``Shading``.
+
+A sweep over a *render* parameter reuses one build (ann-benchmarks'
+``fit`` / ``set_query_arguments`` split); a *build* parameter rebuilds.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .gbuffer import GBuffer
+from .raycast import RayCaster
+from .scene import Scene
+from .shading import Shading
+
+
+class ParameterError(ValueError):
+    """An unknown method, an unknown parameter, or a value out of range."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    kind: str  # "build" | "render"
+    doc: str
+    type: type = float
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple | None = None
+
+    def coerce(self, value: Any, method: str) -> Any:
+        """Validate (and, from CLI strings, convert) a value."""
+        where = f"method {method!r}, parameter {self.name!r}"
+        if isinstance(value, str) and self.type is not str:
+            try:
+                value = {"true": True, "false": False}[value.lower()] if self.type is bool else self.type(value)
+            except (ValueError, KeyError):
+                raise ParameterError(f"{where}: cannot read {value!r} as {self.type.__name__}") from None
+        if self.type is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if self.type is int and isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if not isinstance(value, self.type) or (self.type is not bool and isinstance(value, bool)):
+            raise ParameterError(f"{where}: expected {self.type.__name__}, got {value!r}")
+        if self.type is float and not np.isfinite(value):
+            raise ParameterError(f"{where}: not a finite number ({value!r})")
+        if self.choices is not None and value not in self.choices:
+            raise ParameterError(f"{where}: {value!r} is not one of {list(self.choices)}")
+        if self.minimum is not None and value < self.minimum:
+            raise ParameterError(f"{where}: must be >= {self.minimum}, got {value!r}")
+        if self.maximum is not None and value > self.maximum:
+            raise ParameterError(f"{where}: must be <= {self.maximum}, got {value!r}")
+        return value
+
+
+@dataclass
+class StageRecord:
+    name: str
+    seconds: float = 0.0
+    bytes: int = 0  # bytes of the data structures this stage keeps
+    detail: dict = field(default_factory=dict)  # e.g. the report's 40-byte model beside our layout
+
+
+class StageRecorder:
+    def __init__(self):
+        self.records: list[StageRecord] = []
+
+    @contextmanager
+    def stage(self, name: str):
+        record = StageRecord(name)
+        start = time.perf_counter()
+        try:
+            yield record
+        finally:
+            record.seconds = time.perf_counter() - start
+            self.records.append(record)
+
+
+@dataclass
+class Context:
+    """What every method may use: the scene, the shared G-buffer (the points
+    to shade) and the scene's Mitsuba ray caster."""
+
+    scene: Scene
+    gbuffer: GBuffer
+    caster: RayCaster
+    recorder: StageRecorder
+
+    def stage(self, name: str):
+        return self.recorder.stage(name)
+
+
+class Method(ABC):
+    name: ClassVar[str]
+    title: ClassVar[str]
+    citation: ClassVar[str]
+    params: ClassVar[tuple[Param, ...]] = ()
+    build_stages: ClassVar[tuple[str, ...]] = ()  # in Table 1 order; rendering is always last
+    render_stage: ClassVar[str] = "rendering"
+
+    def __init__(self, **build_params):
+        self.build_params = build_params
+        self.info: dict[str, Any] = {}  # counts worth reporting (fallbacks, holes, ...)
+        self.warnings: list[str] = []  # caveats of a result that was still rendered
+
+    @classmethod
+    def not_applicable(cls, scene: Scene, params: dict) -> str | None:
+        """A reason when the method cannot produce a meaningful image of the
+        scene at all; then it is skipped, not run."""
+        return None
+
+    def build(self, ctx: Context) -> None:
+        """Build the data structures, one ``ctx.stage(name)`` per build stage."""
+
+    @abstractmethod
+    def render(self, ctx: Context, **render_params) -> Shading:
+        """Shade every G-buffer point, inside ``ctx.stage(self.render_stage)``."""
+
+    @classmethod
+    def param_map(cls) -> dict[str, Param]:
+        return {p.name: p for p in cls.params}
+
+    @classmethod
+    def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
+        """Defaults filled in and validated; split into (build, render)."""
+        given = dict(given or {})
+        known = cls.param_map()
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise ParameterError(f"method {cls.name!r}: unknown parameter(s) {unknown} "
+                                 f"(known: {sorted(known) or 'none'})")
+        build, render = {}, {}
+        for p in cls.params:
+            value = p.coerce(given[p.name], cls.name) if p.name in given else p.default
+            (build if p.kind == "build" else render)[p.name] = value
+        return build, render

@@ -1,0 +1,270 @@
+"""Reading and validating scene files (TOML). Every error names the file and
+the field, e.g. ``scenes/fig15.toml: objects[1].points[2]: not a finite number``."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_triangles,
+                       rotation_matrix, sphere_triangles)
+from .scene import Camera, Light, Material, Scene, SceneError, SceneObject
+
+MAX_RESOLUTION = 16384
+MAX_SPHERE_SUBDIVISIONS = 7
+DEFAULT_SPHERE_SUBDIVISIONS = 3
+# 2*area / longest_edge^2 below this is a zero-area triangle, not a sliver.
+DEGENERATE_TRIANGLE_RATIO = 1e-12
+
+_TOP_KEYS = {"name", "description", "camera", "light", "materials", "objects"}
+_CAMERA_KEYS = {"eye", "target", "up", "fov", "resolution"}
+_LIGHT_KEYS = {"end0", "end1", "intensity"}
+_MATERIAL_KEYS = {"kd", "ks", "n"}
+_OBJECT_KEYS = {
+    "triangle": {"points"},
+    "quad": {"points"},
+    "box": {"center", "size", "rotation"},
+    "mesh": {"path", "scale", "rotation", "translate"},
+    "sphere": {"center", "radius", "subdivisions"},
+}
+_OBJECT_COMMON = {"type", "material", "name"}
+
+
+class _Reader:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, field: str, message: str):
+        raise SceneError(self.source, field, message)
+
+    def table(self, data, field: str, allowed: set[str], required: set[str]) -> dict:
+        if not isinstance(data, dict):
+            self.fail(field, f"expected a table, got {type(data).__name__}")
+        for key in data:
+            if key not in allowed:
+                self.fail(f"{field}.{key}" if field else key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        for key in sorted(required):
+            if key not in data:
+                self.fail(f"{field}.{key}" if field else key, "missing")
+        return data
+
+    def number(self, value, field: str, lo=None, hi=None, lo_open=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(field, f"expected a number, got {value!r}")
+        x = float(value)
+        if not math.isfinite(x):
+            self.fail(field, f"not a finite number ({value!r})")
+        if lo is not None and (x < lo or (lo_open and x == lo)):
+            self.fail(field, f"must be {'>' if lo_open else '>='} {lo}, got {x}")
+        if hi is not None and x > hi:
+            self.fail(field, f"must be <= {hi}, got {x}")
+        return x
+
+    def integer(self, value, field: str, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(field, f"expected an integer, got {value!r}")
+        if not lo <= value <= hi:
+            self.fail(field, f"must be in [{lo}, {hi}], got {value}")
+        return int(value)
+
+    def vector(self, value, field: str, length: int = 3, lo=None, hi=None) -> np.ndarray:
+        if not isinstance(value, list):
+            self.fail(field, f"expected a list of {length} numbers, got {value!r}")
+        if len(value) != length:
+            self.fail(field, f"expected {length} numbers, got {len(value)}")
+        return np.array([self.number(v, f"{field}[{i}]", lo, hi) for i, v in enumerate(value)], dtype=np.float64)
+
+    def points(self, value, field: str, count: int) -> np.ndarray:
+        if not isinstance(value, list):
+            self.fail(field, f"expected a list of {count} points, got {value!r}")
+        if len(value) != count:
+            self.fail(field, f"expected {count} points, got {len(value)}")
+        return np.stack([self.vector(p, f"{field}[{i}]") for i, p in enumerate(value)])
+
+    def string(self, value, field: str) -> str:
+        if not isinstance(value, str):
+            self.fail(field, f"expected a string, got {value!r}")
+        return value
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read, validate and tessellate a scene file."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SceneError(source, "file", f"cannot read ({exc.strerror or exc})") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(source, "file", f"not valid TOML ({exc})") from exc
+    return scene_from_dict(data, source=source, base_dir=path.parent, default_name=path.stem)
+
+
+def scene_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = None,
+                    default_name: str = "scene") -> Scene:
+    r = _Reader(source)
+    r.table(data, "", _TOP_KEYS, {"camera", "light", "materials", "objects"})
+    name = r.string(data.get("name", default_name), "name")
+    description = r.string(data.get("description", ""), "description")
+    camera = _camera(r, data["camera"])
+    light = _light(r, data["light"])
+    materials, material_ids = _materials(r, data["materials"])
+    if not isinstance(data["objects"], list) or not data["objects"]:
+        r.fail("objects", "expected a non-empty array of tables ([[objects]])")
+    triangles, mat_index, objects = [], [], []
+    first = 0
+    for i, obj in enumerate(data["objects"]):
+        tris, info = _object(r, obj, f"objects[{i}]", base_dir or Path("."), material_ids)
+        _check_triangles(r, tris, f"objects[{i}]")
+        objects.append(SceneObject(name=info["name"], type=info["type"], curved=info["curved"],
+                                   first_triangle=first, triangle_count=len(tris),
+                                   tessellation=info.get("tessellation", "")))
+        first += len(tris)
+        triangles.append(tris)
+        mat_index.append(np.full(len(tris), material_ids[info["material"]], dtype=np.int32))
+    return Scene(name=name, source=source, camera=camera, light=light, materials=materials,
+                 triangles=np.concatenate(triangles), material_index=np.concatenate(mat_index),
+                 objects=tuple(objects), description=description)
+
+
+def _camera(r: _Reader, data) -> Camera:
+    r.table(data, "camera", _CAMERA_KEYS, _CAMERA_KEYS)
+    eye = r.vector(data["eye"], "camera.eye")
+    target = r.vector(data["target"], "camera.target")
+    up = r.vector(data["up"], "camera.up")
+    fov = r.number(data["fov"], "camera.fov", lo=0.0, lo_open=True, hi=179.0)
+    res = data["resolution"]
+    if not isinstance(res, list) or len(res) != 2:
+        r.fail("camera.resolution", f"expected [width, height], got {res!r}")
+    width = r.integer(res[0], "camera.resolution[0]", 1, MAX_RESOLUTION)
+    height = r.integer(res[1], "camera.resolution[1]", 1, MAX_RESOLUTION)
+    forward = target - eye
+    dist = np.linalg.norm(forward)
+    if dist <= 1e-12 * max(1.0, np.abs(eye).max()):
+        r.fail("camera.target", "coincides with camera.eye")
+    if np.linalg.norm(up) == 0.0:
+        r.fail("camera.up", "is the zero vector")
+    sin_angle = np.linalg.norm(np.cross(forward / dist, up / np.linalg.norm(up)))
+    if sin_angle < 1e-6:
+        r.fail("camera.up", "is parallel to the viewing direction (target - eye)")
+    return Camera(eye, target, up, fov, width, height)
+
+
+def _light(r: _Reader, data) -> Light:
+    r.table(data, "light", _LIGHT_KEYS, _LIGHT_KEYS)
+    end0 = r.vector(data["end0"], "light.end0")
+    end1 = r.vector(data["end1"], "light.end1")
+    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0)
+    length = np.linalg.norm(end1 - end0)
+    if length <= 1e-12 * max(1.0, np.abs(end0).max(), np.abs(end1).max()):
+        r.fail("light.end1", f"zero-length light: end1 equals end0 (length {length:g})")
+    if not intensity.any():
+        r.fail("light.intensity", "all components are zero: the scene would be black")
+    return Light(end0, end1, intensity)
+
+
+def _materials(r: _Reader, data) -> tuple[tuple[Material, ...], dict[str, int]]:
+    if not isinstance(data, dict) or not data:
+        r.fail("materials", "expected at least one [materials.NAME] table")
+    materials, ids = [], {}
+    for name, m in data.items():
+        field = f"materials.{name}"
+        r.table(m, field, _MATERIAL_KEYS, {"kd"})
+        kd = r.vector(m["kd"], f"{field}.kd", lo=0.0, hi=1.0)
+        ks = r.vector(m.get("ks", [0.0, 0.0, 0.0]), f"{field}.ks", lo=0.0, hi=1.0)
+        n = r.number(m.get("n", 1.0), f"{field}.n", lo=0.0, hi=1e7)
+        if np.any(kd + ks > 1.0 + 1e-12):
+            r.fail(field, f"kd + ks exceeds 1 in a channel ({(kd + ks).tolist()}): the material would create energy")
+        ids[name] = len(materials)
+        materials.append(Material(name, kd, ks, n))
+    return tuple(materials), ids
+
+
+def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str, int]):
+    if not isinstance(obj, dict):
+        r.fail(field, "expected a table")
+    kind = obj.get("type")
+    if kind not in _OBJECT_KEYS:
+        r.fail(f"{field}.type", f"unknown object type {kind!r} (known: {', '.join(sorted(_OBJECT_KEYS))})")
+    keys = _OBJECT_KEYS[kind]
+    required = {"type", "material"} | ({"points"} if kind in ("triangle", "quad") else set())
+    required |= {"center", "size"} if kind == "box" else set()
+    required |= {"path"} if kind == "mesh" else set()
+    required |= {"center", "radius"} if kind == "sphere" else set()
+    r.table(obj, field, keys | _OBJECT_COMMON, required)
+    material = r.string(obj["material"], f"{field}.material")
+    if material not in material_ids:
+        r.fail(f"{field}.material", f"unknown material {material!r} (defined: {', '.join(material_ids)})")
+    info = {"type": kind, "material": material, "curved": False,
+            "name": r.string(obj.get("name", f"{kind}{field[len('objects'):]}"), f"{field}.name")}
+    if kind == "triangle":
+        return r.points(obj["points"], f"{field}.points", 3)[None], info
+    if kind == "quad":
+        p = r.points(obj["points"], f"{field}.points", 4)
+        _check_quad(r, p, f"{field}.points")
+        return quad_triangles(p), info
+    if kind == "box":
+        size = r.vector(obj["size"], f"{field}.size", lo=0.0)
+        if np.any(size == 0.0):
+            r.fail(f"{field}.size", "a box needs three positive extents")
+        rot = r.vector(obj.get("rotation", [0.0, 0.0, 0.0]), f"{field}.rotation")
+        return box_triangles(r.vector(obj["center"], f"{field}.center"), size, rot), info
+    if kind == "sphere":
+        radius = r.number(obj["radius"], f"{field}.radius", lo=0.0, lo_open=True)
+        sub = r.integer(obj.get("subdivisions", DEFAULT_SPHERE_SUBDIVISIONS), f"{field}.subdivisions",
+                        0, MAX_SPHERE_SUBDIVISIONS)
+        info["curved"] = True
+        info["tessellation"] = (f"icosphere, {sub} subdivisions, {20 * 4 ** sub} flat triangles, "
+                                f"max facet-to-sphere distance {icosphere_chord_error(sub) * radius:.3g}")
+        return sphere_triangles(r.vector(obj["center"], f"{field}.center"), radius, sub), info
+    # mesh
+    rel = r.string(obj["path"], f"{field}.path")
+    path = (base_dir / rel) if not Path(rel).is_absolute() else Path(rel)
+    if not path.is_file():
+        r.fail(f"{field}.path", f"mesh file {str(path)!r} not found")
+    try:
+        tris = load_mesh(path)
+    except (MeshFormatError, OSError) as exc:
+        r.fail(f"{field}.path", f"{path}: {exc}")
+    scale = obj.get("scale", 1.0)
+    scale = (r.vector(scale, f"{field}.scale") if isinstance(scale, list)
+             else np.full(3, r.number(scale, f"{field}.scale")))
+    if np.any(scale == 0.0):
+        r.fail(f"{field}.scale", "a zero scale flattens the mesh")
+    rot = rotation_matrix(r.vector(obj.get("rotation", [0.0, 0.0, 0.0]), f"{field}.rotation"))
+    translate = r.vector(obj.get("translate", [0.0, 0.0, 0.0]), f"{field}.translate")
+    if not np.all(np.isfinite(tris)):
+        r.fail(f"{field}.path", f"{path}: vertex coordinates are not finite")
+    return (tris * scale) @ rot.T + translate, info
+
+
+def _check_quad(r: _Reader, p: np.ndarray, field: str):
+    normal = np.cross(p[2] - p[0], p[3] - p[1])
+    size = max(np.linalg.norm(p[i] - p[j]) for i in range(4) for j in range(i))
+    if np.linalg.norm(normal) <= DEGENERATE_TRIANGLE_RATIO * size ** 2:
+        r.fail(field, "degenerate quad (zero area)")
+    normal /= np.linalg.norm(normal)
+    off_plane = np.abs((p - p[0]) @ normal).max()
+    if off_plane > 1e-9 * size:
+        r.fail(field, f"the 4 points are not coplanar (off the plane by {off_plane:.3g})")
+    turns = [np.dot(np.cross(p[(i + 1) % 4] - p[i], p[(i + 2) % 4] - p[(i + 1) % 4]), normal) for i in range(4)]
+    if min(turns) <= 0.0:
+        r.fail(field, "the quad is not convex, or its points are not in order around it")
+
+
+def _check_triangles(r: _Reader, tris: np.ndarray, field: str):
+    if tris.size == 0:
+        r.fail(field, "no triangles")
+    if not np.all(np.isfinite(tris)):
+        r.fail(field, "non-finite vertex coordinates")
+    e0, e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]
+    longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (e0, e1, e2)], axis=0))
+    twice_area = np.linalg.norm(np.cross(e0, -e2), axis=1)
+    bad = np.nonzero(twice_area <= DEGENERATE_TRIANGLE_RATIO * longest ** 2)[0]
+    if bad.size:
+        r.fail(field, f"degenerate triangle(s) with zero area: index {bad[:5].tolist()} of this object")
