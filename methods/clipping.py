@@ -118,14 +118,34 @@ def visible_segments_from_pairs(light: Light, x: np.ndarray, triangles: np.ndarr
     return complement_of_union(count, point, lo, hi), len(point)
 
 
-def all_pairs(triangle_count: int, own_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Every (point, triangle) pair, without each point's own triangle (its
-    surface cannot shade itself)."""
-    count = len(own_triangle)
-    pts = np.repeat(np.arange(count, dtype=np.int64), triangle_count)
-    tri = np.tile(np.arange(triangle_count, dtype=np.int64), count)
-    keep = tri != own_triangle[pts]
-    return pts[keep], tri[keep]
+def bounding_spheres(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and radius (to the farthest vertex) of each triangle."""
+    centre = triangles.mean(axis=1)
+    radius = np.linalg.norm(triangles - centre[:, None, :], axis=2).max(axis=1)
+    return centre, radius * (1.0 + 1e-9) + 1e-300
+
+
+def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
+                    own_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(point, triangle) pairs that may occlude: the triangle's bounding
+    sphere meets the plane through the point and the light's line, inside
+    the strip between the point and the line. A conservative cull (two
+    matrix products per block); ``occluded_intervals`` decides exactly.
+    The point's own triangle is left out: its surface cannot shade itself."""
+    u = light.axis
+    rel = x - light.end0
+    w = (rel @ u)[:, None] * u[None, :] - rel
+    h = np.linalg.norm(w, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where(h[:, None] > 1e-300, w / h[:, None], _perpendicular(u)[None, :])
+    m = np.cross(u[None, :], v)
+    off_plane = np.abs(m @ centre.T - np.einsum("ij,ij->i", m, x)[:, None])
+    beta = v @ centre.T - np.einsum("ij,ij->i", v, x)[:, None]
+    near = (off_plane <= radius[None, :]) & (beta + radius[None, :] > 0.0) & (beta - radius[None, :] < h[:, None])
+    has_own = own_triangle >= 0
+    near[np.nonzero(has_own)[0], own_triangle[has_own]] = False
+    pts, tri = np.nonzero(near)
+    return pts.astype(np.int64), tri.astype(np.int64)
 
 
 def concatenate(parts: list[tuple[int, Segments]], count: int) -> Segments:

@@ -244,7 +244,10 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
 
 
 def _check_quad(r: _Reader, p: np.ndarray, field: str):
-    normal = np.cross(p[2] - p[0], p[3] - p[1])
+    # the corner with the largest cross product fixes the plane (a bow-tie
+    # has a zero Newell normal, so that cannot be used)
+    corners = [np.cross(p[(i + 1) % 4] - p[i], p[(i + 3) % 4] - p[i]) for i in range(4)]
+    normal = max(corners, key=np.linalg.norm)
     size = max(np.linalg.norm(p[i] - p[j]) for i in range(4) for j in range(i))
     if np.linalg.norm(normal) <= DEGENERATE_TRIANGLE_RATIO * size ** 2:
         r.fail(field, "degenerate quad (zero area)")

@@ -1,0 +1,1 @@
+"""The runner side: CLI, result files, and (later) the benchmark matrix."""

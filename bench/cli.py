@@ -1,0 +1,183 @@
+"""The ``penumbra`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_SCENES = REPO / "scenes"
+
+
+class CliError(Exception):
+    pass
+
+
+def _parse_sets(items: list[str] | None) -> dict:
+    params = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CliError(f"--set expects key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        params[key.strip()] = value.strip()
+    return params
+
+
+def _scene_files(paths: list[str]) -> list[Path]:
+    files: list[Path] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            files.extend(sorted(path.glob("*.toml")))
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise CliError(f"{p}: no such scene file or folder")
+    if not files:
+        raise CliError(f"no scene files (*.toml) in {', '.join(paths)}")
+    return files
+
+
+def cmd_render(args) -> int:
+    from methods.run import prepare, run_method
+    from methods.scene_file import load_scene
+
+    from .output import write_result
+
+    scene = load_scene(args.scene)
+    params = _parse_sets(args.set)
+    prepared = prepare(scene)
+    result = run_method(args.method, prepared, params)
+    record = write_result(Path(args.out), result, scene, prepared.seconds, args.exposure)
+    _print_result(record, Path(args.out))
+    return 0
+
+
+def _print_result(record: dict, out: Path) -> None:
+    if record["reason"]:
+        print(f"{record['scene']}: {record['method']} does not apply: {record['reason']}")
+        return
+    stages = ", ".join(f"{s['name']} {s['seconds']:.3f}s" for s in record["stages"])
+    print(f"{record['scene']}: {record['method']} {stages} ({record['triangles']} triangles) -> {out}")
+    for w in record["warnings"]:
+        print(f"  warning: {w}")
+
+
+def cmd_render_scenes(args) -> int:
+    from methods.registry import get_method
+    from methods.run import prepare, run_method
+    from methods.scene_file import load_scene
+
+    from .output import write_result
+    from .progress import Progress
+
+    files = _scene_files(args.scenes or [str(DEFAULT_SCENES)])
+    params = _parse_sets(args.set)
+    get_method(args.method).resolve_params(params)  # fail before any work
+    out = Path(args.out)
+    scenes = [load_scene(f) for f in files]  # every file validated up front
+    progress = Progress(len(scenes), label=f"render {args.method}")
+    rows = []
+    for i, scene in enumerate(scenes):
+        target = out / scene.name
+        progress.update(i, item=scene.name)
+        done = target / "result.json"
+        if done.is_file() and not args.force:
+            old = json.loads(done.read_text())
+            if old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
+                    and all(str(old["params"].get(k)) == str(v) for k, v in params.items()):
+                rows.append(old)
+                continue
+        prepared = prepare(scene)
+        result = run_method(args.method, prepared, params)
+        rows.append(write_result(target, result, scene, prepared.seconds))
+    progress.close()
+    for record in rows:
+        _print_result(record, out / record["scene"])
+    return 0
+
+
+def cmd_methods(args) -> int:
+    from methods.registry import available
+
+    for name, cls in available().items():
+        stages = ", ".join([*cls.build_stages, cls.render_stage])
+        print(f"{name}: {cls.title} [{cls.citation}]\n  stages: {stages}")
+        for p in cls.params:
+            print(f"  --set {p.name}=<{p.type.__name__}> ({p.kind}, default {p.default!r}): {p.doc}")
+    return 0
+
+
+def cmd_check_scene(args) -> int:
+    from methods.scene_file import load_scene
+
+    for f in _scene_files(args.scenes):
+        s = load_scene(f)
+        curved = " curved" if s.has_curved_surfaces else ""
+        print(f"{f}: ok: {s.name}, {s.triangle_count} triangles{curved}, "
+              f"{s.camera.width}x{s.camera.height}, hash {s.content_hash()[:12]}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="penumbra",
+        description="Soft shadows from linear lights: run shadow methods on scene files and compare them.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("render", help="render one scene with one method",
+                       description="Render SCENE with METHOD; writes DIR/result.npz (radiance, irradiance, "
+                                   "visibility, position, normal, valid), DIR/result.json (parameters, stage "
+                                   "times and bytes, scene hash, versions) and DIR/radiance.png.")
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("--method", required=True, help="method name (see `penumbra methods`)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="method parameter (repeatable)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--exposure", type=float, default=None, help="tone-mapping scale for radiance.png "
+                                                                "(default: automatic, stored in result.json)")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("render-scenes", help="render every scene of a folder with one method (the main job)",
+                       description="Render each scene file with METHOD into DIR/<scene name>/. A scene whose "
+                                   "result is already there (same scene hash, method and parameters) is "
+                                   "skipped unless --force.")
+    p.add_argument("scenes", nargs="*", help=f"scene files or folders (default: {DEFAULT_SCENES})")
+    p.add_argument("--method", default="exact", help="method name (default: exact)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="method parameter (repeatable)")
+    p.add_argument("--out", default="out/render", help="output folder (default: out/render)")
+    p.add_argument("--force", action="store_true", help="re-render scenes that already have a result")
+    p.set_defaults(func=cmd_render_scenes)
+
+    p = sub.add_parser("methods", help="list the registered methods, their stages and parameters")
+    p.set_defaults(func=cmd_methods)
+
+    p = sub.add_parser("check-scene", help="validate scene files and print what they contain")
+    p.add_argument("scenes", nargs="+", help="scene files or folders")
+    p.set_defaults(func=cmd_check_scene)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from methods.interface import ParameterError
+    from methods.mitsuba_backend import BackendError
+    from methods.scene import SceneError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (CliError, SceneError, ParameterError) as exc:
+        print(f"penumbra: error: {exc}", file=sys.stderr)
+        return 2
+    except BackendError as exc:
+        print(f"penumbra: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("penumbra: interrupted (finished results are kept)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""Writing one method result to a folder: result.npz, result.json, radiance.png."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_json, write_npz, write_png
+from .provenance import provenance
+
+
+def srgb(linear: np.ndarray) -> np.ndarray:
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def auto_exposure(radiance: np.ndarray, valid: np.ndarray) -> float:
+    """Scale that puts the 99th percentile of the brightest channel at 0.9."""
+    values = radiance[valid].max(axis=-1) if valid.any() else np.zeros(1)
+    top = float(np.percentile(values, 99)) if values.size else 0.0
+    return 0.9 / top if top > 0 else 1.0
+
+
+def tonemap(radiance: np.ndarray, exposure: float) -> np.ndarray:
+    return srgb(radiance * exposure)
+
+
+def write_result(out: Path, result, scene, setup_seconds: dict, exposure: float | None = None) -> dict:
+    """Write ``result`` (a ``MethodResult``) under ``out``; returns the JSON record."""
+    out = Path(out)
+    record = result.summary()
+    record.update({"scene_source": scene.source, "triangles": scene.triangle_count,
+                   "resolution": [scene.camera.width, scene.camera.height],
+                   "setup_seconds": setup_seconds, "provenance": provenance()})
+    if result.images is not None:
+        images = result.images
+        exposure = auto_exposure(images["radiance"], images["valid"]) if exposure is None else exposure
+        record["exposure"] = exposure
+        write_npz(out / "result.npz", images)
+        write_png(out / "radiance.png", tonemap(images["radiance"], exposure))
+    write_json(out / "result.json", record)
+    return record

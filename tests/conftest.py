@@ -1,0 +1,50 @@
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from methods.gbuffer import GBuffer
+from methods.scene import Light, Material, Scene, Camera, SceneObject
+
+REPO = Path(__file__).resolve().parent.parent
+SCENES = REPO / "scenes"
+
+BASE_SCENE = {
+    "camera": {"eye": [0.0, -4.0, 3.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0], "fov": 40.0,
+               "resolution": [64, 64]},
+    "light": {"end0": [-1.0, 0.0, 2.0], "end1": [1.0, 0.0, 2.0], "intensity": [1.0, 1.0, 1.0]},
+    "materials": {"floor": {"kd": [0.6, 0.6, 0.6]}},
+    "objects": [{"type": "quad", "points": [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]], "material": "floor"}],
+}
+
+
+@pytest.fixture
+def base_scene_dict():
+    return copy.deepcopy(BASE_SCENE)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
+
+
+def point_scene(light: Light, materials=None) -> Scene:
+    """A scene holding only a light and materials, for shading unit tests."""
+    materials = materials or (Material("m", np.full(3, 0.5), np.zeros(3), 1.0),)
+    cam = Camera(np.array([0.0, -5.0, 0.0]), np.zeros(3), np.array([0.0, 0.0, 1.0]), 40.0, 1, 1)
+    tri = np.array([[[0.0, 0.0, -50.0], [1.0, 0.0, -50.0], [0.0, 1.0, -50.0]]])
+    return Scene("unit", "<test>", cam, light, tuple(materials), tri, np.zeros(1, dtype=np.int32),
+                 (SceneObject("t", "triangle", False, 0, 1),))
+
+
+def points_gbuffer(x, normal, view=None, material=None) -> GBuffer:
+    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    n = np.atleast_2d(np.asarray(normal, dtype=np.float64))
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.broadcast_to(n, x.shape).copy()
+    view = n.copy() if view is None else np.broadcast_to(np.atleast_2d(view), x.shape).copy()
+    view /= np.linalg.norm(view, axis=1, keepdims=True)
+    p = len(x)
+    material = np.zeros(p, dtype=np.int32) if material is None else np.asarray(material, dtype=np.int32)
+    return GBuffer(p, 1, np.arange(p), x, n, view, np.zeros(p, dtype=np.int64), material)

@@ -1,0 +1,66 @@
+"""The command line: files written, exit codes, messages."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from bench.cli import main
+from conftest import SCENES, REPO
+
+
+def test_render_writes_result(tmp_path, capsys):
+    out = tmp_path / "fig15"
+    assert main(["render", str(SCENES / "fig15.toml"), "--method", "exact", "--out", str(out)]) == 0
+    data = np.load(out / "result.npz")
+    h, w = 256, 256
+    assert data["radiance"].shape == (h, w, 3) and data["irradiance"].shape == (h, w, 3)
+    assert data["visibility"].shape == (h, w) and data["valid"].dtype == bool
+    assert data["position"].shape == (h, w, 3) and data["normal"].shape == (h, w, 3)
+    v = data["visibility"][data["valid"]]
+    assert v.min() >= 0.0 and v.max() <= 1.0 and (v < 1).any()
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["method"] == "exact" and meta["scene"] == "fig15" and len(meta["scene_hash"]) == 64
+    assert [s["name"] for s in meta["stages"]] == ["rendering"] and meta["stages"][0]["seconds"] > 0
+    assert meta["provenance"]["versions"]["mitsuba"] == "3.9.1"
+    assert (out / "radiance.png").stat().st_size > 1000
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_render_scenes_resumes(tmp_path, capsys):
+    scene = tmp_path / "s"
+    scene.mkdir()
+    (scene / "a.toml").write_text((SCENES / "fig15.toml").read_text().replace("[256, 256]", "[32, 32]"))
+    out = tmp_path / "out"
+    assert main(["render-scenes", str(scene), "--out", str(out)]) == 0
+    first = (out / "fig15" / "result.json").stat().st_mtime_ns
+    assert main(["render-scenes", str(scene), "--out", str(out)]) == 0
+    assert (out / "fig15" / "result.json").stat().st_mtime_ns == first  # skipped, not redone
+    assert main(["render-scenes", str(scene), "--out", str(out), "--force"]) == 0
+    assert (out / "fig15" / "result.json").stat().st_mtime_ns != first
+
+
+def test_errors_exit_nonzero_with_message(tmp_path, capsys):
+    assert main(["render", str(SCENES / "fig15.toml"), "--method", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown method 'nope'" in capsys.readouterr().err
+    assert main(["render", str(SCENES / "fig15.toml"), "--method", "exact", "--set", "bogus=1",
+                 "--out", str(tmp_path)]) == 2
+    assert "unknown parameter(s) ['bogus']" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text((SCENES / "fig15.toml").read_text().replace("fov = 40.0", "fov = nan"))
+    assert main(["render", str(bad), "--method", "exact", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: camera.fov: not a finite number" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_console_script_help():
+    exe = REPO / ".venv" / "bin" / "penumbra"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    res = subprocess.run(cmd + ["--help"], capture_output=True, text=True)
+    assert res.returncode == 0 and "render-scenes" in res.stdout
+    res = subprocess.run(cmd + ["render", "--help"], capture_output=True, text=True)
+    assert res.returncode == 0 and "result.npz" in res.stdout
+    res = subprocess.run(cmd + ["render"], capture_output=True, text=True)
+    assert res.returncode != 0
