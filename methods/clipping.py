@@ -125,6 +125,30 @@ def bounding_spheres(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centre, radius * (1.0 + 1e-9) + 1e-300
 
 
+def _line_plane_frame(light: Light, x: np.ndarray):
+    """For each point: distance h to the light's line, unit v toward it, and
+    m, the normal of the plane through the point and the line."""
+    u = light.axis
+    rel = x - light.end0
+    w = (rel @ u)[:, None] * u[None, :] - rel
+    h = np.linalg.norm(w, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where(h[:, None] > 1e-300, w / h[:, None], _perpendicular(u)[None, :])
+    return h, v, np.cross(u[None, :], v)
+
+
+def sphere_cull(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
+                pair_point: np.ndarray, pair_tri: np.ndarray) -> np.ndarray:
+    """The bounding-sphere test of ``candidate_pairs`` on given pairs: which
+    may occlude (conservative)."""
+    h, v, m = _line_plane_frame(light, x)
+    rel = centre[pair_tri] - x[pair_point]
+    r = radius[pair_tri]
+    beta = np.einsum("ij,ij->i", rel, v[pair_point])
+    return ((np.abs(np.einsum("ij,ij->i", rel, m[pair_point])) <= r) & (beta + r > 0.0)
+            & (beta - r < h[pair_point]))
+
+
 def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
                     own_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(point, triangle) pairs that may occlude: the triangle's bounding
@@ -132,13 +156,7 @@ def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.
     the strip between the point and the line. A conservative cull (two
     matrix products per block); ``occluded_intervals`` decides exactly.
     The point's own triangle is left out: its surface cannot shade itself."""
-    u = light.axis
-    rel = x - light.end0
-    w = (rel @ u)[:, None] * u[None, :] - rel
-    h = np.linalg.norm(w, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where(h[:, None] > 1e-300, w / h[:, None], _perpendicular(u)[None, :])
-    m = np.cross(u[None, :], v)
+    h, v, m = _line_plane_frame(light, x)
     off_plane = np.abs(m @ centre.T - np.einsum("ij,ij->i", m, x)[:, None])
     beta = v @ centre.T - np.einsum("ij,ij->i", v, x)[:, None]
     near = (off_plane <= radius[None, :]) & (beta + radius[None, :] > 0.0) & (beta - radius[None, :] < h[:, None])

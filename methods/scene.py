@@ -158,6 +158,16 @@ class Scene:
         n = np.array([m.n for m in self.materials], dtype=np.float64)
         return kd, ks, n
 
+    def with_resolution(self, width: int, height: int) -> "Scene":
+        cam = self.camera
+        camera = Camera(cam.eye, cam.target, cam.up, cam.fov, width, height)
+        return Scene(self.name, self.source, camera, self.light, self.materials, self.triangles,
+                     self.material_index, self.objects, self.description)
+
+    def with_light(self, light: "Light") -> "Scene":
+        return Scene(self.name, self.source, self.camera, light, self.materials, self.triangles,
+                     self.material_index, self.objects, self.description)
+
     def transformed(self, scale: float = 1.0, translate=(0.0, 0.0, 0.0)) -> "Scene":
         """The same scene under ``x -> scale * x + translate`` (camera too)."""
         t = np.asarray(translate, dtype=np.float64)

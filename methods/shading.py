@@ -268,10 +268,12 @@ def shade_segments(scene: Scene, gb: GBuffer, visible: Segments) -> Shading:
 
 def shade_point_samples(scene: Scene, gb: GBuffer, t: np.ndarray, weight: np.ndarray,
                         lit: np.ndarray) -> Shading:
-    """Shading from point lights at parameters ``t [N]`` with weights
-    ``weight [N]`` (sum 1) standing for the light's length, each seen or not
-    per point (``lit [P, N]``): the quadrature of the same integrals, so
-    that N -> inf with any convergent rule reaches ``shade_segments``."""
+    """Shading from point lights at parameters ``t`` (``[N]``, or ``[P, N]``
+    for per-point positions) with weights ``weight [N]`` (sum 1) standing
+    for the light's length, each seen or not per point (``lit [P, N]``): the
+    quadrature of the same integrals, so that N -> inf with any convergent
+    rule reaches ``shade_segments``. Light below a point's horizon adds
+    nothing and does not count as visible."""
     work = ShadingWork()
     x, nrm = gb.position, gb.normal
     light = scene.light
@@ -280,27 +282,30 @@ def shade_point_samples(scene: Scene, gb: GBuffer, t: np.ndarray, weight: np.nda
     irr_geo = np.zeros(gb.count)
     spec_geo = np.zeros(gb.count)
     visibility = np.zeros(gb.count)
-    shiny = ks.max(axis=1) > 0.0
+    shiny = np.nonzero(ks.max(axis=1) > 0.0)[0]
     r = 2.0 * np.einsum("ij,ij->i", nrm, gb.view)[:, None] * nrm - gb.view
-    for k in range(len(t)):  # over light samples, vectorized over points
-        p_light = light.point(t[k])
-        d = p_light[None, :] - x
-        dist = np.linalg.norm(d, axis=1)
-        w = d / dist[:, None]
-        cos_n = np.einsum("ij,ij->i", w, nrm)
-        above = cos_n > 0.0
-        seen = lit[:, k] & above
-        sin_phi = np.linalg.norm(np.cross(w, light.axis[None, :]), axis=1)
-        g = np.where(seen, sin_phi * cos_n / (dist * dist), 0.0) * light.length * weight[k]
-        irr_geo += g
-        visibility += np.where(seen, weight[k], 0.0)
-        if shiny.any():
-            cos_a = np.maximum(np.einsum("ij,ij->i", w, r), 0.0)
-            with np.errstate(divide="ignore"):
-                lobe = np.where(cos_a > 0, np.exp(n_exp * np.log(np.where(cos_a > 0, cos_a, 1.0))), 0.0)
-            spec_geo += np.where(shiny, g * lobe, 0.0)
-            work.specular_evaluations += int(shiny.sum())
+    targets = light.point(t)  # [N, 3] or [P, N, 3]
+    block = max(1, CHUNK * 8 // max(1, gb.count))
+    for k0 in range(0, t.shape[-1], block):  # blocks of light samples, vectorized over points
+        tk = targets[..., k0:k0 + block, :]
+        wk = weight[k0:k0 + block]
+        d = (tk[None] if tk.ndim == 2 else tk) - x[:, None, :]  # [P, k, 3]
+        dist2 = np.einsum("ijk,ijk->ij", d, d)
+        dist = np.sqrt(dist2)
+        cos_n = np.einsum("ijk,ik->ij", d, nrm) / dist
+        cos_axis = (d @ light.axis) / dist
+        sin_phi = np.sqrt(np.maximum(0.0, 1.0 - cos_axis * cos_axis))
+        seen = lit[:, k0:k0 + block] & (cos_n > 0.0)
+        g = np.where(seen, sin_phi * cos_n / dist2, 0.0) * (light.length * wk)[None, :]
+        irr_geo += g.sum(axis=1)
+        visibility += (seen * wk[None, :]).sum(axis=1)
         work.diffuse_segments += int(seen.sum())
+        if shiny.size:
+            cos_a = np.einsum("ijk,ik->ij", d[shiny], r[shiny]) / dist[shiny]
+            with np.errstate(divide="ignore"):
+                lobe = np.where(cos_a > 0, np.exp(n_exp[shiny, None] * np.log(np.where(cos_a > 0, cos_a, 1.0))), 0.0)
+            spec_geo[shiny] += (g[shiny] * lobe).sum(axis=1)
+            work.specular_evaluations += int(cos_a.size)
     intensity = light.intensity[None, :]
     irradiance = irr_geo[:, None] * intensity
     radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi))[:, None] * spec_geo[:, None] * intensity

@@ -7,7 +7,7 @@ import pytest
 
 from methods.raycast import RayCaster
 from methods.run import prepare, run_method
-from methods.scene import Light, Scene
+from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
 from conftest import SCENES
 
@@ -24,9 +24,7 @@ def test_no_blocker_visibility_is_exactly_one(base_scene_dict):
 @pytest.mark.parametrize("name", ["fig15", "fig21", "fig18b"])
 def test_gbuffer_points_against_shadow_rays(name, rng):
     scene = load_scene(SCENES / f"{name}.toml")
-    scene = Scene(scene.name, scene.source, type(scene.camera)(scene.camera.eye, scene.camera.target,
-                  scene.camera.up, scene.camera.fov, 64, 64), scene.light, scene.materials, scene.triangles,
-                  scene.material_index, scene.objects)
+    scene = scene.with_resolution(64, 64)
     prepared = prepare(scene)
     r = run_method("exact", prepared)
     gb = prepared.gbuffer
@@ -52,9 +50,7 @@ def test_gbuffer_points_against_shadow_rays(name, rng):
 
 def test_swapping_light_ends_changes_nothing():
     scene = load_scene(SCENES / "fig19d.toml")
-    swapped = Scene(scene.name, scene.source, scene.camera,
-                    Light(scene.light.end1, scene.light.end0, scene.light.intensity),
-                    scene.materials, scene.triangles, scene.material_index, scene.objects)
+    swapped = scene.with_light(Light(scene.light.end1, scene.light.end0, scene.light.intensity))
     a = run_method("exact", prepare(scene)).images
     b = run_method("exact", prepare(swapped)).images
     assert np.allclose(a["radiance"], b["radiance"], rtol=1e-5, atol=1e-9)

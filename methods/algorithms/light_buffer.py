@@ -1,0 +1,133 @@
+"""The linear light buffer (Poulin & Amanatides 1990): space around the
+light's axis is cut into angular sectors; each sector lists the triangles
+that meet its wedge. A point is clipped only against its sector's list,
+with the same exact clipping as ``exact``: the buffer prunes work and
+changes no result.
+
+A point's occluders lie in the half-plane through the axis that contains
+the point, so they are all in the point's sector. A triangle's angular span
+around the axis is the arc of its vertex angles (under pi, for a triangle
+whose projection along the axis misses the axis) or every sector (when the
+projection contains the axis)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..clipping import bounding_spheres, concatenate, occluded_intervals
+from ..clipping import sphere_cull as bounding_sphere_test
+from ..interface import Context, Method, Param
+from ..registry import register
+from ..segments import complement_of_union
+from ..shading import Shading, shade_segments
+
+# Angular slack on each side of a triangle's span: sector lookups of points
+# exactly on a boundary never miss a candidate to rounding.
+ANGLE_SLACK = 1e-9
+
+
+def axis_frame(light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    u = light.axis
+    a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    return u, e1, np.cross(u, e1)
+
+
+def angles(light, points: np.ndarray) -> np.ndarray:
+    """Angle around the light's axis in [0, 2 pi)."""
+    _, e1, e2 = axis_frame(light)
+    rel = points - light.end0
+    return np.mod(np.arctan2(rel @ e2, rel @ e1), 2 * np.pi)
+
+
+def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR candidate lists: ``offsets [S+1]``, ``triangle ids``."""
+    _, e1, e2 = axis_frame(light)
+    rel = triangles - light.end0  # [T, 3, 3]
+    px, py = rel @ e1, rel @ e2  # projection along the axis, [T, 3]
+    phi = np.arctan2(py, px)
+    # does the projected triangle contain the axis (the 2-D origin)?
+    cross = [px[:, i] * py[:, (i + 1) % 3] - py[:, i] * px[:, (i + 1) % 3] for i in range(3)]
+    contains = ((cross[0] >= 0) & (cross[1] >= 0) & (cross[2] >= 0)) | \
+               ((cross[0] <= 0) & (cross[1] <= 0) & (cross[2] <= 0))
+    rel_phi = np.mod(phi - phi[:, :1] + np.pi, 2 * np.pi) - np.pi  # wrap to (-pi, pi] around vertex 0
+    start = np.mod(phi[:, 0] + rel_phi.min(axis=1) - ANGLE_SLACK, 2 * np.pi)
+    span = rel_phi.max(axis=1) - rel_phi.min(axis=1) + 2 * ANGLE_SLACK
+    width = 2 * np.pi / sectors
+    first = np.floor(start / width).astype(np.int64)
+    last = np.floor((start + span) / width).astype(np.int64)
+    count = np.where(contains, sectors, np.minimum(last - first + 1, sectors))
+    first = np.where(contains, 0, first)
+    tri = np.repeat(np.arange(len(triangles)), count)
+    within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    sector = np.mod(np.repeat(first, count) + within, sectors)
+    order = np.lexsort((tri, sector))
+    offsets = np.zeros(sectors + 1, dtype=np.int64)
+    np.cumsum(np.bincount(sector, minlength=sectors), out=offsets[1:])
+    return offsets, tri[order].astype(np.int64)
+
+
+@register
+class LightBuffer(Method):
+    name = "light_buffer"
+    title = "linear light buffer"
+    citation = "Poulin & Amanatides 1990; report §3.2, Table 2"
+    params = (
+        Param("sectors", 36, "build", "angular sectors around the light's axis (Table 2 used 36)", int,
+              minimum=1, maximum=1 << 16),
+        Param("sphere_cull", True, "render", "also reject candidates whose bounding sphere misses the plane "
+              "through the point and the light (a bounding-volume test in the spirit of Tanaka & Takahashi; "
+              "no effect on the result)", bool),
+        Param("chunk_pairs", 1 << 20, "render", "point x candidate pairs clipped per vectorized block "
+              "(memory against speed; no effect on the result)", int, minimum=1),
+    )
+    build_stages = ("light buffer",)
+
+    def build(self, ctx: Context) -> None:
+        with ctx.stage("light buffer") as stage:
+            self.offsets, self.candidates = sector_lists(ctx.scene.light, ctx.scene.triangles,
+                                                         self.build_params["sectors"])
+            self.centre, self.radius = bounding_spheres(ctx.scene.triangles)
+            stage.bytes = self.offsets.nbytes + self.candidates.nbytes + self.centre.nbytes + self.radius.nbytes
+            counts = np.diff(self.offsets)
+            stage.detail = {"candidates_total": int(counts.sum()), "candidates_max": int(counts.max()),
+                            "candidates_mean": float(counts.mean())}
+
+    def render(self, ctx: Context, sphere_cull: bool, chunk_pairs: int) -> Shading:
+        scene, gb = ctx.scene, ctx.gbuffer
+        sectors = self.build_params["sectors"]
+        with ctx.stage(self.render_stage) as stage:
+            sector = np.minimum((angles(scene.light, gb.position) / (2 * np.pi / sectors)).astype(np.int64),
+                                sectors - 1)
+            per_point = np.diff(self.offsets)[sector]
+            ends = np.cumsum(per_point)
+            parts, occluding, pairs, sector_pairs = [], 0, 0, 0
+            start = 0
+            while start < gb.count:
+                # points start..stop whose candidate pairs fit in one block
+                stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
+                                                          side="right")))
+                stop = min(stop, gb.count)
+                counts = per_point[start:stop]
+                local = np.repeat(np.arange(stop - start), counts)
+                within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+                tri = self.candidates[np.repeat(self.offsets[sector[start:stop]], counts) + within]
+                keep = tri != gb.triangle[start:stop][local]
+                local, tri = local[keep], tri[keep]
+                sector_pairs += len(local)
+                if sphere_cull:
+                    keep = bounding_sphere_test(scene.light, gb.position[start:stop], self.centre, self.radius,
+                                                local, tri)
+                    local, tri = local[keep], tri[keep]
+                lo, hi = occluded_intervals(scene.light, gb.position[start:stop][local], scene.triangles[tri])
+                hit = (hi > lo) & (hi > 0.0) & (lo < 1.0)
+                parts.append((start, complement_of_union(stop - start, local[hit], lo[hit], hi[hit])))
+                occluding += int(hit.sum())
+                pairs += len(local)
+                start = stop
+            visible = concatenate(parts, gb.count)
+            shading = shade_segments(scene, gb, visible)
+            stage.bytes = visible.nbytes
+            stage.detail = {"sector_pairs": sector_pairs, "clipped_pairs": pairs, "occluding_pairs": occluding}
+        return shading

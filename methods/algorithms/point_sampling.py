@@ -1,0 +1,64 @@
+"""Point sampling (Verbeck & Greenberg 1984): N point lights on the segment,
+each seen or not through one Mitsuba shadow ray per point."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..interface import Context, Method, Param
+from ..light_samples import PLACEMENTS, light_samples
+from ..registry import register
+from ..shading import Shading, shade_point_samples
+
+# Shadow rays start this far off the surface along its normal (times
+# 1 + max |coordinate|, as Mitsuba's own spawn_ray does) and stop as far
+# short of the light: float32 geometry would otherwise shadow itself.
+RAY_OFFSET = 1e-5
+RAYS_PER_CALL = 1 << 21
+
+
+def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
+    """``lit [P, N]``: whether the light point at ``t`` (``[N]`` or ``[P, N]``)
+    is unoccluded from each G-buffer point."""
+    gb, light = ctx.gbuffer, ctx.scene.light
+    eps = RAY_OFFSET * (1.0 + ctx.scene.magnitude)
+    origin = gb.position + gb.normal * eps
+    samples = t.shape[-1]
+    lit = np.empty((gb.count, samples), dtype=bool)
+    per_call = max(1, RAYS_PER_CALL // max(1, gb.count))
+    targets = light.point(t)  # [N, 3] or [P, N, 3]
+    for k in range(0, samples, per_call):  # P x (a block of samples) rays per Mitsuba call
+        block = targets[..., k:k + per_call, :]
+        d = (block[None] if block.ndim == 2 else block) - origin[:, None, :]
+        dist = np.linalg.norm(d, axis=2)
+        o = np.broadcast_to(origin[:, None, :], d.shape).reshape(-1, 3)
+        occ = ctx.caster.occluded(o, (d / dist[..., None]).reshape(-1, 3), np.maximum(dist - eps, 0.0).reshape(-1))
+        lit[:, k:k + per_call] = ~occ.reshape(dist.shape)
+    return lit
+
+
+def shade_samples(ctx: Context, t: np.ndarray, weight: np.ndarray, lit: np.ndarray) -> Shading:
+    """Shared shading for a per-point (``[P, N]``) or common (``[N]``) set of samples."""
+    return shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)
+
+
+@register
+class PointSampling(Method):
+    name = "point_sampling"
+    title = "point sampling (shadow rays)"
+    citation = "Verbeck & Greenberg 1984; report §2.1, §4.1"
+    params = (
+        Param("points", 16, "render", "number of point lights N on the segment", int, minimum=1, maximum=4096),
+        Param("placement", "uniform", "render", "uniform (centres) | stratified (one random pattern) | "
+              "jittered (per point)", str, choices=PLACEMENTS),
+        Param("seed", 0, "render", "random seed for stratified and jittered placement", int, minimum=0),
+    )
+
+    def render(self, ctx: Context, points: int, placement: str, seed: int) -> Shading:
+        with ctx.stage(self.render_stage) as stage:
+            t, weight = light_samples(points, placement, seed, ctx.gbuffer.count)
+            lit = shadow_ray_visibility(ctx, t)
+            shading = shade_samples(ctx, t, weight, lit)
+            stage.bytes = lit.nbytes + t.nbytes
+            stage.detail = {"shadow_rays": int(lit.size)}
+        return shading

@@ -1,0 +1,62 @@
+"""Point sampling with one ordinary shadow map per point light (Brotman &
+Badler 1984): N depth maps from N points of the segment, a depth test in
+each, shading weighted per point light. Memory grows with N."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..interface import Context, Method, Param
+from ..light_samples import PLACEMENTS, light_samples
+from ..registry import register
+from ..shading import Shading, shade_point_samples
+from ..shadow_maps import fit_frame, lookup, render_depth_map, slope_scaled_bias
+from .point_sampling import shadow_ray_visibility
+
+
+@register
+class PointShadowMaps(Method):
+    name = "point_shadow_maps"
+    title = "point sampling (one shadow map per point)"
+    citation = "Brotman & Badler 1984; report §4.1"
+    params = (
+        Param("points", 16, "build", "number of point lights N (one shadow map each)", int, minimum=1,
+              maximum=1024),
+        Param("placement", "uniform", "build", "uniform | stratified (jittered per point is not possible "
+              "with shared maps)", str, choices=("uniform", "stratified")),
+        Param("seed", 0, "build", "random seed for stratified placement", int, minimum=0),
+        Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
+        Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+    )
+    build_stages = ("shadow maps",)
+
+    def build(self, ctx: Context) -> None:
+        p = self.build_params
+        with ctx.stage("shadow maps") as stage:
+            self.t, self.weight = light_samples(p["points"], p["placement"], p["seed"], 0)
+            self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
+            self.maps = np.stack([render_depth_map(ctx.caster, self.frame, s) for s in self.t])
+            stage.bytes = self.maps.nbytes
+            stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2, "bytes_per_cell": 4}
+
+    def render(self, ctx: Context, bias: float) -> Shading:
+        gb = ctx.gbuffer
+        with ctx.stage(self.render_stage) as stage:
+            lit = np.zeros((gb.count, len(self.t)), dtype=bool)
+            outside = np.zeros((gb.count, len(self.t)), dtype=bool)
+            for k, s in enumerate(self.t):  # one depth test per map, vectorized over points
+                col, row, depth = self.frame.project(gb.position, s)
+                inside = self.frame.in_range(col, row, depth)
+                stored = lookup(self.maps[k], col, row, inside)
+                lit[:, k] = depth <= stored + slope_scaled_bias(self.frame, gb.position, gb.normal, s, depth, bias)
+                outside[:, k] = ~inside
+            fallback = np.nonzero(outside.any(axis=1))[0]
+            if fallback.size:
+                # out of the maps' range: shadow rays for those points (counted)
+                sub = Context(ctx.scene, gb.subset(fallback), ctx.caster, ctx.recorder)
+                rays = shadow_ray_visibility(sub, self.t)
+                lit[fallback] = np.where(outside[fallback], rays, lit[fallback])
+            shading = shade_point_samples(ctx.scene, gb, self.t, self.weight, lit)
+            self.info["fallback_points"] = int(fallback.size)
+            stage.bytes = lit.nbytes
+        return shading

@@ -1,0 +1,141 @@
+"""Light-aligned shadow maps, shared by every map-based method.
+
+One planar projection per light, whose image plane is parallel to the
+light's axis u: for a light position ``E(s) = end0 + s l u`` a point p maps
+to
+
+    depth = (p - E(s)) . w,   column x = (p - E(s)) . u / depth,
+    row   y = (p - E(s)) . e / depth          (e = w x u)
+
+Row y does not depend on s (u is perpendicular to e and w): a row is a
+plane through the light's line, the same plane in every map of the light
+(report §4.2). Column x moves by ``-l s / depth``: linear in s, which the
+report's formula ``s = (a0 - p0) / ((a0 - p0) + (p1 - a1))`` relies on.
+
+The field of view is fitted to the G-buffer points (the points that need
+shading) as seen from both ends; points behind the maps' plane, or beyond
+``MAX_TAN``, are out of range and each method says what it does with them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .raycast import RayCaster
+
+# Half-angle cap of the maps' field of view (tan 84.3 deg); farther points
+# are out of range.
+MAX_TAN = 10.0
+# Points closer to the maps' plane than this fraction of the light's length
+# are out of range (their projection blows up).
+MIN_DEPTH = 1e-6
+
+
+@dataclass(frozen=True)
+class MapFrame:
+    end0: np.ndarray
+    u: np.ndarray  # light axis: columns
+    e: np.ndarray  # rows
+    w: np.ndarray  # depth
+    length: float
+    x_range: tuple[float, float]
+    y_range: tuple[float, float]
+    resolution: int
+
+    def light_position(self, s) -> np.ndarray:
+        return self.end0 + np.asarray(s, dtype=np.float64)[..., None] * self.length * self.u
+
+    def project(self, p: np.ndarray, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Continuous ``(column, row, depth)`` of points p seen from E(s);
+        cell k covers ``[k, k+1)``."""
+        q = p - self.light_position(s)
+        depth = q @ self.w
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (q @ self.u) / depth
+            y = (q @ self.e) / depth
+        col = (x - self.x_range[0]) / (self.x_range[1] - self.x_range[0]) * self.resolution
+        row = (y - self.y_range[0]) / (self.y_range[1] - self.y_range[0]) * self.resolution
+        return col, row, depth
+
+    def in_range(self, col, row, depth) -> np.ndarray:
+        r = self.resolution
+        return (depth > MIN_DEPTH * self.length) & (col >= 0) & (col < r) & (row >= 0) & (row < r)
+
+    def cell_directions(self) -> np.ndarray:
+        """Unit ray directions through the cell centres, ``[R*R, 3]`` row-major."""
+        r = self.resolution
+        xs = self.x_range[0] + (np.arange(r) + 0.5) / r * (self.x_range[1] - self.x_range[0])
+        ys = self.y_range[0] + (np.arange(r) + 0.5) / r * (self.y_range[1] - self.y_range[0])
+        yy, xx = np.meshgrid(ys, xs, indexing="ij")
+        d = xx.reshape(-1, 1) * self.u + yy.reshape(-1, 1) * self.e + self.w
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def texel_size(self, depth: np.ndarray) -> np.ndarray:
+        """World size of the larger side of a cell at ``depth``."""
+        dx = (self.x_range[1] - self.x_range[0]) / self.resolution
+        dy = (self.y_range[1] - self.y_range[0]) / self.resolution
+        return max(dx, dy) * depth
+
+
+def fit_frame(light, points: np.ndarray, resolution: int) -> MapFrame:
+    """A frame whose maps see as many of ``points`` as possible from both ends."""
+    u = light.axis
+    centre = 0.5 * (light.end0 + light.end1)
+    rel = points - centre
+    perp = rel - (rel @ u)[:, None] * u
+    norms = np.linalg.norm(perp, axis=1)
+    mean = (perp / np.maximum(norms, 1e-300)[:, None]).mean(axis=0) if len(points) else np.zeros(3)
+    if np.linalg.norm(mean) < 1e-9:  # no preferred side: any perpendicular
+        a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        mean = np.cross(u, a)
+    w = mean / np.linalg.norm(mean)
+    e = np.cross(w, u)
+    xs, ys = [], []
+    for end in (light.end0, light.end1):
+        q = points - end
+        depth = q @ w
+        ok = depth > MIN_DEPTH * light.length
+        x = (q[ok] @ u) / depth[ok]
+        y = (q[ok] @ e) / depth[ok]
+        keep = (np.abs(x) <= MAX_TAN) & (np.abs(y) <= MAX_TAN)
+        xs.append(x[keep])
+        ys.append(y[keep])
+    x = np.concatenate(xs)
+    y = np.concatenate(ys)
+    if x.size == 0:
+        x = y = np.array([-1.0, 1.0])
+    # half a cell of margin so that the extreme points fall inside
+    pad_x = 0.5 * (x.max() - x.min() + 1e-12) / resolution
+    pad_y = 0.5 * (y.max() - y.min() + 1e-12) / resolution
+    return MapFrame(light.end0.copy(), u, e, w, light.length, (x.min() - pad_x, x.max() + pad_x),
+                    (y.min() - pad_y, y.max() + pad_y), resolution)
+
+
+def render_depth_map(caster: RayCaster, frame: MapFrame, s: float) -> np.ndarray:
+    """An ordinary shadow map from E(s): planar depth of the first hit per
+    cell, ``[R, R]`` float32, ``inf`` where the ray hits nothing."""
+    d = frame.cell_directions()
+    t, tri, _, _ = caster.first_hit(frame.light_position(s), d)
+    depth = np.where(tri >= 0, t * (d @ frame.w), np.inf)
+    return depth.reshape(frame.resolution, frame.resolution).astype(np.float32)
+
+
+def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
+                      bias: float) -> np.ndarray:
+    """Depth bias ``bias * texel(depth) * (1 + min(tan(theta), 20))``, theta
+    the angle between the surface normal and the direction to E(s): a
+    surface lit at a grazing angle changes depth fast across one cell."""
+    to_light = frame.light_position(s) - p
+    cos_t = np.abs(np.einsum("ij,ij->i", to_light, normal)) / np.linalg.norm(to_light, axis=1)
+    tan_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t)) / np.maximum(cos_t, 1e-12)
+    return bias * frame.texel_size(depth) * (1.0 + np.minimum(tan_t, 20.0))
+
+
+def lookup(depth_map: np.ndarray, col: np.ndarray, row: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Nearest-cell depth (``inf`` outside the map)."""
+    r = depth_map.shape[0]
+    c = np.clip(np.floor(np.where(valid, col, 0)).astype(np.int64), 0, r - 1)
+    rr = np.clip(np.floor(np.where(valid, row, 0)).astype(np.int64), 0, r - 1)
+    return np.where(valid, depth_map[rr, c].astype(np.float64), np.inf)
