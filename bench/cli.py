@@ -100,6 +100,47 @@ def cmd_render_scenes(args) -> int:
     return 0
 
 
+def cmd_reference(args) -> int:
+    from methods.scene_file import load_scene
+    from reference.cache import get_truth
+
+    from .atomic import write_json, write_npz
+    from .output import auto_exposure, tonemap
+    from .atomic import write_png
+    from .progress import Progress
+
+    scene = load_scene(args.scene)
+    progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
+    truth, key, path, cached = get_truth(scene, args.spp, args.seed, force=args.force,
+                                         progress=lambda f: progress.update(f))
+    progress.close()
+    origin = "cache" if cached else f"rendered in {truth.seconds:.1f} s"
+    print(f"{scene.name}: truth {args.spp} spp, seed {args.seed} ({origin}); noise floor "
+          f"(mean relative standard error of radiance) {truth.noise_floor():.3%}; stored {path} (key {key})")
+    if args.out:
+        from methods.run import prepare
+
+        out = Path(args.out)
+        prepared = prepare(scene)
+        gb = prepared.gbuffer
+        arrays = dict(truth.mean)
+        arrays.update({f"{k}_var": v for k, v in truth.var.items()})
+        arrays["position"] = gb.image(gb.position.astype("float32"))
+        arrays["normal"] = gb.image(gb.normal.astype("float32"))
+        arrays["valid"] = truth.valid
+        write_npz(out / "result.npz", arrays)
+        exposure = auto_exposure(truth.mean["radiance"], truth.valid)
+        write_png(out / "radiance.png", tonemap(truth.mean["radiance"], exposure))
+        from .provenance import provenance
+
+        write_json(out / "result.json", {"method": "truth", "scene": scene.name, "scene_hash": scene.content_hash(),
+                                         "key": key, "settings": truth.settings, "seconds": truth.seconds,
+                                         "noise_floor": truth.noise_floor(), "exposure": exposure,
+                                         "cache_file": str(path), "provenance": provenance()})
+        print(f"  wrote {out / 'result.npz'}")
+    return 0
+
+
 def cmd_methods(args) -> int:
     from methods.registry import available
 
@@ -150,6 +191,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/render", help="output folder (default: out/render)")
     p.add_argument("--force", action="store_true", help="re-render scenes that already have a result")
     p.set_defaults(func=cmd_render_scenes)
+
+    p = sub.add_parser("reference", help="render (or take from the cache) the Mitsuba ground truth of a scene",
+                       description="Path-traced ground truth at pixel centres (Mitsuba 3, direct light, "
+                                   "line emitter, Phong BSDF), with the variance of each pixel's mean, cached "
+                                   "under cache/reference/ (PENUMBRA_CACHE overrides).")
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("--spp", type=int, required=True, help="samples per pixel (a multiple of 32)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--force", action="store_true", help="re-render even when cached")
+    p.add_argument("--out", help="also write DIR/result.npz (+ *_var arrays) and DIR/result.json")
+    p.set_defaults(func=cmd_reference)
 
     p = sub.add_parser("methods", help="list the registered methods, their stages and parameters")
     p.set_defaults(func=cmd_methods)
