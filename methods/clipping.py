@@ -137,18 +137,6 @@ def _line_plane_frame(light: Light, x: np.ndarray):
     return h, v, np.cross(u[None, :], v)
 
 
-def sphere_cull(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
-                pair_point: np.ndarray, pair_tri: np.ndarray) -> np.ndarray:
-    """The bounding-sphere test of ``candidate_pairs`` on given pairs: which
-    may occlude (conservative)."""
-    h, v, m = _line_plane_frame(light, x)
-    rel = centre[pair_tri] - x[pair_point]
-    r = radius[pair_tri]
-    beta = np.einsum("ij,ij->i", rel, v[pair_point])
-    return ((np.abs(np.einsum("ij,ij->i", rel, m[pair_point])) <= r) & (beta + r > 0.0)
-            & (beta - r < h[pair_point]))
-
-
 def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
                     own_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(point, triangle) pairs that may occlude: the triangle's bounding

@@ -14,11 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..clipping import bounding_spheres, concatenate, occluded_intervals
-from ..clipping import sphere_cull as bounding_sphere_test
+from ..clipping import bounding_spheres, candidate_pairs, occluded_intervals
 from ..interface import Context, Method, Param
 from ..registry import register
-from ..segments import complement_of_union
+from ..segments import Segments, complement_of_union
 from ..shading import Shading, shade_segments
 
 # Angular slack on each side of a triangle's span: sector lookups of points
@@ -76,9 +75,9 @@ class LightBuffer(Method):
     params = (
         Param("sectors", 36, "build", "angular sectors around the light's axis (Table 2 used 36)", int,
               minimum=1, maximum=1 << 16),
-        Param("sphere_cull", True, "render", "also reject candidates whose bounding sphere misses the plane "
-              "through the point and the light (a bounding-volume test in the spirit of Tanaka & Takahashi; "
-              "no effect on the result)", bool),
+        Param("sphere_cull", True, "render", "also reject a sector's candidates whose bounding sphere misses "
+              "the plane through the point and the light (a bounding-volume test in the spirit of Tanaka & "
+              "Takahashi's; no effect on the result)", bool),
         Param("chunk_pairs", 1 << 20, "render", "point x candidate pairs clipped per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),
     )
@@ -100,34 +99,42 @@ class LightBuffer(Method):
         with ctx.stage(self.render_stage) as stage:
             sector = np.minimum((angles(scene.light, gb.position) / (2 * np.pi / sectors)).astype(np.int64),
                                 sectors - 1)
-            per_point = np.diff(self.offsets)[sector]
-            ends = np.cumsum(per_point)
-            parts, occluding, pairs, sector_pairs = [], 0, 0, 0
-            start = 0
-            while start < gb.count:
-                # points start..stop whose candidate pairs fit in one block
-                stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
-                                                          side="right")))
-                stop = min(stop, gb.count)
-                counts = per_point[start:stop]
-                local = np.repeat(np.arange(stop - start), counts)
-                within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-                tri = self.candidates[np.repeat(self.offsets[sector[start:stop]], counts) + within]
-                keep = tri != gb.triangle[start:stop][local]
-                local, tri = local[keep], tri[keep]
-                sector_pairs += len(local)
-                if sphere_cull:
-                    keep = bounding_sphere_test(scene.light, gb.position[start:stop], self.centre, self.radius,
-                                                local, tri)
-                    local, tri = local[keep], tri[keep]
-                lo, hi = occluded_intervals(scene.light, gb.position[start:stop][local], scene.triangles[tri])
-                hit = (hi > lo) & (hi > 0.0) & (lo < 1.0)
-                parts.append((start, complement_of_union(stop - start, local[hit], lo[hit], hi[hit])))
-                occluding += int(hit.sum())
-                pairs += len(local)
-                start = stop
-            visible = concatenate(parts, gb.count)
+            order = np.argsort(sector, kind="stable")
+            bounds = np.searchsorted(sector[order], np.arange(sectors + 1))
+            slot = np.full(scene.triangle_count, -1, dtype=np.int64)
+            points, t0s, t1s = [], [], []
+            occluding = clipped = listed = 0
+            for k in range(sectors):  # over sectors (not pixels): each block is vectorized
+                members = order[bounds[k]:bounds[k + 1]]
+                cand = self.candidates[self.offsets[k]:self.offsets[k + 1]]
+                if members.size == 0:
+                    continue
+                slot[cand] = np.arange(len(cand))
+                block = max(1, chunk_pairs // max(1, len(cand)))
+                for lo in range(0, len(members), block):
+                    idx = members[lo:lo + block]
+                    own = slot[gb.triangle[idx]]  # -1 where the point's triangle is not a candidate
+                    listed += len(idx) * len(cand)
+                    if sphere_cull:
+                        pp, pt = candidate_pairs(scene.light, gb.position[idx], self.centre[cand], self.radius[cand], own)
+                    else:
+                        pp = np.repeat(np.arange(len(idx)), len(cand))
+                        pt = np.tile(np.arange(len(cand)), len(idx))
+                        keep = pt != own[pp]
+                        pp, pt = pp[keep], pt[keep]
+                    lo_t, hi_t = occluded_intervals(scene.light, gb.position[idx][pp], scene.triangles[cand[pt]])
+                    hit = (hi_t > lo_t) & (hi_t > 0.0) & (lo_t < 1.0)
+                    seg = complement_of_union(len(idx), pp[hit], lo_t[hit], hi_t[hit])
+                    points.append(idx[seg.point])
+                    t0s.append(seg.t0)
+                    t1s.append(seg.t1)
+                    occluding += int(hit.sum())
+                    clipped += len(pp)
+                slot[cand] = -1
+            visible = Segments.from_arrays(gb.count, np.concatenate(points) if points else np.zeros(0, np.int64),
+                                           np.concatenate(t0s) if t0s else np.zeros(0),
+                                           np.concatenate(t1s) if t1s else np.zeros(0))
             shading = shade_segments(scene, gb, visible)
             stage.bytes = visible.nbytes
-            stage.detail = {"sector_pairs": sector_pairs, "clipped_pairs": pairs, "occluding_pairs": occluding}
+            stage.detail = {"sector_pairs": listed, "clipped_pairs": clipped, "occluding_pairs": occluding}
         return shading
