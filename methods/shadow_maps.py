@@ -139,3 +139,17 @@ def lookup(depth_map: np.ndarray, col: np.ndarray, row: np.ndarray, valid: np.nd
     c = np.clip(np.floor(np.where(valid, col, 0)).astype(np.int64), 0, r - 1)
     rr = np.clip(np.floor(np.where(valid, row, 0)).astype(np.int64), 0, r - 1)
     return np.where(valid, depth_map[rr, c].astype(np.float64), np.inf)
+
+
+def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np.ndarray, s, bias: float,
+               offset: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """The ordinary shadow-map test of points p against the map of E(s),
+    looked up ``offset`` = (columns, rows) cells away: ``(lit, in_range)``.
+    Taps outside the map count as lit."""
+    col, row, depth = frame.project(p, s)
+    inside = frame.in_range(col, row, depth)
+    tap_c, tap_r = col + offset[0], row + offset[1]
+    tap_inside = inside & (tap_c >= 0) & (tap_c < frame.resolution) & (tap_r >= 0) & (tap_r < frame.resolution)
+    stored = lookup(depth_map, tap_c, tap_r, tap_inside)
+    lit = depth <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
+    return lit, inside

@@ -10,7 +10,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import fit_frame, lookup, render_depth_map, slope_scaled_bias
+from ..shadow_maps import depth_test, fit_frame, render_depth_map
 from .point_sampling import shadow_ray_visibility
 
 
@@ -45,10 +45,7 @@ class PointShadowMaps(Method):
             lit = np.zeros((gb.count, len(self.t)), dtype=bool)
             outside = np.zeros((gb.count, len(self.t)), dtype=bool)
             for k, s in enumerate(self.t):  # one depth test per map, vectorized over points
-                col, row, depth = self.frame.project(gb.position, s)
-                inside = self.frame.in_range(col, row, depth)
-                stored = lookup(self.maps[k], col, row, inside)
-                lit[:, k] = depth <= stored + slope_scaled_bias(self.frame, gb.position, gb.normal, s, depth, bias)
+                lit[:, k], inside = depth_test(self.frame, self.maps[k], gb.position, gb.normal, s, bias)
                 outside[:, k] = ~inside
             fallback = np.nonzero(outside.any(axis=1))[0]
             if fallback.size:
