@@ -111,6 +111,7 @@ class Method(ABC):
         self.build_params = build_params
         self.info: dict[str, Any] = {}  # counts worth reporting (fallbacks, holes, ...)
         self.warnings: list[str] = []  # caveats of a result that was still rendered
+        self.extra_images: dict[str, np.ndarray] = {}  # per-point arrays saved beside the outputs
 
     @classmethod
     def not_applicable(cls, scene: Scene, params: dict) -> str | None:

@@ -60,6 +60,40 @@ class RayCaster:
             uv[lo:hi] = np.asarray(pi.prim_uv, dtype=np.float64).T
         return t, prim, uv[:, 0], uv[:, 1]
 
+    def all_hits(self, origin: np.ndarray, directions: np.ndarray, max_layers: int = 256,
+                 restart: float = 1e-5) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Every intersection along each ray from one ``origin``: flat
+        ``(ray, t, triangle)`` sorted by ray then t, and the number of layers
+        cast. Mitsuba rays have no mint, so each layer restarts just past the
+        previous hit, at ``t (1 + restart) + restart * scale``; a triangle hit
+        again at once (rounding) is not recorded twice."""
+        n = len(directions)
+        scale = 1.0 + float(np.abs(origin - self.origin_shift).max())
+        active = np.arange(n)
+        t_done = np.zeros(n)
+        last = np.full(n, -1, dtype=np.int64)
+        rays, ts, tris = [], [], []
+        layers = 0
+        while active.size and layers < max_layers:
+            start = origin[None, :] + directions[active] * t_done[active, None]
+            t, tri, _, _ = self.first_hit(start, directions[active])
+            hit = tri >= 0
+            active, t, tri = active[hit], t[hit], tri[hit]
+            t_abs = t_done[active] + t
+            fresh = tri != last[active]
+            rays.append(active[fresh])
+            ts.append(t_abs[fresh])
+            tris.append(tri[fresh])
+            last[active] = tri
+            t_done[active] = t_abs * (1.0 + restart) + restart * scale
+            layers += 1
+        if rays:
+            ray, t, tri = np.concatenate(rays), np.concatenate(ts), np.concatenate(tris)
+        else:
+            ray, t, tri = np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64)
+        order = np.lexsort((t, ray))
+        return ray[order], t[order], tri[order], layers
+
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tmax: np.ndarray) -> np.ndarray:
         """Whether anything is hit along each ray before ``tmax``."""
         n = len(directions)

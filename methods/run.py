@@ -81,6 +81,9 @@ def run_method(name: str, prepared: Prepared, params: dict | None = None) -> Met
     method = cls(**build_params)
     method.build(ctx)
     shading = method.render(ctx, **render_params)
+    images = images_from(prepared.gbuffer, shading)
+    for key, values in method.extra_images.items():
+        images[key] = prepared.gbuffer.image(values)
     return MethodResult(name, all_params, scene.name, scene.content_hash(), recorder.records,
-                        images_from(prepared.gbuffer, shading), warnings=list(method.warnings),
+                        images, warnings=list(method.warnings),
                         info=dict(method.info), work=shading.work)

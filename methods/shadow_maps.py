@@ -153,3 +153,40 @@ def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np
     stored = lookup(depth_map, tap_c, tap_r, tap_inside)
     lit = depth <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
     return lit, inside
+
+
+@dataclass(frozen=True)
+class MultiLevelMap:
+    """Every intersection of every cell's ray, depth-ordered (report §4.2,
+    Fig. 11), as flat arrays: the records of cell k are
+    ``offsets[k]:offsets[k+1]`` (cells row-major)."""
+
+    offsets: np.ndarray  # int64 [R*R + 1]
+    depth: np.ndarray  # float32 [records], planar depth
+    triangle: np.ndarray  # int32 [records]
+    layers: int
+
+    @property
+    def records(self) -> int:
+        return int(self.depth.shape[0])
+
+    @property
+    def nbytes(self) -> int:
+        return self.offsets.nbytes + self.depth.nbytes + self.triangle.nbytes
+
+    def report_model_bytes(self) -> dict:
+        """The report's layouts beside ours: its 40-byte element (a double
+        depth, three double coordinates, a pointer) and the 4-byte element
+        of its §5 (depth only, as an integer)."""
+        return {"records": self.records, "bytes_ours": self.nbytes, "bytes_per_record_ours": 8,
+                "bytes_report_40": 40 * self.records, "bytes_report_section5_4": 4 * self.records}
+
+
+def render_multilevel_map(caster: RayCaster, frame: MapFrame, s: float, max_layers: int = 256) -> MultiLevelMap:
+    d = frame.cell_directions()
+    ray, t, tri, layers = caster.all_hits(frame.light_position(s), d, max_layers)
+    depth = (t * (d[ray] @ frame.w)).astype(np.float32)
+    counts = np.bincount(ray, minlength=len(d))
+    offsets = np.zeros(len(d) + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    return MultiLevelMap(offsets, depth, tri.astype(np.int32), layers)
