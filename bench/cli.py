@@ -141,6 +141,47 @@ def cmd_reference(args) -> int:
     return 0
 
 
+def cmd_run(args) -> int:
+    from .matrix import load_matrix
+    from .runner import run_matrix
+
+    matrix = load_matrix(args.matrix)
+    out = Path(args.out or f"out/{matrix.name}")
+    start = time.perf_counter()
+    summary = run_matrix(matrix, out, force=args.force)
+    print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done) in "
+          f"{time.perf_counter() - start:.1f} s -> {summary['table']}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from reports.build import build_report
+
+    index = build_report(args.results, args.out)
+    print(f"report: {index}")
+    return 0
+
+
+def cmd_baseline(args) -> int:
+    from .regression import make_baseline
+
+    base = make_baseline(Path(args.results), Path(args.out), args.rel_tol)
+    print(f"baseline of {len(base['cells'])} cells -> {args.out}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .regression import check
+
+    failures, warnings = check(Path(args.results), Path(args.baseline))
+    for w in warnings:
+        print(f"warning (time, not failed): {w}")
+    for f in failures:
+        print(f"FAIL: {f}")
+    print(f"check: {len(failures)} failure(s), {len(warnings)} time warning(s)")
+    return 1 if failures else 0
+
+
 def cmd_methods(args) -> int:
     from methods.registry import available
 
@@ -203,6 +244,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="also write DIR/result.npz (+ *_var arrays) and DIR/result.json")
     p.set_defaults(func=cmd_reference)
 
+    p = sub.add_parser("run", help="run a benchmark matrix (resumable) into a result store",
+                       description="Run every cell of MATRIX (a file, or a name in bench/matrices/): truth from the "
+                                   "cache or rendered, cold and warm timings, metrics; one record per cell under "
+                                   "DIR/records/, arrays under DIR/arrays/, the table DIR/results.csv. Cells already "
+                                   "recorded are skipped unless --force.")
+    p.add_argument("matrix", help="matrix TOML file or name (smoke, paper)")
+    p.add_argument("--out", help="result folder (default: out/<matrix name>)")
+    p.add_argument("--force", action="store_true", help="redo cells that already have a record")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("report", help="tables and figures from a result folder (never re-runs a method)")
+    p.add_argument("results", help="result folder written by `penumbra run`")
+    p.add_argument("--out", help="report folder (default: RESULTS/report)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("baseline", help="store a run's errors (not times) as an accuracy baseline")
+    p.add_argument("results", help="result folder")
+    p.add_argument("--out", required=True, help="baseline JSON, e.g. bench/baselines/smoke.json")
+    p.add_argument("--rel-tol", type=float, default=0.05, help="allowed relative rise of each error (default 0.05)")
+    p.set_defaults(func=cmd_baseline)
+
+    p = sub.add_parser("check", help="fail when errors rose against a baseline (times only warn)")
+    p.add_argument("results", help="result folder")
+    p.add_argument("--baseline", required=True, help="baseline JSON")
+    p.set_defaults(func=cmd_check)
+
     p = sub.add_parser("methods", help="list the registered methods, their stages and parameters")
     p.set_defaults(func=cmd_methods)
 
@@ -217,10 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     from methods.mitsuba_backend import BackendError
     from methods.scene import SceneError
 
+    from .matrix import MatrixError
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (CliError, SceneError, ParameterError) as exc:
+    except (CliError, SceneError, ParameterError, MatrixError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
     except BackendError as exc:

@@ -109,6 +109,7 @@ class Method(ABC):
 
     def __init__(self, **build_params):
         self.build_params = build_params
+        self.render_params_used: dict[str, Any] = {}
         self.info: dict[str, Any] = {}  # counts worth reporting (fallbacks, holes, ...)
         self.warnings: list[str] = []  # caveats of a result that was still rendered
         self.extra_images: dict[str, np.ndarray] = {}  # per-point arrays saved beside the outputs

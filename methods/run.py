@@ -66,24 +66,48 @@ def images_from(gb: GBuffer, shading: Shading) -> dict[str, np.ndarray]:
     }
 
 
+def build_method(name: str, prepared: Prepared, params: dict | None = None):
+    """Validate parameters and build. Returns ``(method, render_params,
+    build_records, reason)``; ``method`` is None when the method does not
+    apply (then ``reason`` says why)."""
+    cls = get_method(name)
+    build_params, render_params = cls.resolve_params(params)
+    reason = cls.not_applicable(prepared.scene, {**build_params, **render_params})
+    if reason:
+        return None, render_params, [], reason
+    recorder = StageRecorder()
+    ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
+    method = cls(**build_params)
+    method.build(ctx)
+    return method, render_params, recorder.records, None
+
+
+def render_method(method, prepared: Prepared, render_params: dict) -> tuple[Shading, list[StageRecord]]:
+    recorder = StageRecorder()
+    ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
+    method.render_params_used = dict(render_params)
+    shading = method.render(ctx, **render_params)
+    return shading, recorder.records
+
+
 def run_method(name: str, prepared: Prepared, params: dict | None = None) -> MethodResult:
     """Build and render ``name`` on a prepared scene; unknown names and
     parameters raise ``ParameterError``."""
-    cls = get_method(name)
-    build_params, render_params = cls.resolve_params(params)
-    all_params = {**build_params, **render_params}
+    method, render_params, build_records, reason = build_method(name, prepared, params)
     scene = prepared.scene
-    reason = cls.not_applicable(scene, all_params)
-    if reason:
-        return MethodResult(name, all_params, scene.name, scene.content_hash(), [], None, reason=reason)
-    recorder = StageRecorder()
-    ctx = Context(scene, prepared.gbuffer, prepared.caster, recorder)
-    method = cls(**build_params)
-    method.build(ctx)
-    shading = method.render(ctx, **render_params)
+    if method is None:
+        cls = get_method(name)
+        b, r = cls.resolve_params(params)
+        return MethodResult(name, {**b, **r}, scene.name, scene.content_hash(), [], None, reason=reason)
+    shading, render_records = render_method(method, prepared, render_params)
+    return result_from(name, method, prepared, shading, build_records + render_records)
+
+
+def result_from(name: str, method, prepared: Prepared, shading: Shading, records: list[StageRecord]) -> MethodResult:
     images = images_from(prepared.gbuffer, shading)
     for key, values in method.extra_images.items():
         images[key] = prepared.gbuffer.image(values)
-    return MethodResult(name, all_params, scene.name, scene.content_hash(), recorder.records,
-                        images, warnings=list(method.warnings),
+    scene = prepared.scene
+    return MethodResult(name, {**method.build_params, **method.render_params_used}, scene.name,
+                        scene.content_hash(), records, images, warnings=list(method.warnings),
                         info=dict(method.info), work=shading.work)

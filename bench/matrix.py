@@ -1,0 +1,170 @@
+"""Benchmark matrix files (TOML): scenes x image sizes x methods x parameter
+sweeps, with the truth's settings and the number of timing repeats.
+
+    name = "smoke"
+    [truth]
+    spp = 256                 # 0: no Mitsuba truth (errors against exact only)
+    seed = 0
+    [timing]
+    repeats = 3               # warm repeats (median, min, max); one cold run apart
+
+    [[group]]
+    name = "all methods"
+    scenes = ["fig15"]        # a name in scenes/, or a path relative to the repository
+    image_sizes = [64]        # square sizes; omitted: the scene file's own
+    truth_spp = 0             # optional: this group's truth spp (0: none, errors against exact only)
+    [group.methods.point_sampling]
+    points = [1, 4, 16]       # a list sweeps, a value fixes
+
+A method's parameters are split into build and render ones: cells that
+differ only in render parameters share one build."""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+MATRICES = REPO / "bench" / "matrices"
+
+
+class MatrixError(ValueError):
+    def __init__(self, source: str, key: str, message: str):
+        super().__init__(f"{source}: {key}: {message}")
+
+
+@dataclass(frozen=True)
+class Cell:
+    group: str
+    scene_path: str
+    image_size: int | None
+    method: str
+    build_params: tuple  # sorted (key, value) pairs
+    render_params: tuple
+    truth_spp: int | None = None  # the group's override of the matrix's truth spp (0: none)
+
+    def spp_or(self, default: int) -> int:
+        return default if self.truth_spp is None else self.truth_spp
+
+    @property
+    def params(self) -> dict:
+        return dict(self.build_params + self.render_params)
+
+    def label(self) -> str:
+        ps = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
+        size = f"@{self.image_size}" if self.image_size else ""
+        return f"{Path(self.scene_path).stem}{size} {self.method}{'(' + ps + ')' if ps else ''}"
+
+
+@dataclass
+class Matrix:
+    name: str
+    source: str
+    spp: int
+    seed: int
+    repeats: int
+    cells: list[Cell] = field(default_factory=list)
+    description: str = ""
+
+
+def resolve_scene(name: str, source: str, key: str) -> str:
+    candidates = [REPO / "scenes" / f"{name}.toml", REPO / name, Path(name)]
+    for c in candidates:
+        if c.is_file():
+            return str(c.resolve().relative_to(REPO)) if c.resolve().is_relative_to(REPO) else str(c.resolve())
+    raise MatrixError(source, key, f"no scene {name!r} (looked for scenes/{name}.toml and the path itself)")
+
+
+def load_matrix(path: str | Path) -> Matrix:
+    from methods.interface import ParameterError
+    from methods.registry import get_method
+
+    path = Path(path)
+    if not path.is_file() and (MATRICES / f"{path}.toml").is_file():
+        path = MATRICES / f"{path}.toml"
+    src = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise MatrixError(src, "file", f"cannot read ({exc.strerror or exc})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise MatrixError(src, "file", f"not valid TOML ({exc})") from exc
+    allowed = {"name", "description", "truth", "timing", "group"}
+    for k in data:
+        if k not in allowed:
+            raise MatrixError(src, k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    truth = data.get("truth", {})
+    timing = data.get("timing", {})
+    for k in truth:
+        if k not in ("spp", "seed"):
+            raise MatrixError(src, f"truth.{k}", "unknown key (allowed: seed, spp)")
+    for k in timing:
+        if k != "repeats":
+            raise MatrixError(src, f"timing.{k}", "unknown key (allowed: repeats)")
+    spp = truth.get("spp", 256)
+    if not isinstance(spp, int) or isinstance(spp, bool) or spp < 0 or (spp and spp % 32):
+        raise MatrixError(src, "truth.spp", f"must be 0 or a positive multiple of 32, got {spp!r}")
+    seed = truth.get("seed", 0)
+    if not isinstance(seed, int) or seed < 0:
+        raise MatrixError(src, "truth.seed", f"must be a non-negative integer, got {seed!r}")
+    repeats = timing.get("repeats", 3)
+    if not isinstance(repeats, int) or isinstance(repeats, bool) or repeats < 1:
+        raise MatrixError(src, "timing.repeats", f"must be a positive integer, got {repeats!r}")
+    groups = data.get("group")
+    if not isinstance(groups, list) or not groups:
+        raise MatrixError(src, "group", "expected at least one [[group]]")
+    m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")))
+    seen = set()
+    for gi, g in enumerate(groups):
+        gk = f"group[{gi}]"
+        for k in g:
+            if k not in ("name", "scenes", "image_sizes", "methods", "truth_spp"):
+                raise MatrixError(src, f"{gk}.{k}", "unknown key (allowed: image_sizes, methods, name, scenes, "
+                                                    "truth_spp)")
+        g_spp = g.get("truth_spp")
+        if g_spp is not None and (not isinstance(g_spp, int) or g_spp < 0 or (g_spp and g_spp % 32)):
+            raise MatrixError(src, f"{gk}.truth_spp", f"must be 0 or a positive multiple of 32, got {g_spp!r}")
+        scenes = g.get("scenes")
+        if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
+            raise MatrixError(src, f"{gk}.scenes", "expected a non-empty list of scene names or paths")
+        sizes = g.get("image_sizes", [None])
+        if not isinstance(sizes, list) or not all(s is None or (isinstance(s, int) and 1 <= s <= 8192)
+                                                  for s in sizes):
+            raise MatrixError(src, f"{gk}.image_sizes", f"expected a list of sizes in 1..8192, got {sizes!r}")
+        methods = g.get("methods")
+        if not isinstance(methods, dict) or not methods:
+            raise MatrixError(src, f"{gk}.methods", "expected [group.methods.NAME] tables")
+        for mname, sweep in methods.items():
+            mk = f"{gk}.methods.{mname}"
+            try:
+                cls = get_method(mname)
+            except ParameterError as exc:
+                raise MatrixError(src, mk, str(exc)) from None
+            if not isinstance(sweep, dict):
+                raise MatrixError(src, mk, "expected a table of parameter = value or [values]")
+            keys = sorted(sweep)
+            lists = [sweep[k] if isinstance(sweep[k], list) else [sweep[k]] for k in keys]
+            for k, values in zip(keys, lists):
+                if not values:
+                    raise MatrixError(src, f"{mk}.{k}", "an empty sweep")
+            for combo in itertools.product(*lists):
+                given = dict(zip(keys, combo))
+                try:
+                    b, r = cls.resolve_params(given)
+                except ParameterError as exc:
+                    raise MatrixError(src, mk, str(exc)) from None
+                for s in scenes:
+                    scene_path = resolve_scene(s, src, f"{gk}.scenes")
+                    for size in sizes:
+                        cell = Cell(str(g.get("name", gk)), scene_path, size, mname, tuple(sorted(b.items())),
+                                    tuple(sorted(r.items())), g_spp)
+                        ident = (cell.scene_path, cell.image_size, cell.method, cell.build_params, cell.render_params)
+                        if ident not in seen:  # a cell listed by two groups runs once
+                            seen.add(ident)
+                            m.cells.append(cell)
+    # cells sharing a scene, size, method and build are adjacent: one build serves them
+    m.cells.sort(key=lambda c: (c.scene_path, c.image_size or 0, c.spp_or(m.spp), c.method, repr(c.build_params),
+                                repr(c.render_params)))
+    return m

@@ -1,0 +1,374 @@
+"""``penumbra report``: tables and figures from a result store alone.
+
+Reads ``records/`` (or ``results.csv``), ``arrays/`` and ``metrics.json`` of
+a results folder; never imports or runs a method."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bench.atomic import write_bytes
+from bench.store import load_table
+
+ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
+ERROR_VIS = "rmse_visibility_exact"
+
+
+def _short_labels(df: pd.DataFrame) -> pd.Series:
+    """Parameters that vary within each (scene, size, method), as a label."""
+    labels = pd.Series("", index=df.index, dtype=object)
+    for _, g in df.groupby(["scene", "size", "method"]):
+        keys = sorted({k for p in g["params"] for k in p})
+        varying = [k for k in keys if len({json.dumps(p.get(k)) for p in g["params"]}) > 1]
+        for i, p in g["params"].items():
+            labels[i] = ", ".join(f"{k}={p.get(k)}" for k in varying) or "default"
+    return labels
+
+
+def _error_column(df: pd.DataFrame) -> str:
+    return ERROR if ERROR in df and df[ERROR].notna().any() else "rmse_radiance_exact"
+
+
+def _fmt(x, digits=3):
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return ""
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    return f"{x:.{digits}g}" if abs(x) < 1e4 else f"{x:.3e}"
+
+
+def _md_table(header: list[str], rows: list[list]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out) + "\n"
+
+
+def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
+    """Table 1 style, per scene and method: only the stages the method has."""
+    md, csv_rows = [], []
+    for (scene, size), gs in df.groupby(["scene", "size"], sort=True):
+        md.append(f"\n### {scene} ({size})\n")
+        for method, g in gs.groupby("method", sort=True):
+            applicable = g[g["reason"].isna()] if "reason" in g else g
+            if applicable.empty:
+                md.append(f"\n**{method}**: not applicable: {g['reason'].iloc[0]}\n")
+                continue
+            stages = [s["name"] for s in applicable["stages"].iloc[0]]
+            header = ["setting"] + [f"{s} (s)" for s in stages] + ["total (s)", "bytes", f"{err}",
+                                                                     "truth noise rmse", ERROR_VIS]
+            rows = []
+            for i, r in applicable.sort_values("label").iterrows():
+                times = {s["name"]: s["warm_median"] for s in r["stages"]}
+                noise = r.get(f"truth_noise_mse_radiance")
+                rows.append([r["short"]] + [_fmt(times.get(s)) for s in stages] +
+                            [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])), _fmt(r.get(err)),
+                             _fmt(np.sqrt(noise)) if noise == noise and noise is not None else "",
+                             _fmt(r.get(ERROR_VIS))])
+                csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
+                                 **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
+                                 "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS)})
+            md.append(f"\n**{method}**\n\n" + _md_table(header, rows))
+            warn = [w for ws in applicable["warnings"] for w in ws]
+            if warn:
+                md.append(f"\nwarning: {warn[0]}\n")
+    return "".join(md), pd.DataFrame(csv_rows)
+
+
+def size_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
+    """Table 2 style: rendering time against image size, per scene and setting
+    that was run at several sizes."""
+    md, rows_csv = [], []
+    for scene, g in df.groupby("scene"):
+        swept = g.groupby(["method", "params_json"])["size"].nunique()
+        swept = swept[swept > 1]
+        if swept.empty:
+            continue
+        cols = [f"{m} ({_short_params(p)})" for m, p in swept.index]
+        sizes = sorted(g["pixels_total"].unique())
+        rows = []
+        for px in sizes:
+            row = [g[g["pixels_total"] == px]["size"].iloc[0]]
+            for (m, p) in swept.index:
+                sel = g[(g["method"] == m) & (g["params_json"] == p) & (g["pixels_total"] == px)]
+                t = sel["render_seconds"].iloc[0] if len(sel) else None
+                row.append(_fmt(t))
+                rows_csv.append({"scene": scene, "size": row[0], "method": m, "params": p, "render (s)": t})
+            rows.append(row)
+        md.append(f"\n### {scene}: rendering time (s, warm median) against image size\n\n" +
+                  _md_table(["image"] + cols, rows))
+    return "".join(md), pd.DataFrame(rows_csv)
+
+
+def _short_params(p: str) -> str:
+    d = json.loads(p)
+    keep = {k: v for k, v in d.items() if k in ("resolution", "sectors", "points", "views", "filter")}
+    return ", ".join(f"{k}={v}" for k, v in keep.items())
+
+
+def pareto(times: np.ndarray, errors: np.ndarray) -> np.ndarray:
+    """Indices of the points no other point beats in both time and error."""
+    order = np.lexsort((errors, times))
+    best = np.inf
+    front = []
+    for i in order:
+        if errors[i] < best:
+            front.append(i)
+            best = errors[i]
+    return np.array(front, dtype=int)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def error_time_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
+    plt = _plt()
+    files = []
+    for (scene, size), g in df.groupby(["scene", "size"]):
+        g = g[g["reason"].isna() & g[err].notna()]
+        if g.empty:
+            continue
+        for xcol, what in (("total_seconds", "build + render (a new frame)"), ("render_seconds",
+                                                                                "render only (maps built once)")):
+            fig, ax = plt.subplots(figsize=(6.4, 4.2))
+            for method, gm in g.groupby("method"):
+                gm = gm.sort_values(xcol)
+                ax.plot(gm[xcol].clip(lower=1e-5), gm[err], "o-", label=method, ms=4)
+            x = g[xcol].clip(lower=1e-5).to_numpy()
+            y = g[err].to_numpy()
+            front = pareto(x, y)
+            ax.plot(x[front], y[front], "k--", lw=1, label="Pareto front")
+            noise = g["truth_noise_mse_radiance"].dropna() if "truth_noise_mse_radiance" in g else []
+            if len(noise):
+                ax.axhline(np.sqrt(noise.iloc[0]), color="grey", lw=0.8, ls=":", label="truth noise")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(f"seconds, {what}")
+            ax.set_ylabel(err)
+            ax.set_title(f"{scene} {size}")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            name = f"error_vs_{'total' if xcol == 'total_seconds' else 'render'}_{scene}_{size}.png"
+            fig.savefig(out / name, dpi=110)
+            plt.close(fig)
+            files.append(name)
+    return files
+
+
+QUALITY = {"polygonal_shadow_map": "resolution", "light_buffer": "sectors", "point_sampling": "points",
+           "point_shadow_maps": "points", "pcf": "filter", "view_interpolation": "views"}
+
+
+def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
+    plt = _plt()
+    files = []
+    for (scene, size, method), g in df.groupby(["scene", "size", "method"]):
+        g = g[g["reason"].isna()]
+        vary = [k for k in sorted({k for p in g["params"] for k in p})
+                if len({json.dumps(p.get(k)) for p in g["params"]}) > 1
+                and all(isinstance(p.get(k), (int, float)) for p in g["params"])]
+        if not vary:
+            continue
+        key = QUALITY.get(method) if QUALITY.get(method) in vary else vary[0]
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        others = [k for k in vary if k != key]
+        for sub_key, gg in g.groupby(g["params"].map(lambda p: json.dumps({k: p.get(k) for k in others}))):
+            gg = gg.assign(q=gg["params"].map(lambda p: p[key])).sort_values("q")
+            ax.plot(gg["q"], gg[err], "o-", label=sub_key if others else err, ms=4)
+            if ERROR_VIS in gg:
+                ax.plot(gg["q"], gg[ERROR_VIS], "s:", ms=3, label=f"{ERROR_VIS} {sub_key if others else ''}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(key)
+        ax.set_ylabel("error")
+        ax.set_title(f"{scene} {size}: {method}")
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        name = f"convergence_{scene}_{size}_{method}.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path) -> list[str]:
+    """Truth, each method at its most accurate setting, and error maps."""
+    plt = _plt()
+    files = []
+    for (scene, size), g in df.groupby(["scene", "size"]):
+        g = g[g["reason"].isna() & g[err].notna()]
+        refs = sorted((results / "arrays").glob(f"reference-{scene}-{size}-*.npz"))
+        if g.empty or not refs:
+            continue
+        with np.load(refs[0]) as z:
+            ref = z["truth_radiance"] if "truth_radiance" in z else z["exact_radiance"]
+            valid = z["valid"]
+        best = g.loc[g.groupby("method")[err].idxmin()]
+        scale = 0.9 / max(float(np.percentile(ref[valid].max(axis=-1), 99)), 1e-12)
+        n = len(best) + 1
+        fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6))
+        axes = np.atleast_2d(axes)
+        axes[0, 0].imshow(np.clip(ref * scale, 0, 1) ** (1 / 2.2))
+        axes[0, 0].set_title("truth", fontsize=8)
+        axes[1, 0].axis("off")
+        err_max = 0.0
+        images = []
+        for _, r in best.iterrows():
+            with np.load(results / "arrays" / f"{r['key']}.npz") as z:
+                images.append((r, z["radiance"].copy()))
+                err_max = max(err_max, float(np.percentile(np.abs(z["radiance"] - ref).mean(-1)[valid], 99.5)))
+        for j, (r, img) in enumerate(images, 1):
+            axes[0, j].imshow(np.clip(img * scale, 0, 1) ** (1 / 2.2))
+            axes[0, j].set_title(f"{r['method']}\n{r['short']}", fontsize=7)
+            im = axes[1, j].imshow(np.abs(img - ref).mean(-1), cmap="magma", vmin=0, vmax=err_max or 1)
+            axes[1, j].set_title(f"|error|, rmse {r[err]:.2g}", fontsize=7)
+        for a in axes.ravel():
+            a.set_xticks([])
+            a.set_yticks([])
+        fig.colorbar(im, ax=axes[1, :].tolist(), shrink=0.7)
+        name = f"images_{scene}_{size}.png"
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
+    plt = _plt()
+    g = df[df["reason"].isna() & df[err].notna()]
+    if g.empty:
+        return None
+    best = g.groupby(["scene", "method"])[err].min().unstack()
+    fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(best.index) + 2), 4))
+    best.plot.bar(ax=ax, logy=True, width=0.8)
+    ax.set_ylabel(f"best {err} over each method's sweep")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "summary.png", dpi=110)
+    plt.close(fig)
+    return "summary.png"
+
+
+def claims(df: pd.DataFrame, err: str) -> str:
+    """What the report's claims look like in these numbers."""
+    lines = ["## The report's claims in our numbers\n"]
+    ok = df[df["reason"].isna()]
+    psm = ok[ok["method"] == "polygonal_shadow_map"].copy()
+    lb = ok[ok["method"] == "light_buffer"].copy()
+    if not psm.empty:
+        psm["res"] = psm["params"].map(lambda p: p.get("resolution"))
+    # 1. build time and memory grow with resolution
+    verdicts = []
+    for (scene, size), g in psm.groupby(["scene", "size"]):
+        g = g.sort_values("res")
+        if g["res"].nunique() < 3:
+            continue
+        t = g["build_seconds"].to_numpy()
+        b = g["bytes_total"].to_numpy()
+        verdicts.append((scene, size, bool(np.all(np.diff(t) > 0)), bool(np.all(np.diff(b) > 0)),
+                         g["res"].tolist(), t, b))
+    if verdicts:
+        grow = all(v[2] and v[3] for v in verdicts)
+        lines.append(f"- **Build time and memory of the shadow maps grow with their resolution**: "
+                     f"{'confirmed' if grow else 'not confirmed in every case'} — " + "; ".join(
+                         f"{s} {sz}: build {', '.join(_fmt(x) for x in t)} s, bytes "
+                         f"{', '.join(_fmt(int(x)) for x in b)} at resolutions {r}" for s, sz, _, _, r, t, b in
+                         verdicts) + "\n")
+    else:
+        lines.append("- Build time and memory against resolution: not measured (no resolution sweep).\n")
+    # 2. rendering linear in image size, independent of scene complexity
+    lin = []
+    for (scene, pj), g in psm.groupby(["scene", "params_json"]):
+        if g["pixels_total"].nunique() < 3:
+            continue
+        x, y = g["pixels_total"].to_numpy(float), g["render_seconds"].to_numpy(float)
+        coef = np.polyfit(x, y, 1)
+        r2 = 1 - np.sum((np.polyval(coef, x) - y) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300)
+        lin.append(f"{scene}: R² of a linear fit {r2:.3f} over {len(x)} sizes, {coef[0] * 1e6:.3g} µs per pixel")
+    lines.append("- **Rendering time is linear in image size**: " + ("; ".join(lin) if lin else "not measured") + "\n")
+    per_scene = psm.groupby(["scene", "size", "triangles"])["render_seconds"].median().reset_index()
+    if per_scene["scene"].nunique() > 1:
+        lines.append("- **... and independent of scene complexity** (polygonal s.m. rendering, median over "
+                     "settings): " + "; ".join(f"{r.scene} {r.size} ({r.triangles} triangles) {_fmt(r.render_seconds)} s"
+                                               for r in per_scene.itertuples()) + "\n")
+    # 3. PSM rendering ~68% of the light buffer's (36 sectors)
+    ratios = []
+    if not lb.empty and not psm.empty:
+        lb36 = lb[lb["params"].map(lambda p: p.get("sectors") == 36)]
+        for (scene, size), g in psm.groupby(["scene", "size"]):
+            other = lb36[(lb36["scene"] == scene) & (lb36["size"] == size)]
+            if other.empty:
+                continue
+            ratios.append((scene, size, g["render_seconds"].median() / other["render_seconds"].median()))
+    lines.append("- **Polygonal s.m. rendering takes about 68% of the light buffer's (36 sections)**: " +
+                 ("; ".join(f"{s} {sz}: {r:.0%}" for s, sz, r in ratios) +
+                  f" (median {np.median([r for *_, r in ratios]):.0%})" if ratios else "not measured") + "\n")
+    # 4. aliasing below 200x200 maps at 256x256
+    alias = []
+    for (scene, size), g in psm.groupby(["scene", "size"]):
+        g = g.sort_values("res")
+        if {100, 200}.issubset(set(g["res"])):
+            e = dict(zip(g["res"], g[ERROR_VIS]))
+            alias.append(f"{scene} {size}: visibility rmse {', '.join(f'{k}: {_fmt(v)}' for k, v in e.items())}")
+    lines.append("- **Below 200×200 maps aliasing is obvious**: " + ("; ".join(alias) +
+                 " (error against exact clipping; a judgement of 'obvious' needs the image grids)" if alias
+                 else "not measured") + "\n")
+    # 5. fails for curved surfaces and very long lights
+    curved = psm[psm["curved"]] if "curved" in psm else psm.iloc[0:0]
+    if not curved.empty:
+        w = curved["warnings"].map(len).sum()
+        aff = curved["info"].map(lambda i: i.get("affected_points", 0))
+        lines.append(f"- **The method fails for curved surfaces**: on {', '.join(sorted(curved['scene'].unique()))} "
+                     f"the result carries {w} warning(s), {int(aff.max())} pixels marked affected; its error "
+                     f"{_fmt(curved[ERROR_VIS].min())} (visibility rmse, best setting).\n")
+    else:
+        lines.append("- The method fails for curved surfaces / very long lights: not measured (no such scene run).\n")
+    return "".join(lines)
+
+
+def build_report(results: str | Path, out: str | Path | None = None) -> Path:
+    results = Path(results)
+    out = Path(out) if out else results / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    df = load_table(results)
+    df["size"] = df["image_size"].map(lambda s: f"{s[0]}x{s[1]}")
+    df["params_json"] = df["params"].map(lambda p: json.dumps(p, sort_keys=True))
+    if "reason" not in df:
+        df["reason"] = None
+    df["reason"] = df["reason"].where(df["reason"].notna(), None)
+    df["short"] = _short_labels(df)
+    err = _error_column(df)
+    t1_md, t1 = stage_tables(df, err)
+    t2_md, t2 = size_table(df)
+    write_bytes(out / "table1_stages.csv", t1.to_csv(index=False).encode())
+    write_bytes(out / "table2_sizes.csv", t2.to_csv(index=False).encode())
+    plots = error_time_plots(df, err, out)
+    conv = convergence_plots(df, err, out)
+    grids = image_grids(df, results, err, out)
+    summary = summary_figure(df, err, out)
+    registry = {}
+    if (results / "metrics.json").is_file():
+        registry = json.loads((results / "metrics.json").read_text())
+    noise = df["truth_noise_floor"].dropna() if "truth_noise_floor" in df else pd.Series(dtype=float)
+    md = [f"# penumbra report: {', '.join(sorted(df['matrix'].unique()))}\n",
+          f"\n{len(df)} cells, {df['scene'].nunique()} scenes, {df['method'].nunique()} methods. Headline error: "
+          f"`{err}` ({registry.get(err, {}).get('description', '')}); `{ERROR_VIS}` beside it. Times are warm "
+          "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
+          + (f"Truth noise floor (mean relative standard error of radiance): "
+             f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}.\n" if len(noise) else "No truth.\n"),
+          "\n", claims(df, err),
+          "\n## Tables\n\n- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
+          "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n",
+          t2_md, t1_md,
+          "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for f in plots + conv + grids + ([summary] if summary else []))]
+    write_bytes(out / "index.md", "".join(md).encode())
+    return out / "index.md"
