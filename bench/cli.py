@@ -182,6 +182,17 @@ def cmd_check(args) -> int:
     return 1 if failures else 0
 
 
+def cmd_stability(args) -> int:
+    from .stability import run_stability, table_markdown
+
+    methods = args.methods.split(",") if args.methods else None
+    rows = run_stability(methods, Path(args.out))
+    print(table_markdown(rows))
+    failed = sum(r["status"] == "failed" for r in rows)
+    print(f"stability: {len(rows)} results, {failed} failed, stored in {args.out}")
+    return 0
+
+
 def cmd_methods(args) -> int:
     from methods.registry import available
 
@@ -269,6 +280,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="result folder")
     p.add_argument("--baseline", required=True, help="baseline JSON")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("stability", help="run every method on the stiff and extreme cases; print and store the table",
+                       description="Cases in scenes/stress/ (and transformed copies of fig15), each with its "
+                                   "correct result stated. Failures are reported, not raised: the exit code is 0 "
+                                   "unless the suite itself breaks.")
+    p.add_argument("--methods", help="comma-separated method names (default: all)")
+    p.add_argument("--out", default="out/stability", help="folder for stability.json and stability.md")
+    p.set_defaults(func=cmd_stability)
 
     p = sub.add_parser("methods", help="list the registered methods, their stages and parameters")
     p.set_defaults(func=cmd_methods)

@@ -106,6 +106,7 @@ class Method(ABC):
     params: ClassVar[tuple[Param, ...]] = ()
     build_stages: ClassVar[tuple[str, ...]] = ()  # in Table 1 order; rendering is always last
     render_stage: ClassVar[str] = "rendering"
+    analytic: ClassVar[bool] = False  # exact visible segments (to rounding), not an approximation
 
     def __init__(self, **build_params):
         self.build_params = build_params

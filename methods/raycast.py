@@ -23,6 +23,8 @@ class RayCaster:
         flat = tris.reshape(-1, 3)
         self.origin_shift = (flat.max(axis=0) + flat.min(axis=0)) / 2.0
         local = (flat - self.origin_shift).astype(np.float32)
+        # largest local coordinate: float32 rounding of the geometry scales with it
+        self.extent = float(np.abs(local).max()) if local.size else 0.0
         mesh = mi.Mesh("penumbra_triangles", vertex_count=len(local), face_count=len(tris),
                        has_vertex_normals=False, has_vertex_texcoords=False)
         params = mi.traverse(mesh)

@@ -12,7 +12,9 @@ from .interface import Context, StageRecord, StageRecorder
 from .raycast import RayCaster
 from .registry import get_method
 from .scene import Scene
-from .shading import Shading, ShadingWork
+from .occluders import any_possible_occluder
+from .segments import Segments
+from .shading import Shading, ShadingWork, shade_segments
 
 
 @dataclass
@@ -23,6 +25,7 @@ class Prepared:
     caster: RayCaster
     gbuffer: GBuffer
     seconds: dict = field(default_factory=dict)
+    any_occluder: bool = True
 
 
 def prepare(scene: Scene) -> Prepared:
@@ -31,7 +34,10 @@ def prepare(scene: Scene) -> Prepared:
     t1 = time.perf_counter()
     gbuffer = compute_gbuffer(scene, caster)
     t2 = time.perf_counter()
-    return Prepared(scene, caster, gbuffer, {"ray caster": t1 - t0, "g-buffer": t2 - t1})
+    occluder = any_possible_occluder(scene, gbuffer)
+    t3 = time.perf_counter()
+    return Prepared(scene, caster, gbuffer, {"ray caster": t1 - t0, "g-buffer": t2 - t1, "occluder bound": t3 - t2},
+                    occluder)
 
 
 @dataclass
@@ -77,9 +83,30 @@ def build_method(name: str, prepared: Prepared, params: dict | None = None):
         return None, render_params, [], reason
     recorder = StageRecorder()
     ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
+    if not prepared.any_occluder:
+        # nothing can lie between a shaded point and the light: no build, no shadow work
+        method = Unoccluded(cls, build_params)
+        return method, render_params, [], None
     method = cls(**build_params)
     method.build(ctx)
     return method, render_params, recorder.records, None
+
+
+class Unoccluded:
+    """Stands in for any method on a scene where the bound test finds no
+    possible occluder: the rendering stage shades the whole light."""
+
+    def __init__(self, cls, build_params: dict):
+        self.cls = cls
+        self.build_params = build_params
+        self.render_params_used: dict = {}
+        self.info = {"shadow_work": "skipped: no triangle can lie between a shaded point and the light"}
+        self.warnings: list[str] = []
+        self.extra_images: dict = {}
+
+    def render(self, ctx: Context, **render_params) -> Shading:
+        with ctx.stage(self.cls.render_stage):
+            return shade_segments(ctx.scene, ctx.gbuffer, Segments.full(ctx.gbuffer.count))
 
 
 def render_method(method, prepared: Prepared, render_params: dict) -> tuple[Shading, list[StageRecord]]:

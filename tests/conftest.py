@@ -48,3 +48,13 @@ def points_gbuffer(x, normal, view=None, material=None) -> GBuffer:
     p = len(x)
     material = np.zeros(p, dtype=np.int32) if material is None else np.asarray(material, dtype=np.int32)
     return GBuffer(p, 1, np.arange(p), x, n, view, np.zeros(p, dtype=np.int64), material)
+
+
+def add_decoy(d: dict) -> dict:
+    """A small triangle above the light: it can shade nothing (the light is
+    between it and everything below), but the scene-level bound test sees a
+    possible occluder, so the methods do their full shadow work."""
+    top = max(d["light"]["end0"][2], d["light"]["end1"][2]) + 1.0
+    d["objects"].append({"type": "triangle", "points": [[5.0, 5.0, top], [5.5, 5.0, top], [5.0, 5.5, top]],
+                         "material": list(d["materials"])[0], "name": "decoy"})
+    return d

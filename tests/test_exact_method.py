@@ -9,16 +9,16 @@ from methods.raycast import RayCaster
 from methods.run import prepare, run_method
 from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
-from conftest import SCENES
+from conftest import SCENES, add_decoy
 
 
 def test_no_blocker_visibility_is_exactly_one(base_scene_dict):
-    scene = scene_from_dict(base_scene_dict)
+    scene = scene_from_dict(add_decoy(base_scene_dict))
     r = run_method("exact", prepare(scene))
     valid = r.images["valid"]
     assert valid.sum() > 1000
     assert np.all(r.images["visibility"][valid] == 1.0)
-    assert r.stages[0].detail["occluding_pairs"] == 0
+    assert r.stages[0].detail["occluding_pairs"] == 0 and r.stages[0].detail["candidate_pairs"] >= 0
 
 
 @pytest.mark.parametrize("name", ["fig15", "fig21", "fig18b"])

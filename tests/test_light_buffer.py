@@ -8,7 +8,7 @@ from methods.clipping import occluded_intervals
 from methods.run import prepare, run_method
 from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
-from conftest import SCENES
+from conftest import SCENES, add_decoy
 from test_scene_file import REPORT_SCENES
 
 
@@ -53,7 +53,7 @@ def test_soup_scene_equals_exact(base_scene_dict, rng):
         c = rng.uniform(-1.5, 1.5, 3) * [1, 1, 0.5] + [0, 0, 1.0]
         d["objects"].append({"type": "triangle", "points": (c + rng.normal(0, 0.25, (3, 3))).tolist(),
                              "material": "floor"})
-    prepared = prepare(scene_from_dict(d))
+    prepared = prepare(scene_from_dict(add_decoy(d)))
     exact = run_method("exact", prepared).images
     lb = run_method("light_buffer", prepared, {"sectors": 36}).images
     assert ((exact["visibility"] > 0) & (exact["visibility"] < 1)).sum() > 100
@@ -61,6 +61,6 @@ def test_soup_scene_equals_exact(base_scene_dict, rng):
 
 
 def test_no_blocker_visibility_one(base_scene_dict):
-    r = run_method("light_buffer", prepare(scene_from_dict(base_scene_dict)))
+    r = run_method("light_buffer", prepare(scene_from_dict(add_decoy(base_scene_dict))))
     assert np.all(r.images["visibility"][r.images["valid"]] == 1.0)
     assert r.stages[0].name == "light buffer" and r.stages[0].bytes > 0

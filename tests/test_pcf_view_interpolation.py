@@ -7,7 +7,7 @@ from methods.run import prepare, run_method
 from methods.scene_file import load_scene, scene_from_dict
 from methods.shading import horizon_interval
 from methods.shadow_maps import depth_test, fit_frame, render_depth_map
-from conftest import SCENES
+from conftest import SCENES, add_decoy
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +94,7 @@ def test_no_blocker_no_acne_at_grazing_light(base_scene_dict, method, params):
     # light low over the open plane: incidence up to ~85 degrees
     d = base_scene_dict
     d["light"] = {"end0": [-1.0, -3.5, 0.35], "end1": [1.0, -3.5, 0.35], "intensity": [1.0, 1.0, 1.0]}
-    prepared = prepare(scene_from_dict(d))
+    prepared = prepare(scene_from_dict(add_decoy(d)))
     gb = prepared.gbuffer
     to_light = 0.5 * (prepared.scene.light.end0 + prepared.scene.light.end1) - gb.position
     incidence = np.degrees(np.arccos(to_light[:, 2] / np.linalg.norm(to_light, axis=1)))

@@ -6,7 +6,7 @@ import pytest
 from methods.raycast import RayCaster
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene, scene_from_dict
-from conftest import SCENES
+from conftest import SCENES, add_decoy
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_one_point_is_a_hard_shadow_from_the_centre(fig15):
     r = run_method("point_sampling", prepared, {"points": 1}).images
     centre = 0.5 * (scene.light.end0 + scene.light.end1)
     # independent hard shadow: shadow rays to the centre, point-light shading
-    eps = 1e-5 * (1 + scene.magnitude)
+    eps = 1e-5 * prepared.caster.extent
     o = gb.position + gb.normal * eps
     d = centre - o
     dist = np.linalg.norm(d, axis=1)
@@ -56,7 +56,7 @@ def test_one_point_is_a_hard_shadow_from_the_centre(fig15):
 
 @pytest.mark.parametrize("placement", ["uniform", "stratified", "jittered"])
 def test_no_blocker_visibility_one(base_scene_dict, placement):
-    prepared = prepare(scene_from_dict(base_scene_dict))
+    prepared = prepare(scene_from_dict(add_decoy(base_scene_dict)))
     r = run_method("point_sampling", prepared, {"points": 8, "placement": placement}).images
     assert np.all(r["visibility"][r["valid"]] == 1.0)
 
@@ -98,7 +98,7 @@ def test_shadow_maps_no_acne_on_open_plane(base_scene_dict):
     # light low over the plane: incidence up to ~85 degrees at the far points
     d = base_scene_dict
     d["light"] = {"end0": [-1.0, -3.5, 0.35], "end1": [1.0, -3.5, 0.35], "intensity": [1.0, 1.0, 1.0]}
-    prepared = prepare(scene_from_dict(d))
+    prepared = prepare(scene_from_dict(add_decoy(d)))
     r = run_method("point_shadow_maps", prepared, {"points": 4, "resolution": 128})
     v = r.images["visibility"][r.images["valid"]]
     assert np.all(v == 1.0), (v < 1).mean()

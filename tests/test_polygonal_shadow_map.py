@@ -8,7 +8,7 @@ from methods.run import prepare, run_method
 from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
 from methods.shadow_maps import fit_frame, render_multilevel_map
-from conftest import SCENES
+from conftest import SCENES, add_decoy
 
 
 def test_column_is_linear_in_light_position_and_row_is_fixed(rng):
@@ -97,7 +97,7 @@ def test_hidden_blocker_is_not_missed_unlike_view_interpolation():
 
 
 def test_no_blocker_visibility_exactly_one(base_scene_dict):
-    r = run_method("polygonal_shadow_map", prepare(scene_from_dict(base_scene_dict)), {"resolution": 64})
+    r = run_method("polygonal_shadow_map", prepare(scene_from_dict(add_decoy(base_scene_dict))), {"resolution": 64})
     assert np.all(r.images["visibility"][r.images["valid"]] == 1.0)
 
 

@@ -14,6 +14,7 @@ class ExactClipping(Method):
     name = "exact"
     title = "exact light clipping"
     citation = "report §3.2 (perfect solution); Nishita, Okamura & Nakamae 1985"
+    analytic = True
     params = (
         Param("chunk_pairs", 1 << 20, "render", "point x triangle pairs clipped per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),

@@ -72,6 +72,7 @@ class LightBuffer(Method):
     name = "light_buffer"
     title = "linear light buffer"
     citation = "Poulin & Amanatides 1990; report §3.2, Table 2"
+    analytic = True
     params = (
         Param("sectors", 36, "build", "angular sectors around the light's axis (Table 2 used 36)", int,
               minimum=1, maximum=1 << 16),

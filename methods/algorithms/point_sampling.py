@@ -10,9 +10,12 @@ from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
 
-# Shadow rays start this far off the surface along its normal (times
-# 1 + max |coordinate|, as Mitsuba's own spawn_ray does) and stop as far
-# short of the light: float32 geometry would otherwise shadow itself.
+# Shadow rays start this far off the surface along its normal, times the
+# largest coordinate Mitsuba sees (its own spawn_ray uses 1 + max |p|; the
+# caster works relative to the scene's centre and the offset is relative to
+# the scene's extent, so translated and scaled copies get the same image),
+# and stop as far short of the light: float32 geometry would otherwise
+# shadow itself.
 RAY_OFFSET = 1e-5
 RAYS_PER_CALL = 1 << 21
 
@@ -21,7 +24,7 @@ def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
     """``lit [P, N]``: whether the light point at ``t`` (``[N]`` or ``[P, N]``)
     is unoccluded from each G-buffer point."""
     gb, light = ctx.gbuffer, ctx.scene.light
-    eps = RAY_OFFSET * (1.0 + ctx.scene.magnitude)
+    eps = RAY_OFFSET * max(ctx.caster.extent, 1e-30)
     origin = gb.position + gb.normal * eps
     samples = t.shape[-1]
     lit = np.empty((gb.count, samples), dtype=bool)
