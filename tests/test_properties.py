@@ -21,6 +21,12 @@ def _light(a, b):
     return Light(a, b, np.ones(3)) if np.linalg.norm(b - a) > 1e-3 else None
 
 
+def _far_from(light, x, tol=1e-3):
+    """A shading point on the light itself has infinite irradiance: excluded."""
+    t = np.clip((x - light.end0) @ light.axis / light.length, 0, 1)
+    return np.linalg.norm(light.point(t) - x) > tol
+
+
 def _shade(light, x, n, view, t0, t1, ks=0.5, phong=30.0):
     scene = point_scene(light, (Material("m", np.full(3, 1 - ks), np.full(3, ks), phong),))
     gb = points_gbuffer(x, n, view)
@@ -31,7 +37,7 @@ def _shade(light, x, n, view, t0, t1, ks=0.5, phong=30.0):
 @given(vec3, vec3, vec3, vec3, unit_interval, unit_interval, unit_interval)
 def test_split_additivity_and_swap(a, b, x, n, u, v, w):
     light = _light(a, b)
-    if light is None or np.linalg.norm(n) < 1e-3:
+    if light is None or np.linalg.norm(n) < 1e-3 or not _far_from(light, x):
         return
     t0, c, t1 = sorted((u, v, w))
     view = n + np.array([0.1, 0.2, 0.3])
@@ -48,7 +54,7 @@ def test_bounded_energy(a, b, x, n, phong):
     """Normalized Phong reflects at most what it receives: with cos^n <= 1,
     L <= (kd / pi + ks (n + 2) / (2 pi)) E at every point, for every n."""
     light = _light(a, b)
-    if light is None or np.linalg.norm(n) < 1e-3:
+    if light is None or np.linalg.norm(n) < 1e-3 or not _far_from(light, x):
         return
     s = _shade(light, x, n, n, 0.0, 1.0, ks=0.5, phong=phong)
     E = s.irradiance[0, 0]
