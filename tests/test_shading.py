@@ -95,7 +95,7 @@ def test_diffuse_random_configurations(rng):
         assert got == pytest.approx(ref, rel=DIFFUSE_RTOL, abs=1e-300), (light, x, n)
 
 
-@pytest.mark.parametrize("h", [1e-2, 1e-4, 1e-6])
+@pytest.mark.parametrize("h", [1e-2, 1e-3, 1e-4, 1e-6])
 @pytest.mark.parametrize("where", ["line", "extension"])
 def test_diffuse_near_the_line_and_its_extension(h, where):
     light = Light(np.array([-1.0, 0.0, 2.0]), np.array([1.0, 0.0, 2.0]), np.ones(3))
@@ -223,3 +223,21 @@ def test_kernel_values_direct():
                                    np.array([0.0]), np.array([-0.5]), np.array([0.5]))
     # n = 0: (1/h) int cos^2 = (1 + sin 1 / 1) / 2 ... = 0.5 + sin(1)/2
     assert val[0] == pytest.approx(0.5 + np.sin(1.0) / 2, rel=1e-13) and evals > 0
+
+
+def test_end_sweeping_through_the_horizon_is_continuous():
+    # end1 descends through the tangent plane z = 0: E moves continuously
+    # through its value with end1 in the plane (Lipschitz in the height: no
+    # jump where the horizon clip switches on), no NaN
+    x = np.zeros(3)
+    up = np.array([0.0, 0.0, 1.0])
+    heights = np.concatenate([np.geomspace(1e-2, 1e-9, 8), [0.0], -np.geomspace(1e-9, 1e-2, 8)])
+    values = []
+    for z in heights:
+        light = Light(np.array([-1.0, 0.3, 1.0]), np.array([1.0, 0.3, z]), np.ones(3))
+        values.append(shade(light, x, up).irradiance[0, 0])
+    values = np.array(values)
+    assert np.all(np.isfinite(values))
+    at_zero = values[len(heights) // 2]
+    # |dE/dz| here is below 1 (measured 0.77): allow 2 |z|, plus rounding
+    assert np.all(np.abs(values - at_zero) <= 2.0 * np.abs(heights) + 1e-14)
