@@ -295,7 +295,9 @@ def claims(df: pd.DataFrame, err: str) -> str:
         r2 = 1 - np.sum((np.polyval(coef, x) - y) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300)
         lin.append(f"{scene}: R² of a linear fit {r2:.3f} over {len(x)} sizes, {coef[0] * 1e6:.3g} µs per pixel")
     lines.append("- **Rendering time is linear in image size**: " + ("; ".join(lin) if lin else "not measured") + "\n")
-    per_scene = psm.groupby(["scene", "size", "triangles"])["render_seconds"].median().reset_index()
+    main_size = psm["size"].mode().iloc[0] if not psm.empty else None
+    per_scene = psm[psm["size"] == main_size].groupby(["scene", "size", "triangles"])["render_seconds"] \
+        .median().reset_index()
     if per_scene["scene"].nunique() > 1:
         lines.append("- **... and independent of scene complexity** (polygonal s.m. rendering, median over "
                      "settings): " + "; ".join(f"{r.scene} {r.size} ({r.triangles} triangles) {_fmt(r.render_seconds)} s"
