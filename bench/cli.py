@@ -104,10 +104,10 @@ def cmd_reference(args) -> int:
     from methods.scene_file import load_scene
     from reference.cache import get_truth
 
-    from .atomic import write_json, write_npz
+    from .atomic import write_json, write_npz, write_png
     from .output import auto_exposure, tonemap
-    from .atomic import write_png
     from .progress import Progress
+    from .provenance import provenance
 
     scene = load_scene(args.scene)
     progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
@@ -131,8 +131,6 @@ def cmd_reference(args) -> int:
         write_npz(out / "result.npz", arrays)
         exposure = auto_exposure(truth.mean["radiance"], truth.valid)
         write_png(out / "radiance.png", tonemap(truth.mean["radiance"], exposure))
-        from .provenance import provenance
-
         write_json(out / "result.json", {"method": "truth", "scene": scene.name, "scene_hash": scene.content_hash(),
                                          "key": key, "settings": truth.settings, "seconds": truth.seconds,
                                          "noise_floor": truth.noise_floor(), "exposure": exposure,

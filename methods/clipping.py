@@ -156,8 +156,8 @@ def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.
 
 def concatenate(parts: list[tuple[int, Segments]], count: int) -> Segments:
     """Join the segments of consecutive point blocks ``(first_point, segments)``."""
-    if not parts:
-        return Segments.full(0) if count == 0 else Segments.full(count)
+    if not parts:  # no points at all
+        return Segments.full(count)
     return Segments(np.concatenate([seg.point + first for first, seg in parts]),
                     np.concatenate([seg.t0 for _, seg in parts]),
                     np.concatenate([seg.t1 for _, seg in parts]), count)

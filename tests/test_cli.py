@@ -64,3 +64,22 @@ def test_console_script_help():
     assert res.returncode == 0 and "result.npz" in res.stdout
     res = subprocess.run(cmd + ["render"], capture_output=True, text=True)
     assert res.returncode != 0
+
+
+def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    scene = tmp_path / "s.toml"
+    scene.write_text((SCENES / "fig15.toml").read_text().replace("[256, 256]", "[24, 24]"))
+    out = tmp_path / "truth"
+    assert main(["reference", str(scene), "--spp", "64", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "rendered in" in said and "noise floor" in said
+    data = np.load(out / "result.npz")
+    for k in ("radiance", "irradiance", "visibility"):
+        assert data[k].shape[:2] == (24, 24) and data[f"{k}_var"].shape == data[k].shape
+        assert np.all(data[f"{k}_var"] >= 0)
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["settings"]["spp"] == 64 and meta["settings"]["sampler"] == "independent"
+    assert main(["reference", str(scene), "--spp", "64"]) == 0
+    assert "(cache)" in capsys.readouterr().out
+    assert main(["reference", str(scene), "--spp", "50"]) == 2  # not a multiple of the 32 batches

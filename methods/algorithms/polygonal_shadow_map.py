@@ -124,8 +124,8 @@ class PolygonalShadowMap(Method):
         if scene.has_curved_surfaces:
             self.warnings.append("the scene has curved surfaces: the report's §5 says the polygonal shadow map "
                                  "does not apply to them (rays of one row from the two ends hardly meet the same "
-                                 "points); pixels whose light crosses a curved object's critical lines are marked "
-                                 "in 'psm_affected'")
+                                 "points); pixels on a curved surface, and pixels whose light changes visibility in a row "
+                                 "a curved object cuts, are marked in 'psm_affected'")
         self.ends_disagree = bool(total and unmatched / total > UNMATCHED_WARNING)
         if self.ends_disagree:
             self.warnings.append(f"{unmatched} of {total} critical points have no partner in the other map: the "
