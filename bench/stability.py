@@ -41,6 +41,8 @@ class Case:
     tol_rad: float = 0.05  # mean |radiance error| / mean radiance allowed to approximate methods
     expected: Callable | None = None  # closed form: (scene, gbuffer) -> irradiance per point
     transform: tuple | None = None
+    contact: tuple | None = None  # (x0, x1, y0, y1) of a footprint on z = 0: measure the contact-shadow gap
+    size: int | None = None  # image size override
 
 
 def _long_light(scene, gb):
@@ -67,8 +69,9 @@ CASES = [
     Case("3", "small blocker under the centre", "equals exact clipping", "small_blocker_centre", "exact"),
     Case("4", "open plane at 85-89.9 degrees", "no acne: equals exact clipping (unshadowed)", "grazing_open_plane",
          "exact", tol_vis=0.02, tol_rad=0.02),
-    Case("5", "box resting on the plane", "contact shadow reaches the contact line: exact clipping",
-         "box_on_plane", "exact"),
+    Case("5", "box resting on the plane", "equals exact clipping; the contact shadow reaches the contact line "
+         "(light leaking next to the box no wider than 1 map cell)", "box_on_plane", "exact",
+         contact=(-0.3, 0.3, -0.3, 0.3), size=256),
     *[Case("6", f"scene {label}", "same image as the original (radiance x scale), to 1e-4 relative for analytic "
            "methods and the case tolerance for approximations", "fig15", "transform", tol_rad=0.02,
            transform=(label, k, t)) for label, k, t in TRANSFORMS],
@@ -91,6 +94,8 @@ CASES = [
          "slivers_and_cracks", "exact"),
     Case("16", "curved surface and a light whose ends see different objects", "methods that do not apply say so",
          "curved_long_light", "applicability"),
+    Case("16", "a light whose end maps see different objects", "methods that do not apply say so",
+         "long_light_posts", "applicability"),
 ]
 
 
@@ -101,7 +106,37 @@ def _scene(case: Case):
     scene = load_scene(path)
     if case.kind == "transform":
         scene = scene.with_resolution(48, 48)
+    if case.size:
+        scene = scene.with_resolution(case.size, case.size)
     return scene
+
+
+def contact_gap(case: Case, prepared, test: dict, ref: dict) -> float:
+    """Width of the strip next to the footprint where the method lets through
+    light that exact clipping blocks (peter-panning): the largest distance
+    from the footprint of floor pixels in the first run of distance bins
+    (one pixel wide) whose mean leak exceeds 0.05 of the light."""
+    x0, x1, y0, y1 = case.contact
+    gb = prepared.gbuffer
+    p = gb.position
+    floor = np.abs(p[:, 2]) < 1e-9
+    dx = np.maximum(np.maximum(x0 - p[:, 0], p[:, 0] - x1), 0.0)
+    dy = np.maximum(np.maximum(y0 - p[:, 1], p[:, 1] - y1), 0.0)
+    dist = np.hypot(dx, dy)
+    shadowed = ref["visibility"].reshape(-1)[gb.pixel] < 0.95
+    leak = test["visibility"].reshape(-1)[gb.pixel] - ref["visibility"].reshape(-1)[gb.pixel]
+    near = floor & shadowed & (dist > 0)
+    if not near.any():
+        return 0.0
+    pixel = prepared.scene.scale / prepared.scene.camera.width  # about one pixel's footprint
+    bins = np.floor(dist[near] / pixel).astype(int)
+    gap = 0.0
+    for b in range(0, 20):  # over distance bins, not pixels
+        sel = bins == b
+        if not sel.any() or leak[near][sel].mean() <= 0.05:
+            break
+        gap = (b + 1) * pixel
+    return gap
 
 
 def _nonfinite(images) -> int:
@@ -159,11 +194,19 @@ def run_case(case: Case, methods: list[str], cache: dict) -> list[dict]:
             vis, rad = _errors(result.images, exact)
             tol_vis, tol_rad = (ANALYTIC_TOL, ANALYTIC_TOL) if cls.analytic else (case.tol_vis, case.tol_rad)
             ok = nonfinite == 0 and vis <= tol_vis and rad <= tol_rad
+            if case.contact:
+                gap = contact_gap(case, prepared, result.images, exact)
+                texel = result.info.get("texel_size", 0.0)
+                row.update(contact_gap=gap, texel=texel)
+                ok = ok and gap <= max(texel, 0.0) + 1e-12
+                row["note"] = f"contact gap {gap:.3g} (one map cell {texel:.3g})"
             row.update(error_vis=vis, error_rad=rad, nonfinite=nonfinite, status="passed" if ok else "failed")
             if case.kind == "applicability" and result.warnings:
                 row.update(status="not applicable", reason=result.warnings[0])
         if result.info.get("shadow_work"):
             row["note"] = result.info["shadow_work"]
+        if case.kind == "applicability" and result.warnings and row.get("status") == "not applicable":
+            row["reason"] = " / ".join(result.warnings)
         rows.append(row)
     return rows
 

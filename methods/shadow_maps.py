@@ -113,6 +113,12 @@ def fit_frame(light, points: np.ndarray, resolution: int) -> MapFrame:
                     (y.min() - pad_y, y.max() + pad_y), resolution)
 
 
+def receiver_texel(frame: MapFrame, points: np.ndarray) -> float:
+    """World size of a map cell at the median depth of the shaded points."""
+    _, _, depth = frame.project(points, 0.5)
+    return float(frame.texel_size(np.median(depth))) if len(points) else 0.0
+
+
 def render_depth_map(caster: RayCaster, frame: MapFrame, s: float) -> np.ndarray:
     """An ordinary shadow map from E(s): planar depth of the first hit per
     cell, ``[R, R]`` float32, ``inf`` where the ray hits nothing."""

@@ -112,3 +112,11 @@ def test_curved_surface_is_flagged():
     gb = prepared.gbuffer
     flagged = r.images["psm_affected"].reshape(-1)[gb.pixel]
     assert flagged[on_sphere[gb.triangle]].all() and flagged.sum() > 0
+
+
+def test_light_too_long_for_the_method_is_flagged():
+    prepared = prepare(load_scene(SCENES / "stress" / "long_light_posts.toml"))
+    r = run_method("polygonal_shadow_map", prepared, {"resolution": 200})
+    assert any("different objects" in w for w in r.warnings)
+    assert r.info["unmatched_critical_points"] > 0.05 * (2 * r.info["critical_lines"])
+    assert r.images["psm_affected"][r.images["valid"]].any()

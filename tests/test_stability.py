@@ -42,3 +42,13 @@ def test_closed_form_cases_hold_to_1e6(rows):
     for r in rows[0]:
         if r["case"] in ("8", "9", "11") and "error_rad" in r and r["name"] != "light through the horizon":
             assert r["error_rad"] <= 1e-6, r
+
+
+def test_contact_gap_is_measured_against_one_map_cell(rows):
+    box = [r for r in rows[0] if r["case"] == "5"]
+    assert all("contact_gap" in r for r in box)
+    for r in box:
+        if r["method"] in ("exact", "light_buffer", "point_sampling"):
+            assert r["contact_gap"] == 0.0  # no map: no peter-panning
+        if r["status"] == "passed" and r.get("texel"):
+            assert r["contact_gap"] <= r["texel"]

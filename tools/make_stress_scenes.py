@@ -113,4 +113,10 @@ scene("curved_long_light", "16: a sphere under a light long enough that its end 
        {"type": "box", "center": (-2.2, 0, 0.9), "size": (0.3, 0.3, 1.8), "material": "blocker"},
        {"type": "box", "center": (2.2, 0, 0.9), "size": (0.3, 0.3, 1.8), "material": "blocker"}],
       light=((-4, 0, 1.6), (4, 0, 1.6)))
+scene("long_light_posts", "16: a light long enough that its end maps see different objects (posts beside the "
+      "ends, seen by one end's map only).",
+      [floor(), {"type": "box", "center": (-2.2, 0, 0.9), "size": (0.3, 0.3, 1.8), "material": "blocker"},
+       {"type": "box", "center": (2.2, 0, 0.9), "size": (0.3, 0.3, 1.8), "material": "blocker"},
+       quad([[-0.3, -0.3, 0.8], [0.3, -0.3, 0.8], [0.3, 0.3, 0.8], [-0.3, 0.3, 0.8]])],
+      light=((-4, 0, 1.6), (4, 0, 1.6)))
 print("wrote", len(list(OUT.glob("*.toml"))), "scenes to", OUT)

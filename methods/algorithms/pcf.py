@@ -14,7 +14,7 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import depth_test, fit_frame, render_depth_map
+from ..shadow_maps import depth_test, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -57,6 +57,7 @@ class PercentageCloserFiltering(Method):
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:
             self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, self.build_params["resolution"])
+            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
             self.map = render_depth_map(ctx.caster, self.frame, CENTRE)
             stage.bytes = self.map.nbytes
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4}

@@ -10,7 +10,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import depth_test, fit_frame, render_depth_map
+from ..shadow_maps import depth_test, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import shadow_ray_visibility
 
 
@@ -35,6 +35,7 @@ class PointShadowMaps(Method):
         with ctx.stage("shadow maps") as stage:
             self.t, self.weight = light_samples(p["points"], p["placement"], p["seed"], 0)
             self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
+            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
             self.maps = np.stack([render_depth_map(ctx.caster, self.frame, s) for s in self.t])
             stage.bytes = self.maps.nbytes
             stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2, "bytes_per_cell": 4}

@@ -36,7 +36,7 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments, complement_of_union
 from ..shading import Shading, shade_segments
-from ..shadow_maps import MultiLevelMap, fit_frame, render_multilevel_map, slope_scaled_bias
+from ..shadow_maps import MultiLevelMap, fit_frame, receiver_texel, render_multilevel_map, slope_scaled_bias
 
 ENTER, LEAVE = 0, 1
 # Share of critical points without a partner in the other map above which
@@ -103,6 +103,7 @@ class PolygonalShadowMap(Method):
         scene = ctx.scene
         r = p["resolution"]
         self.frame = fit_frame(scene.light, ctx.gbuffer.position, r)
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
         with ctx.stage("shadow map 0") as st:
             self.map0 = render_multilevel_map(ctx.caster, self.frame, 0.0, p["max_layers"])
             st.bytes = self.map0.nbytes

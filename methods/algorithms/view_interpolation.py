@@ -19,7 +19,7 @@ import numpy as np
 from ..interface import Context, Method, Param
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import MapFrame, depth_test, fit_frame, render_depth_map
+from ..shadow_maps import MapFrame, depth_test, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import shadow_ray_visibility
 
 
@@ -102,6 +102,7 @@ class ViewInterpolation(Method):
     def build(self, ctx: Context) -> None:
         p = self.build_params
         self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
         with ctx.stage("shadow map 0") as st:
             self.map0 = render_depth_map(ctx.caster, self.frame, 0.0)
             st.bytes = self.map0.nbytes
