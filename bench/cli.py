@@ -309,6 +309,12 @@ def main(argv: list[str] | None = None) -> int:
     except (CliError, SceneError, ParameterError, MatrixError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
+    except FileNotFoundError as exc:
+        print(f"penumbra: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except json.JSONDecodeError as exc:
+        print(f"penumbra: error: not valid JSON ({exc})", file=sys.stderr)
+        return 2
     except BackendError as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 3

@@ -57,7 +57,7 @@ def load_table(out: Path) -> pd.DataFrame:
                 if c in df:
                     df[c] = df[c].map(lambda s: json.loads(s) if isinstance(s, str) else s)
             return df
-        raise FileNotFoundError(f"{out}: no records/ and no results.csv: not a result folder")
+        raise FileNotFoundError(2, "no records/ and no results.csv: not a result folder", str(out))
     return pd.DataFrame(records)
 
 

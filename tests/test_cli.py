@@ -83,3 +83,14 @@ def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, cap
     assert main(["reference", str(scene), "--spp", "64"]) == 0
     assert "(cache)" in capsys.readouterr().out
     assert main(["reference", str(scene), "--spp", "50"]) == 2  # not a multiple of the 32 batches
+
+
+def test_bench_commands_reject_bad_input(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "not a result folder" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "missing.toml: file: cannot read" in capsys.readouterr().err
+    (tmp_path / "res").mkdir()
+    assert main(["check", str(tmp_path / "res"), "--baseline", str(tmp_path / "nope.json")]) == 2
+    assert main(["stability", "--methods", "warp", "--out", str(tmp_path / "st")]) == 2
+    assert "unknown method 'warp'" in capsys.readouterr().err
