@@ -120,3 +120,14 @@ def test_light_too_long_for_the_method_is_flagged():
     assert any("different objects" in w for w in r.warnings)
     assert r.info["unmatched_critical_points"] > 0.05 * (2 * r.info["critical_lines"])
     assert r.images["psm_affected"][r.images["valid"]].any()
+
+
+def test_row_interpolation_reduces_the_row_error(fig15):
+    prepared, exact = fig15
+    valid = exact["valid"]
+    err = {}
+    for rows in ("nearest", "interpolate"):
+        r = run_method("polygonal_shadow_map", prepared, {"resolution": 300, "rows": rows})
+        err[rows] = np.sqrt(np.mean((r.images["visibility"] - exact["visibility"])[valid] ** 2))
+    # measured at 256x256: 0.0069 -> 0.0020; the band along edges parallel to the light narrows
+    assert err["interpolate"] < 0.7 * err["nearest"], err

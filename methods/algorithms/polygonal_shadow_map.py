@@ -22,8 +22,10 @@
 Depth test and bias: a record or critical line occludes a point when its
 planar depth is below the point's by more than ``bias`` cells of depth
 (slope-scaled: ``bias * texel(depth) * (1 + tan incidence)``) and it is not
-the point's own triangle. Rows between samples: the nearest row (the row
-whose cell contains the point). Points outside either map (Step 1) fall back
+the point's own triangle. Rows between samples: ``rows = nearest`` (the
+row whose cell contains the point, the report's way) or ``interpolate``
+(the shading from the two rows whose centres bracket the point, blended
+linearly: twice the rendering work). Points outside either map (Step 1) fall back
 to exact clipping, counted in ``info['fallback_points']``.
 """
 
@@ -93,6 +95,9 @@ class PolygonalShadowMap(Method):
               minimum=4, maximum=4096),
         Param("max_layers", 256, "build", "most intersections recorded per cell", int, minimum=1, maximum=4096),
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        Param("rows", "nearest", "render", "rows between samples: nearest (the row whose cell holds the point) | "
+              "interpolate (shade from the two bracketing rows, weighted linearly)", str,
+              choices=("nearest", "interpolate")),
         Param("chunk_pairs", 1 << 21, "render", "point x critical-line pairs per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),
     )
@@ -147,7 +152,75 @@ class PolygonalShadowMap(Method):
         front = (mlm.depth[rec] < depth[point] - bias[point]) & (mlm.triangle[rec] != own[point])
         return np.bincount(point[front], minlength=len(cell))
 
-    def render(self, ctx: Context, bias: float, chunk_pairs: int) -> Shading:
+    def _row_segments(self, row, p0, p1, zp, zbias, own, chunk_pairs):
+        """Steps 2-4 for points in map row ``row``: their visible segments,
+        the points with crossings, and how many disagree with map 1 at s = 1."""
+        r = self.frame.resolution
+        # Step 2: records in front of the point at end 0 (and end 1, as a check)
+        cell0 = row * r + np.clip(np.floor(p0).astype(np.int64), 0, r - 1)
+        cell1 = row * r + np.clip(np.floor(p1).astype(np.int64), 0, r - 1)
+        count0 = self._records_in_front(self.map0, cell0, zp, zbias, own)
+        count1 = self._records_in_front(self.map1, cell1, zp, zbias, own)
+        # Step 3: crossings with the critical lines of the point's row
+        m = len(row)
+        n_lines = self.row_offsets[row + 1] - self.row_offsets[row]
+        ends = np.cumsum(n_lines)
+        ev_point, ev_s, ev_delta = [], [], []
+        start = 0
+        while start < m:
+            stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
+                                                      side="right")))
+            stop = min(stop, m)
+            n = n_lines[start:stop]
+            pt = np.repeat(np.arange(start, stop), n)
+            ln = np.repeat(self.row_offsets[row[start:stop]], n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+            a0, a1 = self.lines["a0"][ln], self.lines["a1"][ln]
+            nearer = (self.lines["depth"][ln] < zp[pt] - zbias[pt]) & (self.lines["tri"][ln] != own[pt])
+            d0 = a0 - p0[pt]
+            den = d0 + (p1[pt] - a1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                s = np.where(den != 0.0, d0 / den, np.nan)  # den -> 0: parallel, no crossing
+            cross = nearer & (s > 0.0) & (s < 1.0)
+            enter = self.lines["kind"][ln] == ENTER
+            # crossing the left edge from its left, or the right edge from its right, enters the shadow
+            delta = np.where(enter == (d0 > 0), 1, -1)
+            ev_point.append(pt[cross])
+            ev_s.append(s[cross])
+            ev_delta.append(delta[cross])
+            start = stop
+        ev_point = np.concatenate(ev_point) if ev_point else np.zeros(0, np.int64)
+        ev_s = np.concatenate(ev_s) if ev_s else np.zeros(0)
+        ev_delta = np.concatenate(ev_delta) if ev_delta else np.zeros(0, np.int64)
+        # Step 4: the light is visible where no primitive is in front
+        order = np.lexsort((ev_s, ev_point))
+        ev_point, ev_s, ev_delta = ev_point[order], ev_s[order], ev_delta[order]
+        csum = np.cumsum(ev_delta)
+        group_start = np.searchsorted(ev_point, ev_point, side="left")
+        before = np.where(group_start > 0, csum[group_start - 1], 0)
+        running = count0[ev_point] + csum - before  # count after each event
+        nxt = np.ones(len(ev_s))
+        same_next = np.zeros(len(ev_s), dtype=bool)
+        same_next[:-1] = ev_point[1:] == ev_point[:-1]
+        nxt[:-1] = np.where(same_next[:-1], ev_s[1:], 1.0)
+        has_events = np.zeros(m, dtype=bool)
+        has_events[ev_point] = True
+        first_s = np.ones(m)
+        firsts = np.ones(len(ev_point), dtype=bool)
+        firsts[1:] = ev_point[1:] != ev_point[:-1]
+        first_s[ev_point[firsts]] = ev_s[firsts]
+        seg_point = np.concatenate([np.arange(m), ev_point])
+        seg_t0 = np.concatenate([np.zeros(m), ev_s])
+        seg_t1 = np.concatenate([np.where(has_events, first_s, 1.0), nxt])
+        seg_count = np.concatenate([count0, running])
+        final = np.where(has_events, 0, count0)
+        last = np.ones(len(ev_point), dtype=bool)
+        last[:-1] = ~same_next[:-1]
+        final[ev_point[last]] = running[last]
+        lit = seg_count <= 0
+        segments = Segments.from_arrays(m, seg_point[lit], seg_t0[lit], seg_t1[lit])
+        return segments, has_events, len(ev_s), int(np.sum((final > 0) != (count1 > 0)))
+
+    def render(self, ctx: Context, bias: float, rows: str, chunk_pairs: int) -> Shading:
         scene, gb = ctx.scene, ctx.gbuffer
         frame, r = self.frame, self.frame.resolution
         with ctx.stage(self.render_stage) as stage:
@@ -156,89 +229,55 @@ class PolygonalShadowMap(Method):
             c1, row1, _ = frame.project(gb.position, 1.0)
             inside = frame.in_range(c0, row0, z) & frame.in_range(c1, row1, z)
             ok = np.nonzero(inside)[0]
-            row = np.floor(row0[ok]).astype(np.int64)
             p0, p1, zp = c0[ok], c1[ok], z[ok]
             own = gb.triangle[ok]
             b0 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 0.0, zp, bias)
             b1 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 1.0, zp, bias)
             zbias = np.maximum(b0, b1)
-            # Step 2: records in front of the point at end 0 (and end 1, as a check)
-            cell0 = row * r + np.clip(np.floor(p0).astype(np.int64), 0, r - 1)
-            cell1 = row * r + np.clip(np.floor(p1).astype(np.int64), 0, r - 1)
-            count0 = self._records_in_front(self.map0, cell0, zp, zbias, own)
-            count1 = self._records_in_front(self.map1, cell1, zp, zbias, own)
-            # Step 3: crossings with the critical lines of the point's row
-            n_lines = self.row_offsets[row + 1] - self.row_offsets[row]
-            ends = np.cumsum(n_lines)
-            ev_point, ev_s, ev_delta = [], [], []
-            start = 0
-            while start < len(ok):
-                stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
-                                                          side="right")))
-                stop = min(stop, len(ok))
-                n = n_lines[start:stop]
-                pt = np.repeat(np.arange(start, stop), n)
-                ln = np.repeat(self.row_offsets[row[start:stop]], n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
-                a0, a1 = self.lines["a0"][ln], self.lines["a1"][ln]
-                nearer = (self.lines["depth"][ln] < zp[pt] - zbias[pt]) & (self.lines["tri"][ln] != own[pt])
-                d0 = a0 - p0[pt]
-                den = d0 + (p1[pt] - a1)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    s = np.where(den != 0.0, d0 / den, np.nan)  # den -> 0: parallel, no crossing
-                cross = nearer & (s > 0.0) & (s < 1.0)
-                enter = self.lines["kind"][ln] == ENTER
-                # crossing the left edge from its left, or the right edge from its right, enters the shadow
-                delta = np.where(enter == (d0 > 0), 1, -1)
-                ev_point.append(pt[cross])
-                ev_s.append(s[cross])
-                ev_delta.append(delta[cross])
-                start = stop
-            ev_point = np.concatenate(ev_point) if ev_point else np.zeros(0, np.int64)
-            ev_s = np.concatenate(ev_s) if ev_s else np.zeros(0)
-            ev_delta = np.concatenate(ev_delta) if ev_delta else np.zeros(0, np.int64)
-            # Step 4: the light is visible where no primitive is in front
-            order = np.lexsort((ev_s, ev_point))
-            ev_point, ev_s, ev_delta = ev_point[order], ev_s[order], ev_delta[order]
-            csum = np.cumsum(ev_delta)
-            group_start = np.searchsorted(ev_point, ev_point, side="left")
-            before = np.where(group_start > 0, csum[group_start - 1], 0)
-            running = count0[ev_point] + csum - before  # count after each event
-            nxt = np.ones(len(ev_s))
-            same_next = np.zeros(len(ev_s), dtype=bool)
-            same_next[:-1] = ev_point[1:] == ev_point[:-1]
-            nxt[:-1] = np.where(same_next[:-1], ev_s[1:], 1.0)
-            has_events = np.zeros(len(ok), dtype=bool)
-            has_events[ev_point] = True
-            first_s = np.ones(len(ok))
-            firsts = np.ones(len(ev_point), dtype=bool)
-            firsts[1:] = ev_point[1:] != ev_point[:-1]
-            first_s[ev_point[firsts]] = ev_s[firsts]
-            seg_point = np.concatenate([np.arange(len(ok)), ev_point])
-            seg_t0 = np.concatenate([np.zeros(len(ok)), ev_s])
-            seg_t1 = np.concatenate([np.where(has_events, first_s, 1.0), nxt])
-            seg_count = np.concatenate([count0, running])
-            final = np.where(has_events, 0, count0)
-            last = np.ones(len(ev_point), dtype=bool)
-            last[:-1] = ~same_next[:-1]
-            final[ev_point[last]] = running[last]
-            lit = seg_count <= 0
-            visible_ok = Segments.from_arrays(len(ok), seg_point[lit], seg_t0[lit], seg_t1[lit])
+            if rows == "nearest":
+                row_sets = [(np.floor(row0[ok]).astype(np.int64), np.ones(len(ok)))]
+            else:  # linear between the two rows whose centres bracket the point
+                below = np.floor(row0[ok] - 0.5)
+                frac = (row0[ok] - 0.5) - below
+                lo_row = np.clip(below, 0, r - 1).astype(np.int64)
+                hi_row = np.clip(below + 1, 0, r - 1).astype(np.int64)
+                row_sets = [(lo_row, 1.0 - frac), (hi_row, frac)]
             # Step 1's fallback: exact clipping for points outside the maps
             out = np.nonzero(~inside)[0]
-            parts_point = [ok[visible_ok.point]]
-            parts_t0, parts_t1 = [visible_ok.t0], [visible_ok.t1]
+            fallback = None
             if out.size:
                 centre, radius = bounding_spheres(scene.triangles)
                 pp, pt = candidate_pairs(scene.light, gb.position[out], centre, radius, gb.triangle[out])
                 lo, hi = occluded_intervals(scene.light, gb.position[out][pp], scene.triangles[pt])
                 hit = (hi > lo) & (hi > 0) & (lo < 1)
-                fb = complement_of_union(len(out), pp[hit], lo[hit], hi[hit])
-                parts_point.append(out[fb.point])
-                parts_t0.append(fb.t0)
-                parts_t1.append(fb.t1)
-            visible = Segments.from_arrays(gb.count, np.concatenate(parts_point), np.concatenate(parts_t0),
-                                           np.concatenate(parts_t1))
-            shading = shade_segments(scene, gb, visible)
+                fallback = complement_of_union(len(out), pp[hit], lo[hit], hi[hit])
+            shading, crossings, inconsistent = None, 0, 0
+            touched = np.zeros(len(ok), dtype=bool)
+            for row, weight in row_sets:  # one or two rows per point, each vectorized over points
+                seg, has_events, n_events, bad = self._row_segments(row, p0, p1, zp, zbias, own, chunk_pairs)
+                touched |= has_events
+                crossings += n_events
+                inconsistent += bad
+                parts = [(ok[seg.point], seg.t0, seg.t1)]
+                if fallback is not None:
+                    parts.append((out[fallback.point], fallback.t0, fallback.t1))
+                visible = Segments.from_arrays(gb.count, *[np.concatenate(x) for x in zip(*parts)])
+                part = shade_segments(scene, gb, visible)
+                w = np.ones(gb.count)
+                w[ok] = weight
+                if shading is None:
+                    shading = part
+                    shading.irradiance *= w[:, None]
+                    shading.radiance *= w[:, None]
+                    shading.visibility = shading.visibility * w
+                else:
+                    shading.irradiance += part.irradiance * w[:, None]
+                    shading.radiance += part.radiance * w[:, None]
+                    shading.visibility += part.visibility * w
+                    shading.work.diffuse_segments += part.work.diffuse_segments
+                    shading.work.specular_segments += part.work.specular_segments
+                    shading.work.specular_evaluations += part.work.specular_evaluations
+            row = row_sets[0][0]
             affected = np.zeros(gb.count, dtype=bool)
             if self.ends_disagree:
                 affected[ok] = self.unmatched_rows[row]
@@ -247,14 +286,12 @@ class PolygonalShadowMap(Method):
                 if o.curved:
                     curved[o.first_triangle:o.first_triangle + o.triangle_count] = True
             if curved.any():
-                # on a curved surface, or crossing critical lines of a row a curved object cuts
+                # on a curved surface, or with crossings in a row a curved object cuts
                 affected[ok] |= curved[own]
-                touched = np.zeros(len(ok), dtype=bool)
-                touched[ev_point] = True
                 affected[ok] |= touched & np.isin(row, self.lines["row"][curved[self.lines["tri"]]])
             self.extra_images = {"psm_affected": affected}
-            self.info.update({"fallback_points": int(out.size), "crossings": int(len(ev_s)),
-                              "inconsistent_points": int(np.sum((final > 0) != (count1 > 0))),
-                              "affected_points": int(affected.sum())})
-            stage.bytes = visible.nbytes
+            self.info.update({"fallback_points": int(out.size), "crossings": int(crossings),
+                              "inconsistent_points": int(inconsistent), "affected_points": int(affected.sum()),
+                              "rows": rows})
+            stage.bytes = visible.nbytes * len(row_sets)
         return shading
