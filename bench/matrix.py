@@ -44,6 +44,7 @@ class Cell:
     build_params: tuple  # sorted (key, value) pairs
     render_params: tuple
     truth_spp: int | None = None  # the group's override of the matrix's truth spp (0: none)
+    given: tuple = ()  # the parameters as the matrix file sets them (defaults left out)
 
     def spp_or(self, default: int) -> int:
         return default if self.truth_spp is None else self.truth_spp
@@ -159,7 +160,7 @@ def load_matrix(path: str | Path) -> Matrix:
                     scene_path = resolve_scene(s, src, f"{gk}.scenes")
                     for size in sizes:
                         cell = Cell(str(g.get("name", gk)), scene_path, size, mname, tuple(sorted(b.items())),
-                                    tuple(sorted(r.items())), g_spp)
+                                    tuple(sorted(r.items())), g_spp, tuple(sorted(given.items())))
                         ident = (cell.scene_path, cell.image_size, cell.method, cell.build_params, cell.render_params)
                         if ident not in seen:  # a cell listed by two groups runs once
                             seen.add(ident)

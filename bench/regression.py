@@ -3,9 +3,10 @@ times); ``check`` fails when a cell's error rose beyond its tolerance or a
 cell is missing, and only warns about times (ratios; these machines are
 noisy).
 
-A cell is identified by scene name, image size, method and parameters, not
-by the record key: the key holds the method's source hash, and a baseline
-must survive code changes. The tolerance of each error is relative
+A cell is identified by scene name, image size, method and the parameters
+the matrix file sets (defaults left out), not by the record key: the key
+holds the method's source hash, and a baseline must survive code changes,
+new parameters included; a changed default shows as a changed error. The tolerance of each error is relative
 (``rel_tol``) with a floor at the truth's noise: a rise smaller than
 ``noise_sigmas`` standard errors of the truth cannot fail."""
 
@@ -27,7 +28,9 @@ TIME_WARN_RATIO = 1.5
 
 def cell_id(r) -> str:
     size = r["image_size"]
-    return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(r['params'], sort_keys=True)}"
+    given = r.get("given_params")
+    params = given if isinstance(given, dict) else r["params"]
+    return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(params, sort_keys=True)}"
 
 
 def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) -> dict:

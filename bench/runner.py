@@ -162,7 +162,7 @@ def _base_record(run_id, matrix, c: Cell, scene, key, source, truth_key, spp, no
             "scene_path": c.scene_path, "scene_hash": scene.content_hash(),
             "image_size": [scene.camera.width, scene.camera.height], "pixels_total": scene.camera.width *
             scene.camera.height, "triangles": scene.triangle_count, "curved": scene.has_curved_surfaces,
-            "method": c.method, "params": c.params, "build_params": dict(c.build_params),
+            "method": c.method, "params": c.params, "given_params": dict(c.given), "build_params": dict(c.build_params),
             "render_params": dict(c.render_params), "label": c.label(), "method_source": source,
             "truth_key": truth_key, "truth_spp": spp, "truth_noise_floor": noise_floor,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S")}

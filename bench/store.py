@@ -12,7 +12,8 @@ import pandas as pd
 
 from .atomic import write_bytes
 
-JSON_COLUMNS = ("params", "build_params", "render_params", "stages", "warnings", "info", "image_size")
+JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
+                "image_size")
 
 
 def record_path(out: Path, key: str) -> Path:
