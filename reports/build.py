@@ -16,6 +16,7 @@ from bench.store import load_table
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
 ERROR_VIS = "rmse_visibility_exact"
+FLOOR = 1e-12  # errors of exact methods against exact clipping are 0: drawn at this floor on log axes
 
 
 def _short_labels(df: pd.DataFrame) -> pd.Series:
@@ -142,9 +143,9 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
             fig, ax = plt.subplots(figsize=(6.4, 4.2))
             for method, gm in g.groupby("method"):
                 gm = gm.sort_values(xcol)
-                ax.plot(gm[xcol].clip(lower=1e-5), gm[err], "o-", label=method, ms=4)
+                ax.plot(gm[xcol].clip(lower=1e-5), gm[err].clip(lower=FLOOR), "o-", label=method, ms=4)
             x = g[xcol].clip(lower=1e-5).to_numpy()
-            y = g[err].to_numpy()
+            y = g[err].clip(lower=FLOOR).to_numpy()
             front = pareto(x, y)
             ax.plot(x[front], y[front], "k--", lw=1, label="Pareto front")
             noise = g["truth_noise_mse_radiance"].dropna() if "truth_noise_mse_radiance" in g else []
@@ -183,9 +184,10 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
         others = [k for k in vary if k != key]
         for sub_key, gg in g.groupby(g["params"].map(lambda p: json.dumps({k: p.get(k) for k in others}))):
             gg = gg.assign(q=gg["params"].map(lambda p: p[key])).sort_values("q")
-            ax.plot(gg["q"], gg[err], "o-", label=sub_key if others else err, ms=4)
+            ax.plot(gg["q"], gg[err].clip(lower=FLOOR), "o-", label=sub_key if others else err, ms=4)
             if ERROR_VIS in gg:
-                ax.plot(gg["q"], gg[ERROR_VIS], "s:", ms=3, label=f"{ERROR_VIS} {sub_key if others else ''}")
+                ax.plot(gg["q"], gg[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3,
+                        label=f"{ERROR_VIS} {sub_key if others else ''}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(key)
@@ -247,7 +249,7 @@ def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
     g = df[df["reason"].isna() & df[err].notna()]
     if g.empty:
         return None
-    best = g.groupby(["scene", "method"])[err].min().unstack()
+    best = g.groupby(["scene", "method"])[err].min().unstack().clip(lower=FLOOR)
     fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(best.index) + 2), 4))
     best.plot.bar(ax=ax, logy=True, width=0.8)
     ax.set_ylabel(f"best {err} over each method's sweep")

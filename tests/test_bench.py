@@ -192,3 +192,35 @@ def test_report_reads_only_stored_results(tiny, tmp_path):
     exact_rows = t1[t1["method"] == "exact"]
     assert exact_rows["shadow map 0 (s)"].isna().all()
     assert t1[t1["method"] == "polygonal_shadow_map"]["shadow map 0 (s)"].notna().all()
+
+
+def test_a_method_that_does_not_apply_is_recorded_with_its_reason(tmp_path, monkeypatch):
+    from methods import registry
+    from methods.interface import Method
+
+    class NeverApplies(Method):
+        name = "never_applies"
+        title = "test stand-in"
+        citation = "none"
+
+        @classmethod
+        def not_applicable(cls, scene, params):
+            return "this method needs a scene it will never get"
+
+        def render(self, ctx):
+            raise AssertionError("must not run")
+
+    registry.available()
+    monkeypatch.setitem(registry._REGISTRY, "never_applies", NeverApplies)
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "m.toml"
+    path.write_text('[truth]\nspp = 0\n[timing]\nrepeats = 1\n[[group]]\nscenes = ["fig15"]\nimage_sizes = [16]\n'
+                    '[group.methods.exact]\n[group.methods.never_applies]\n')
+    out = tmp_path / "res"
+    run_matrix(load_matrix(path), out)
+    rec = [r for r in load_records(out) if r["method"] == "never_applies"][0]
+    assert rec["reason"].startswith("this method needs") and "rmse_visibility_exact" not in rec
+    from reports.build import build_report
+
+    index = build_report(out).read_text()
+    assert "**never_applies**: not applicable: this method needs a scene it will never get" in index
