@@ -161,3 +161,21 @@ def concatenate(parts: list[tuple[int, Segments]], count: int) -> Segments:
     return Segments(np.concatenate([seg.point + first for first, seg in parts]),
                     np.concatenate([seg.t0 for _, seg in parts]),
                     np.concatenate([seg.t1 for _, seg in parts]), count)
+
+
+def exact_visible_segments(light: Light, x: np.ndarray, triangles: np.ndarray, own_triangle: np.ndarray,
+                           chunk_pairs: int = 1 << 20) -> tuple[Segments, dict]:
+    """Exact clipping of the points ``x`` by every triangle (bounding-sphere
+    cull, then ``occluded_intervals``), in blocks of about ``chunk_pairs``
+    point x triangle pairs. Returns the visible segments and pair counts."""
+    block = max(1, chunk_pairs // max(1, len(triangles)))
+    centre, radius = bounding_spheres(triangles)
+    parts, occluding, candidates = [], 0, 0
+    for start in range(0, len(x), block):  # blocks of points, each vectorized
+        stop = min(len(x), start + block)
+        pp, pt = candidate_pairs(light, x[start:stop], centre, radius, own_triangle[start:stop])
+        candidates += len(pp)
+        seg, found = visible_segments_from_pairs(light, x[start:stop], triangles, pp, pt, chunk_pairs)
+        parts.append((start, seg))
+        occluding += found
+    return concatenate(parts, len(x)), {"candidate_pairs": candidates, "occluding_pairs": occluding}

@@ -3,7 +3,7 @@ by every triangle, for every point. The noise-free analytic reference."""
 
 from __future__ import annotations
 
-from ..clipping import bounding_spheres, candidate_pairs, concatenate, visible_segments_from_pairs
+from ..clipping import exact_visible_segments
 from ..interface import Context, Method, Param
 from ..registry import register
 from ..shading import Shading, shade_segments
@@ -23,20 +23,9 @@ class ExactClipping(Method):
     def render(self, ctx: Context, chunk_pairs: int) -> Shading:
         scene, gb = ctx.scene, ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
-            block = max(1, chunk_pairs // max(1, scene.triangle_count))
-            centre, radius = bounding_spheres(scene.triangles)
-            parts, occluding, candidates = [], 0, 0
-            for start in range(0, gb.count, block):
-                stop = min(gb.count, start + block)
-                pp, pt = candidate_pairs(scene.light, gb.position[start:stop], centre, radius,
-                                         gb.triangle[start:stop])
-                candidates += len(pp)
-                seg, found = visible_segments_from_pairs(scene.light, gb.position[start:stop], scene.triangles,
-                                                         pp, pt, chunk_pairs)
-                parts.append((start, seg))
-                occluding += found
-            visible = concatenate(parts, gb.count)
+            visible, counts = exact_visible_segments(scene.light, gb.position, scene.triangles, gb.triangle,
+                                                     chunk_pairs)
             shading = shade_segments(scene, gb, visible)
             stage.bytes = visible.nbytes
-            stage.detail = {"candidate_pairs": candidates, "occluding_pairs": occluding, "visible_segments": int(len(visible.point))}
+            stage.detail = counts | {"visible_segments": int(len(visible.point))}
         return shading

@@ -33,10 +33,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..clipping import bounding_spheres, candidate_pairs, occluded_intervals
+from ..clipping import exact_visible_segments
 from ..interface import Context, Method, Param
 from ..registry import register
-from ..segments import Segments, complement_of_union
+from ..segments import Segments
 from ..shading import Shading, shade_segments
 from ..shadow_maps import MultiLevelMap, fit_frame, receiver_texel, render_multilevel_map, slope_scaled_bias
 
@@ -246,11 +246,8 @@ class PolygonalShadowMap(Method):
             out = np.nonzero(~inside)[0]
             fallback = None
             if out.size:
-                centre, radius = bounding_spheres(scene.triangles)
-                pp, pt = candidate_pairs(scene.light, gb.position[out], centre, radius, gb.triangle[out])
-                lo, hi = occluded_intervals(scene.light, gb.position[out][pp], scene.triangles[pt])
-                hit = (hi > lo) & (hi > 0) & (lo < 1)
-                fallback = complement_of_union(len(out), pp[hit], lo[hit], hi[hit])
+                fallback, _ = exact_visible_segments(scene.light, gb.position[out], scene.triangles,
+                                                     gb.triangle[out])
             shading, crossings, inconsistent = None, 0, 0
             touched = np.zeros(len(ok), dtype=bool)
             for row, weight in row_sets:  # one or two rows per point, each vectorized over points
