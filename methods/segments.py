@@ -9,6 +9,16 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def expand_ranges(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The flat indices ``starts[k] .. starts[k] + counts[k] - 1`` for every k,
+    with the owner k of each: ``(owner, index)``. The vectorized form of
+    "for each k, for each of its counts[k] items"."""
+    counts = np.asarray(counts, dtype=np.int64)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    within = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    return owner, np.asarray(starts, dtype=np.int64)[owner] + within
+
+
 @dataclass(frozen=True)
 class Segments:
     point: np.ndarray  # int64 [M], index of the shading point, non-decreasing

@@ -46,3 +46,12 @@ def test_clip():
     seg = Segments.from_arrays(2, [0, 0, 1], [0.0, 0.5, 0.0], [0.2, 0.9, 1.0])
     c = seg.clip(np.array([0.1, 0.4]), np.array([0.6, 0.3]))
     assert c.point.tolist() == [0, 0] and c.t0.tolist() == [0.1, 0.5] and c.t1.tolist() == [0.2, 0.6]
+
+
+def test_expand_ranges():
+    from methods.segments import expand_ranges
+
+    owner, index = expand_ranges(np.array([10, 0, 5]), np.array([2, 0, 3]))
+    assert owner.tolist() == [0, 0, 2, 2, 2] and index.tolist() == [10, 11, 5, 6, 7]
+    owner, index = expand_ranges(np.zeros(0, int), np.zeros(0, int))
+    assert owner.size == 0 and index.size == 0

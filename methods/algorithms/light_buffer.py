@@ -17,7 +17,7 @@ import numpy as np
 from ..clipping import bounding_spheres, candidate_pairs, occluded_intervals
 from ..interface import Context, Method, Param
 from ..registry import register
-from ..segments import Segments, complement_of_union
+from ..segments import Segments, complement_of_union, expand_ranges
 from ..shading import Shading, shade_segments
 
 # Angular slack on each side of a triangle's span: sector lookups of points
@@ -58,9 +58,8 @@ def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray
     last = np.floor((start + span) / width).astype(np.int64)
     count = np.where(contains, sectors, np.minimum(last - first + 1, sectors))
     first = np.where(contains, 0, first)
-    tri = np.repeat(np.arange(len(triangles)), count)
-    within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    sector = np.mod(np.repeat(first, count) + within, sectors)
+    tri, sector = expand_ranges(first, count)
+    sector = np.mod(sector, sectors)
     order = np.lexsort((tri, sector))
     offsets = np.zeros(sectors + 1, dtype=np.int64)
     np.cumsum(np.bincount(sector, minlength=sectors), out=offsets[1:])

@@ -36,7 +36,7 @@ import numpy as np
 from ..clipping import exact_visible_segments
 from ..interface import Context, Method, Param
 from ..registry import register
-from ..segments import Segments
+from ..segments import Segments, expand_ranges
 from ..shading import Shading, shade_segments
 from ..shadow_maps import MultiLevelMap, fit_frame, receiver_texel, render_multilevel_map, slope_scaled_bias
 
@@ -145,10 +145,7 @@ class PolygonalShadowMap(Method):
 
     def _records_in_front(self, mlm: MultiLevelMap, cell: np.ndarray, depth: np.ndarray, bias: np.ndarray,
                           own: np.ndarray) -> np.ndarray:
-        counts = mlm.offsets[cell + 1] - mlm.offsets[cell]
-        point = np.repeat(np.arange(len(cell)), counts)
-        rec = np.repeat(mlm.offsets[cell], counts) + (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts,
-                                                                                          counts))
+        point, rec = expand_ranges(mlm.offsets[cell], mlm.offsets[cell + 1] - mlm.offsets[cell])
         front = (mlm.depth[rec] < depth[point] - bias[point]) & (mlm.triangle[rec] != own[point])
         return np.bincount(point[front], minlength=len(cell))
 
@@ -171,9 +168,8 @@ class PolygonalShadowMap(Method):
             stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
                                                       side="right")))
             stop = min(stop, m)
-            n = n_lines[start:stop]
-            pt = np.repeat(np.arange(start, stop), n)
-            ln = np.repeat(self.row_offsets[row[start:stop]], n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+            pt, ln = expand_ranges(self.row_offsets[row[start:stop]], n_lines[start:stop])
+            pt = pt + start
             a0, a1 = self.lines["a0"][ln], self.lines["a1"][ln]
             nearer = (self.lines["depth"][ln] < zp[pt] - zbias[pt]) & (self.lines["tri"][ln] != own[pt])
             d0 = a0 - p0[pt]

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..interface import Context, Method, Param
 from ..registry import register
+from ..segments import expand_ranges
 from ..shading import Shading, shade_point_samples
 from ..shadow_maps import MapFrame, depth_test, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import shadow_ray_visibility
@@ -46,10 +47,8 @@ def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect
     lo, hi = np.maximum(lo, 0), np.minimum(hi, r - 1)
     linked = (same | both_bg) & (hi >= lo)
     n = np.where(linked, hi - lo + 1, 0).ravel()
-    total = int(n.sum())
-    if total:
-        pair = np.repeat(np.arange(n.size), n)
-        j = lo.ravel()[pair] + (np.arange(total) - np.repeat(np.cumsum(n) - n, n))
+    if n.sum():
+        pair, j = expand_ranges(lo.ravel(), n)
         row = rows[:, :-1].ravel()[pair]
         a, b = ca.ravel()[pair], cb.ravel()[pair]
         with np.errstate(invalid="ignore", divide="ignore"):
