@@ -9,6 +9,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
+from ..shadow_maps import depth_test
 
 # Shadow rays start this far off the surface along its normal, times the
 # largest coordinate Mitsuba sees (its own spawn_ray uses 1 + max |p|; the
@@ -40,9 +41,22 @@ def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
     return lit
 
 
-def shade_samples(ctx: Context, t: np.ndarray, weight: np.ndarray, lit: np.ndarray) -> Shading:
-    """Shared shading for a per-point (``[P, N]``) or common (``[N]``) set of samples."""
-    return shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)
+def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float) -> tuple[np.ndarray, int]:
+    """``lit [P, N]`` from one depth map per light position (``maps[k]`` at
+    ``positions[k]``); points outside a map get a shadow ray to that position
+    instead. Returns ``lit`` and the number of points that needed a ray."""
+    gb = ctx.gbuffer
+    lit = np.zeros((gb.count, len(positions)), dtype=bool)
+    outside = np.zeros_like(lit)
+    for k, s in enumerate(positions):  # one depth test per map, vectorized over points
+        lit[:, k], inside = depth_test(frame, maps[k], gb.position, gb.normal, s, bias)
+        outside[:, k] = ~inside
+    fallback = np.nonzero(outside.any(axis=1))[0]
+    if fallback.size:
+        sub = Context(ctx.scene, gb.subset(fallback), ctx.caster, ctx.recorder)
+        rays = shadow_ray_visibility(sub, np.asarray(positions))
+        lit[fallback] = np.where(outside[fallback], rays, lit[fallback])
+    return lit, int(fallback.size)
 
 
 @register
@@ -61,7 +75,7 @@ class PointSampling(Method):
         with ctx.stage(self.render_stage) as stage:
             t, weight = light_samples(points, placement, seed, ctx.gbuffer.count)
             lit = shadow_ray_visibility(ctx, t)
-            shading = shade_samples(ctx, t, weight, lit)
+            shading = shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)
             stage.bytes = lit.nbytes + t.nbytes
             stage.detail = {"shadow_rays": int(lit.size)}
         return shading

@@ -10,8 +10,8 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import depth_test, fit_frame, receiver_texel, render_depth_map
-from .point_sampling import shadow_ray_visibility
+from ..shadow_maps import fit_frame, receiver_texel, render_depth_map
+from .point_sampling import map_visibility
 
 
 @register
@@ -43,18 +43,9 @@ class PointShadowMaps(Method):
     def render(self, ctx: Context, bias: float) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
-            lit = np.zeros((gb.count, len(self.t)), dtype=bool)
-            outside = np.zeros((gb.count, len(self.t)), dtype=bool)
-            for k, s in enumerate(self.t):  # one depth test per map, vectorized over points
-                lit[:, k], inside = depth_test(self.frame, self.maps[k], gb.position, gb.normal, s, bias)
-                outside[:, k] = ~inside
-            fallback = np.nonzero(outside.any(axis=1))[0]
-            if fallback.size:
-                # out of the maps' range: shadow rays for those points (counted)
-                sub = Context(ctx.scene, gb.subset(fallback), ctx.caster, ctx.recorder)
-                rays = shadow_ray_visibility(sub, self.t)
-                lit[fallback] = np.where(outside[fallback], rays, lit[fallback])
+            # out of the maps' range: shadow rays for those points (counted)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, bias)
             shading = shade_point_samples(ctx.scene, gb, self.t, self.weight, lit)
-            self.info["fallback_points"] = int(fallback.size)
+            self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
         return shading

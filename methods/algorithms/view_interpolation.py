@@ -20,8 +20,8 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import expand_ranges
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import MapFrame, depth_test, fit_frame, receiver_texel, render_depth_map
-from .point_sampling import shadow_ray_visibility
+from ..shadow_maps import MapFrame, fit_frame, receiver_texel, render_depth_map
+from .point_sampling import map_visibility
 
 
 def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect: float):
@@ -130,17 +130,9 @@ class ViewInterpolation(Method):
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
             n = len(self.positions)
-            lit = np.zeros((gb.count, n), dtype=bool)
-            outside = np.zeros((gb.count, n), dtype=bool)
-            for k, s in enumerate(self.positions):
-                lit[:, k], inside = depth_test(self.frame, self.maps[k], gb.position, gb.normal, s, bias)
-                outside[:, k] = ~inside
-            fallback = np.nonzero(outside.any(axis=1))[0]
-            if fallback.size:  # out of the maps: shadow rays to those positions (counted)
-                sub = Context(ctx.scene, gb.subset(fallback), ctx.caster, ctx.recorder)
-                rays = shadow_ray_visibility(sub, self.positions)
-                lit[fallback] = np.where(outside[fallback], rays, lit[fallback])
-            self.info["fallback_points"] = int(fallback.size)
+            # out of the maps: shadow rays to those positions (counted)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias)
+            self.info["fallback_points"] = fallback
             shading = shade_point_samples(ctx.scene, gb, self.positions, np.full(n, 1.0 / n), lit)
             stage.bytes = lit.nbytes
         return shading
