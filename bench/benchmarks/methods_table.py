@@ -35,8 +35,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
     print("| scene | image | triangles | method | params | stage | cold s | warm s median (min-max) "
-          "| bytes | vis MAE vs exact | radiance rel. MAE vs exact |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| bytes | vis MAE vs exact | vis RMSE vs exact | radiance rel. MAE vs exact |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.scenes:
         base = load_scene(path)
         for res in args.resolution or [None]:
@@ -51,7 +51,9 @@ def main(argv=None) -> int:
                 if cold.images is None:
                     print(f"| {scene.name} | | | {name} | {params} | not applicable: {cold.reason} |||||")
                     continue
-                vis_err = float(np.abs(cold.images["visibility"] - exact["visibility"])[valid].mean())
+                vis_diff = (cold.images["visibility"] - exact["visibility"])[valid]
+                vis_err = float(np.abs(vis_diff).mean())
+                vis_rmse = float(np.sqrt(np.mean(vis_diff.astype(np.float64) ** 2)))
                 rad = exact["radiance"][valid]
                 rad_err = float(np.abs(cold.images["radiance"][valid] - rad).mean() / max(rad.mean(), 1e-300))
                 warm = [run_method(name, prepared, params).stages for _ in range(args.repeats)]
@@ -59,7 +61,7 @@ def main(argv=None) -> int:
                     times = np.array([w[i].seconds for w in warm])
                     print(f"| {scene.name} | {scene.camera.width}x{scene.camera.height} | {scene.triangle_count} "
                           f"| {name} | {params or ''} | {st.name} | {st.seconds:.3f} | {np.median(times):.3f} "
-                          f"({times.min():.3f}-{times.max():.3f}) | {st.bytes} | {vis_err:.2e} | {rad_err:.2e} |")
+                          f"({times.min():.3f}-{times.max():.3f}) | {st.bytes} | {vis_err:.2e} | {vis_rmse:.2e} | {rad_err:.2e} |")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     print(f"\npeak resident memory of the process: {peak / 2**20:.0f} MiB")
     return 0
