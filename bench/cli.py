@@ -104,7 +104,7 @@ def cmd_reference(args) -> int:
     from methods.scene_file import load_scene
     from reference.cache import get_truth
 
-    from .atomic import write_json, write_npz, write_png
+    from methods.atomic import write_json, write_npz, write_png
     from .output import auto_exposure, tonemap
     from .progress import Progress
     from .provenance import provenance

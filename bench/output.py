@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_json, write_npz, write_png
+from methods.atomic import write_json, write_npz, write_png
 from .provenance import provenance
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_json
+from methods.atomic import write_json
 from .store import load_table
 
 CHECKED = ("rmse_radiance_truth", "rmse_visibility_exact", "rmse_radiance_exact", "mae_visibility_exact")

@@ -24,7 +24,7 @@ from methods.run import build_method, prepare, render_method, result_from, run_m
 from methods.scene_file import load_scene
 
 from . import metrics as metric_registry
-from .atomic import write_json, write_npz
+from methods.atomic import write_json, write_npz
 from .matrix import REPO, Cell, Matrix
 from .progress import Progress
 from .provenance import provenance

@@ -20,7 +20,7 @@ from methods.registry import available, get_method
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 
-from .atomic import write_bytes, write_json
+from methods.atomic import write_bytes, write_json
 from .progress import Progress
 
 REPO = Path(__file__).resolve().parent.parent

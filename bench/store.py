@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .atomic import write_bytes
+from methods.atomic import write_bytes
 
 JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
                 "image_size")

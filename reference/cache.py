@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.atomic import write_bytes, write_json
+from methods.atomic import write_bytes, write_json
 from methods.mitsuba_backend import versions
 from methods.scene import Scene
 

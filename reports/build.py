@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.atomic import write_bytes
+from methods.atomic import write_bytes
 from bench.store import load_table
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from bench import metrics
-from bench.atomic import write_json
+from methods.atomic import write_json
 from bench.cli import main
 from bench.matrix import MatrixError, load_matrix
 from bench.regression import check, make_baseline
