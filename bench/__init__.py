@@ -1,1 +1,3 @@
-"""The runner side: CLI, result files, and (later) the benchmark matrix."""
+"""The runner side: the CLI, the benchmark matrix and its resumable runner,
+metrics, the result store, the accuracy baseline and check, the stability
+suite, provenance, and stand-alone benchmark scripts (``bench.benchmarks``)."""

@@ -1,2 +1,2 @@
-"""Tables and figures built from stored results alone, never by re-running a
-method. Not built yet: see issue 8."""
+"""Tables and figures built from a result store alone (records, arrays,
+metrics.json); nothing here imports or runs a method or Mitsuba."""

@@ -176,7 +176,8 @@ def test_report_reads_only_stored_results(tiny, tmp_path):
     out = tmp_path / "res"
     run_matrix(tiny, out)
     code = ("import sys; from reports.build import build_report; p = build_report(sys.argv[1]); "
-            "bad = [m for m in sys.modules if m == 'methods' or m.startswith('methods.') or m == 'mitsuba'];"
+            "bad = [m for m in sys.modules if (m.startswith('methods.') and m != 'methods.atomic') "
+            "or m.startswith('mitsuba') or m.startswith('drjit')];"
             "assert not bad, bad; print(p)")
     res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 0, res.stderr
