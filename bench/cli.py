@@ -51,9 +51,23 @@ def cmd_render(args) -> int:
     params = _parse_sets(args.set)
     prepared = prepare(scene)
     result = run_method(args.method, prepared, params)
+    _refuse_nonfinite(result, scene)
     record = write_result(Path(args.out), result, scene, prepared.seconds, args.exposure)
     _print_result(record, Path(args.out))
     return 0
+
+
+class MethodFailure(Exception):
+    """A method produced output that must not be stored (exit code 1)."""
+
+
+def _refuse_nonfinite(result, scene) -> None:
+    from .runner import nonfinite_counts
+
+    bad = nonfinite_counts(result.images or {})
+    if bad:
+        raise MethodFailure(f"{scene.source}: {result.method} produced non-finite values ("
+                            + ", ".join(f"{k} in {n} pixel(s)" for k, n in bad.items()) + "); nothing written")
 
 
 def _print_result(record: dict, out: Path) -> None:
@@ -71,7 +85,7 @@ def cmd_render_scenes(args) -> int:
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene
 
-    from .output import write_result
+    from .output import render_code, write_result
     from .progress import Progress
 
     files = _scene_files(args.scenes or [str(DEFAULT_SCENES)])
@@ -86,13 +100,18 @@ def cmd_render_scenes(args) -> int:
         progress.update(i, item=scene.name)
         done = target / "result.json"
         if done.is_file() and not args.force:
-            old = json.loads(done.read_text())
-            if old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
+            try:
+                old = json.loads(done.read_bytes().decode("utf-8"))
+            except (OSError, ValueError):
+                old = {}  # unreadable: rendered again
+            if isinstance(old, dict) and old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
+                    and old.get("code") == render_code(args.method) \
                     and all(str(old["params"].get(k)) == str(v) for k, v in params.items()):
                 rows.append(old)
                 continue
         prepared = prepare(scene)
         result = run_method(args.method, prepared, params)
+        _refuse_nonfinite(result, scene)
         rows.append(write_result(target, result, scene, prepared.seconds))
     progress.close()
     for record in rows:
@@ -147,9 +166,10 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"out/{matrix.name}")
     start = time.perf_counter()
     summary = run_matrix(matrix, out, force=args.force)
-    print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done) in "
+    failed = f", {summary['failed']} FAILED (non-finite output; see the records)" if summary["failed"] else ""
+    print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done{failed}) in "
           f"{time.perf_counter() - start:.1f} s -> {summary['table']}")
-    return 0
+    return 1 if summary["failed"] else 0
 
 
 def cmd_report(args) -> int:
@@ -301,14 +321,23 @@ def main(argv: list[str] | None = None) -> int:
     from methods.mitsuba_backend import BackendError
     from methods.scene import SceneError
 
+    from methods.atomic import LockedError
+
     from .matrix import MatrixError
+    from .store import StoreError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (CliError, SceneError, ParameterError, MatrixError) as exc:
+    except (CliError, SceneError, ParameterError, MatrixError, StoreError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
+    except LockedError as exc:
+        print(f"penumbra: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except MethodFailure as exc:
+        print(f"penumbra: error: {exc}", file=sys.stderr)
+        return 1
     except FileNotFoundError as exc:
         print(f"penumbra: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2

@@ -26,11 +26,19 @@ def tonemap(radiance: np.ndarray, exposure: float) -> np.ndarray:
     return srgb(radiance * exposure)
 
 
+def render_code(method: str) -> str:
+    """Hash of the project code a ``render`` of ``method`` runs."""
+    from methods.code_hash import code_hash
+    from methods.registry import get_method
+
+    return code_hash([get_method(method).__module__, "methods.run"])[0]
+
+
 def write_result(out: Path, result, scene, setup_seconds: dict, exposure: float | None = None) -> dict:
     """Write ``result`` (a ``MethodResult``) under ``out``; returns the JSON record."""
     out = Path(out)
     record = result.summary()
-    record.update({"scene_source": scene.source, "triangles": scene.triangle_count,
+    record.update({"code": render_code(result.method), "scene_source": scene.source, "triangles": scene.triangle_count,
                    "resolution": [scene.camera.width, scene.camera.height],
                    "setup_seconds": setup_seconds, "provenance": provenance()})
     if result.images is not None:

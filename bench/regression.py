@@ -3,6 +3,11 @@ times); ``check`` fails when a cell's error rose beyond its tolerance or a
 cell is missing, and only warns about times (ratios; these machines are
 noisy).
 
+A baseline never holds a failed cell or a non-finite error (``make_baseline``
+refuses: a NaN there would make every later check pass vacuously); ``check``
+fails on a failed cell, a non-finite error, a record that is not valid, and
+a baseline value that is not finite.
+
 A cell is identified by scene name, image size, method and the parameters
 the matrix file sets (defaults left out), not by the record key: the key
 holds the method's source hash, and a baseline must survive code changes,
@@ -18,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from methods.atomic import write_json
-from .store import load_table
+
+from .store import StoreError, read_store
 
 CHECKED = ("rmse_radiance_truth", "rmse_visibility_exact", "rmse_radiance_exact", "mae_visibility_exact")
 DEFAULT_REL_TOL = 0.05
@@ -33,56 +39,96 @@ def cell_id(r) -> str:
     return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(params, sort_keys=True)}"
 
 
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
 def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) -> dict:
-    df = load_table(results)
+    view = read_store(results)
+    if view.skipped:
+        raise StoreError(f"{results}: {len(view.skipped)} record(s) are not valid (first: {view.problems()[0]}); "
+                         "rerun `penumbra run` before taking a baseline")
+    if not view.records:
+        raise StoreError(f"{results}: no records to take a baseline of")
+    if not view.complete:
+        raise StoreError(f"{results}: {'; '.join(view.completeness())}: finish the run before taking a baseline")
     cells = {}
-    for _, r in df.iterrows():
+    for r in view.records:
+        cid = cell_id(r)
+        if r.get("failure"):
+            raise StoreError(f"{results}: {cid} failed ({r['failure']}): a baseline of a failed cell would "
+                             "check nothing; fix the method or leave the cell out of the matrix")
         entry = {"scene_hash": r["scene_hash"], "reason": r.get("reason") if isinstance(r.get("reason"), str) else None,
                  "errors": {}, "times": {}}
-        for m in CHECKED:
-            v = r.get(m)
-            if v is not None and v == v:
-                entry["errors"][m] = float(v)
+        if entry["reason"] is None:
+            for m in CHECKED:
+                if m not in r:
+                    continue  # e.g. no truth in this group
+                if not _finite(r[m]):
+                    raise StoreError(f"{results}: {cid}: {m} is {r[m]!r}, not a finite number: refusing to store it")
+                entry["errors"][m] = float(r[m])
         noise = r.get("truth_noise_mse_radiance")
-        entry["truth_noise_rmse_radiance"] = float(np.sqrt(noise)) if noise is not None and noise == noise else 0.0
+        entry["truth_noise_rmse_radiance"] = float(np.sqrt(noise)) if _finite(noise) else 0.0
         for t in ("build_seconds", "render_seconds"):
-            v = r.get(t)
-            if v is not None and v == v:
-                entry["times"][t] = float(v)
-        cells[cell_id(r)] = entry
+            if _finite(r.get(t)):
+                entry["times"][t] = float(r[t])
+        if cid in cells:
+            raise StoreError(f"{results}: two records of one baseline cell {cid}")
+        cells[cid] = entry
     baseline = {"rel_tol": rel_tol, "noise_sigmas": NOISE_SIGMAS, "checked": list(CHECKED), "cells": cells}
     write_json(out, baseline)
     return baseline
 
 
+def _read_baseline(path: Path) -> dict:
+    try:
+        baseline = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise StoreError(f"{path}: cannot read the baseline ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise StoreError(f"{path}: not a baseline file ({exc})") from None
+    if not isinstance(baseline, dict) or not isinstance(baseline.get("cells"), dict):
+        raise StoreError(f"{path}: cells: missing (not a baseline written by `penumbra baseline`)")
+    return baseline
+
+
 def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
     """Returns (failures, warnings)."""
-    baseline = json.loads(Path(baseline_file).read_text())
-    df = load_table(results)
-    run = {cell_id(r): r for _, r in df.iterrows()}
+    baseline = _read_baseline(baseline_file)
+    view = read_store(results)
+    run = {}
+    for r in view.records:
+        run[cell_id(r)] = r
     rel = baseline.get("rel_tol", DEFAULT_REL_TOL)
     sig = baseline.get("noise_sigmas", NOISE_SIGMAS)
-    failures, warnings = [], []
+    failures = [f"not a valid record: {p}" for p in view.problems()]
+    warnings = []
     for cid, base in baseline["cells"].items():
         r = run.get(cid)
         if r is None:
             failures.append(f"missing from the run: {cid}")
             continue
-        if r["scene_hash"] != base["scene_hash"]:
+        if r["scene_hash"] != base.get("scene_hash"):
             failures.append(f"scene changed since the baseline (hash differs): {cid}")
             continue
-        for m, old in base["errors"].items():
+        if r.get("failure"):
+            failures.append(f"{cid}: the cell failed: {r['failure']}")
+            continue
+        for m, old in base.get("errors", {}).items():
+            if not _finite(old):
+                failures.append(f"{cid}: the baseline's {m} is {old!r}, not a finite number (remake the baseline)")
+                continue
             new = r.get(m)
-            if new is None or new != new:
-                failures.append(f"{cid}: {m} missing (baseline {old:.4g})")
+            if not _finite(new):
+                failures.append(f"{cid}: {m} is {new!r}, not a finite number (baseline {old:.4g})")
                 continue
             # the truth's noise bounds how much a truth-based error can move by chance
             noise = base.get("truth_noise_rmse_radiance", 0.0) if m.endswith("_truth") else 0.0
             allowed = old * (1 + rel) + sig * noise + 1e-12
             if new > allowed:
                 failures.append(f"{cid}: {m} rose from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
-        for t, old in base["times"].items():
+        for t, old in base.get("times", {}).items():
             new = r.get(t)
-            if new is not None and old > 0 and new / old > TIME_WARN_RATIO:
+            if _finite(new) and _finite(old) and old > 0 and new / old > TIME_WARN_RATIO:
                 warnings.append(f"{cid}: {t} {new:.3g} s is {new / old:.2f}x the baseline's {old:.3g} s")
     return failures, warnings

@@ -1,69 +1,232 @@
-"""The result store: one JSON record per cell (``records/<key>.json``,
-written atomically, last, so its presence means the cell is done), the
-cell's per-pixel arrays apart (``arrays/<key>.npz``), and ``results.csv``,
-a pandas table rebuilt from the records. Reports read only this."""
+"""The result store: what ``penumbra run`` writes and everything else reads.
+
+    store.json                 format, and the cells each matrix run into it planned
+    records/<identity>.json    one record per cell, written last (its presence means done)
+    arrays/<identity>.npz      the cell's per-pixel arrays (radiance, visibility, valid)
+    arrays/reference-<k>.npz   exact clipping and truth images, shared by a scene's cells
+    runs/run-<id>.json         provenance of each run (unique names: runs may overlap in time)
+    metrics.json, results.csv  the metric registry; the valid records as one table
+
+A cell's *identity* is what the matrix asks for (scene file, image size,
+method, every parameter); its *key* adds what the answer depends on (scene
+content, the code's hash, the truth's key). One record per identity: a new
+generation overwrites the old, so tables and checks never mix them, and a
+record whose key differs from the one wanted now is stale and recomputed.
+
+Every record carries ``format`` (``RECORD_FORMAT``), the SHA-256 of its own
+content (``checksum``) and of each array file it names. A record that is
+unreadable, of another format, fails a checksum, or names a missing or
+corrupt array file is *not valid*: readers skip it and say so, ``run``
+recomputes it."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from methods.atomic import write_bytes
+from methods.atomic import json_bytes, sha256, write_bytes, write_json
 
+RECORD_FORMAT = 2
+STORE_FORMAT = 2
 JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
-                "image_size")
+                "image_size", "arrays", "reference_arrays", "code_files")
 
 
-def record_path(out: Path, key: str) -> Path:
-    return Path(out) / "records" / f"{key}.json"
+class StoreError(ValueError):
+    """A result folder that cannot be read as a store, or data that must not
+    be stored or compared (a failed cell in a baseline, a non-finite error)."""
 
 
-def array_path(out: Path, key: str) -> Path:
-    return Path(out) / "arrays" / f"{key}.npz"
+def identity(scene_path: str, image_size, method: str, params: dict) -> str:
+    ident = {"scene": str(scene_path), "size": image_size, "method": method, "params": params}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
 
-def has_record(out: Path, key: str) -> bool:
-    p = record_path(out, key)
-    if not p.is_file():
-        return False
+def record_path(out: Path, ident: str) -> Path:
+    return Path(out) / "records" / f"{ident}.json"
+
+
+def array_path(out: Path, ident: str) -> Path:
+    return Path(out) / "arrays" / f"{ident}.npz"
+
+
+def reference_path(out: Path, reference_key: str) -> Path:
+    return Path(out) / "arrays" / f"reference-{reference_key}.npz"
+
+
+def _body_checksum(record: dict) -> str:
+    return sha256(json_bytes({k: v for k, v in record.items() if k != "checksum"}))
+
+
+def seal(record: dict) -> dict:
+    """The record with its format and checksum set."""
+    record = dict(record, format=RECORD_FORMAT)
+    record["checksum"] = _body_checksum(record)
+    return record
+
+
+def write_record(out: Path, record: dict) -> None:
+    write_json(record_path(out, record["identity"]), seal(record))
+
+
+class _FileChecks:
+    """SHA-256 of array files, each read once per reader."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.seen: dict[str, str | None] = {}
+
+    def problem(self, ref: dict | None) -> str | None:
+        if not ref:
+            return None
+        name = ref.get("file")
+        if name not in self.seen:
+            try:
+                self.seen[name] = sha256((self.out / name).read_bytes())
+            except OSError as exc:
+                self.seen[name] = None
+                if not (self.out / name).exists():
+                    return f"its array file {name} is missing"
+                return f"its array file {name} cannot be read ({exc.strerror or exc})"
+        got = self.seen[name]
+        if got is None:
+            return f"its array file {name} is missing or unreadable"
+        if got != ref.get("sha256"):
+            return f"its array file {name} fails its checksum (corrupt or changed)"
+        return None
+
+
+def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tuple[dict | None, str | None]:
+    """``(record, None)`` for a valid record file, else ``(None, why)``."""
+    files = files or _FileChecks(out)
     try:
-        json.loads(p.read_text())
-        return True
-    except (OSError, json.JSONDecodeError):
-        return False
+        record = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        return None, f"not valid UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+    except json.JSONDecodeError as exc:
+        return None, f"not valid JSON ({exc.msg} at line {exc.lineno}), e.g. a partial write"
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror or exc})"
+    if not isinstance(record, dict):
+        return None, f"holds a JSON {type(record).__name__}, not a record"
+    fmt = record.get("format", 1)
+    if fmt != RECORD_FORMAT:
+        return None, f"written in record format {fmt} (this penumbra reads {RECORD_FORMAT}): rerun `penumbra run`"
+    if record.get("checksum") != _body_checksum(record):
+        return None, "fails its checksum (edited or corrupt)"
+    if record.get("identity") != path.stem:
+        return None, f"names identity {record.get('identity')!r}, not its file name"
+    why = files.problem(record.get("arrays"))
+    if why:
+        return None, why
+    return record, None
 
 
-def load_records(out: Path) -> list[dict]:
-    records = []
-    for p in sorted((Path(out) / "records").glob("*.json")):
-        try:
-            records.append(json.loads(p.read_text()))
-        except (OSError, json.JSONDecodeError):
-            continue  # a record is written atomically; an unreadable one was never finished
-    return records
+def file_problem(out: Path, ref: dict) -> str | None:
+    """Why the array file a record names (``{"file", "sha256"}``) cannot be
+    used, or None. The shared reference images are checked apart from the
+    records: a damaged figure input does not invalidate a cell's numbers."""
+    return _FileChecks(out).problem(ref)
 
 
-def load_table(out: Path) -> pd.DataFrame:
-    """The records as a table; JSON-valued fields stay JSON strings in the
-    CSV and are decoded here."""
+def valid_record(out: Path, ident: str, key: str) -> tuple[dict | None, str | None]:
+    """The record of ``ident`` if valid and of key ``key``; else why not
+    (``None`` when there is simply none yet)."""
+    path = record_path(out, ident)
+    if not path.is_file():
+        return None, None
+    record, why = check_record(out, path)
+    if record is None:
+        return None, why
+    if record.get("key") != key:
+        return None, "stale"
+    return record, None
+
+
+@dataclass
+class StoreView:
+    """What a reader sees: the valid records, what was skipped and why, and
+    how complete the store is against each matrix run into it."""
+
+    out: Path
+    records: list[dict]
+    skipped: list[tuple[str, str]] = field(default_factory=list)  # (file, why)
+    matrices: dict[str, dict] = field(default_factory=dict)  # name -> {"planned": n, "present": n, "failed": n}
+
+    def problems(self) -> list[str]:
+        return [f"{f}: {why}; skipped" for f, why in self.skipped]
+
+    def completeness(self) -> list[str]:
+        return [f"matrix {name}: {m['present']} of {m['planned']} cells recorded"
+                + (f" ({m['failed']} failed)" if m["failed"] else "")
+                + ("" if m["present"] == m["planned"] else " — the store is incomplete")
+                for name, m in sorted(self.matrices.items())]
+
+    @property
+    def complete(self) -> bool:
+        return all(m["present"] == m["planned"] for m in self.matrices.values())
+
+    def table(self) -> pd.DataFrame:
+        return pd.DataFrame(self.records)
+
+
+def read_meta(out: Path) -> dict:
+    path = Path(out) / "store.json"
+    if not path.is_file():
+        return {"format": STORE_FORMAT, "matrices": {}}
+    try:
+        meta = json.loads(path.read_bytes().decode("utf-8"))
+        if not isinstance(meta, dict) or not isinstance(meta.get("matrices"), dict):
+            raise ValueError("not a store description")
+    except (OSError, ValueError) as exc:
+        raise StoreError(f"{path}: unreadable ({exc}); move it away and rerun `penumbra run` to rebuild it") \
+            from None
+    return meta
+
+
+def plan(out: Path, matrix_name: str, matrix_file: str, identities: list[str]) -> None:
+    """Note in ``store.json`` the cells a matrix run asks for (the caller
+    holds the store's lock)."""
+    meta = read_meta(out) if (Path(out) / "store.json").is_file() else {"format": STORE_FORMAT, "matrices": {}}
+    meta["format"] = STORE_FORMAT
+    meta["matrices"][matrix_name] = {"file": matrix_file, "cells": sorted(identities)}
+    write_json(Path(out) / "store.json", meta)
+
+
+def read_store(out: Path) -> StoreView:
+    """Every valid record of the store, and what was skipped (never raises
+    for a bad record; raises ``StoreError`` when ``out`` is no store)."""
     out = Path(out)
-    records = load_records(out)
-    if not records:
-        csv = out / "results.csv"
-        if csv.is_file():
-            df = pd.read_csv(csv)
-            for c in JSON_COLUMNS:
-                if c in df:
-                    df[c] = df[c].map(lambda s: json.loads(s) if isinstance(s, str) else s)
-            return df
-        raise FileNotFoundError(2, "no records/ and no results.csv: not a result folder", str(out))
-    return pd.DataFrame(records)
+    records_dir = out / "records"
+    if not out.is_dir():
+        raise StoreError(f"{out}: no such folder: not a result folder")
+    if not records_dir.is_dir():
+        raise StoreError(f"{out}: not a result folder (no records/; `penumbra run` makes one)")
+    meta = read_meta(out)
+    view = StoreView(out, [])
+    files = _FileChecks(out)
+    for p in sorted(records_dir.glob("*.json")):
+        record, why = check_record(out, p, files)
+        if record is None:
+            view.skipped.append((str(p), why))
+        else:
+            view.records.append(record)
+    by_id = {r["identity"]: r for r in view.records}
+    for name, m in meta["matrices"].items():
+        cells = m.get("cells", [])
+        present = [by_id[i] for i in cells if i in by_id]
+        view.matrices[name] = {"planned": len(cells), "present": len(present),
+                               "failed": sum(1 for r in present if r.get("failure"))}
+    return view
 
 
-def write_table(out: Path) -> Path:
-    records = load_records(out)
+def write_table(out: Path, records: list[dict] | None = None) -> Path:
+    """``results.csv``: the valid records, JSON-valued fields as JSON text."""
+    records = read_store(out).records if records is None else records
     df = pd.DataFrame(records)
     for c in JSON_COLUMNS:
         if c in df:
@@ -71,3 +234,11 @@ def write_table(out: Path) -> Path:
     path = Path(out) / "results.csv"
     write_bytes(path, df.to_csv(index=False).encode())
     return path
+
+
+def load_table(out: Path) -> pd.DataFrame:
+    """The valid records as a table (for code that needs no skip list)."""
+    view = read_store(out)
+    if not view.records:
+        raise StoreError(f"{out}: no valid records" + (f" ({len(view.skipped)} skipped)" if view.skipped else ""))
+    return view.table()

@@ -16,10 +16,12 @@ from __future__ import annotations
 import errno
 import fcntl
 import hashlib
+import io
 import json
 import os
 import tempfile
 import time
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -70,10 +72,17 @@ def write_json(path: Path, obj) -> None:
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    import io
-
+    """A compressed ``.npz`` (``np.load`` reads it) whose bytes depend only
+    on the arrays: ``np.savez_compressed`` stamps each member with the
+    time, so equal content would get different checksums."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, array in arrays.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, member.getvalue())
     return buf.getvalue()
 
 
@@ -117,33 +126,33 @@ def remove_stale_temps(folder: Path, older_than_s: float = 0.0) -> list[Path]:
 
 
 @contextmanager
-def folder_lock(folder: Path, wait: bool, what: str):
-    """An exclusive ``fcntl`` lock on ``folder/.lock``, released when the
-    process ends however it ends. ``wait=False`` raises ``LockedError`` at
-    once when another process holds it."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / ".lock"
+def file_lock(path: Path, wait: bool, what: str):
+    """An exclusive ``fcntl`` lock on the file ``path`` (created if
+    missing), released when the block ends or the process dies, however it
+    dies. ``wait=False`` raises ``LockedError`` at once when another process
+    holds it, naming ``what`` and the holder's pid."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except OSError as exc:
-            if exc.errno in (errno.EAGAIN, errno.EACCES):
-                holder = ""
-                try:
-                    holder = os.pread(fd, 200, 0).decode(errors="replace").strip()
-                except OSError:
-                    pass
-                raise LockedError(errno.EAGAIN, f"{what} is in use by another process"
-                                                f"{' (' + holder + ')' if holder else ''}; wait for it to finish",
-                                  str(folder)) from None
-            raise
+            if exc.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            holder = ""
+            try:
+                holder = os.pread(fd, 200, 0).decode(errors="replace").strip()
+            except OSError:
+                pass
+            raise LockedError(errno.EAGAIN, f"{what} is in use by another process"
+                                            f"{' (' + holder + ')' if holder else ''}; wait for it to finish",
+                              str(path)) from None
         try:
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%dT%H:%M:%S')}\n".encode(), 0)
         except OSError:
-            pass  # a lock held on a read-only file still excludes others
+            pass  # the lock excludes others even where the note cannot be written
         yield
     finally:
         os.close(fd)

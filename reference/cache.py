@@ -1,11 +1,21 @@
 """On-disk cache of ground-truth renders, keyed by everything that changes
 them: scene hash, truth settings (spp, seed, sampler, batches, light model),
-the Mitsuba and drjit versions, and a hash of this package's source.
+the Mitsuba and drjit versions and variant, and the hash of every project
+module the truth runs (``methods.code_hash`` of ``reference.cache``: this
+package and the ``methods/`` modules it calls — scene, camera rays, ray
+casting, Mitsuba conversion).
 
 Each entry is ``<key>.npz`` plus ``<key>.json`` holding the npz's SHA-256;
 both are written atomically, the JSON last. A missing, partial or corrupt
-entry (checksum mismatch, unreadable file) is re-rendered, never used.
-``manifest.json`` lists what is cached."""
+entry (checksum mismatch, unreadable file, a JSON that is not an object) is
+named on stderr and re-rendered, never used.
+
+Concurrency: a render of one key holds ``.locks/<key>.lock``, so a second process
+asking for the same truth waits and then reads it instead of rendering it
+again; ``manifest.json`` is rebuilt from the entries' JSON files under the
+folder's lock, so parallel writers cannot drop each other's lines. A cache
+folder that cannot be written keeps the rendered truth in memory only,
+with a warning."""
 
 from __future__ import annotations
 
@@ -13,11 +23,13 @@ import hashlib
 import json
 import os
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
 
-from methods.atomic import write_bytes, write_json
+from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
+from methods.code_hash import code_hash
 from methods.mitsuba_backend import versions
 from methods.scene import Scene
 
@@ -25,18 +37,17 @@ from .truth import DEFAULT_BATCHES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_trut
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_CACHE = REPO / "cache" / "reference"
+# no write of an entry takes this long: older temp files are a killed writer's
+STALE_TEMP_SECONDS = 3600.0
 
 
 def cache_dir() -> Path:
     return Path(os.environ.get("PENUMBRA_CACHE", DEFAULT_CACHE))
 
 
-def source_hash() -> str:
-    h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+def source_hash() -> tuple[str, list[str]]:
+    """Hash and file list of the code the truth runs."""
+    return code_hash(["reference.cache"])
 
 
 def truth_settings(spp: int, seed: int, sampler: str = DEFAULT_SAMPLER, batches: int = DEFAULT_BATCHES,
@@ -49,27 +60,47 @@ def truth_settings(spp: int, seed: int, sampler: str = DEFAULT_SAMPLER, batches:
 def truth_key(scene: Scene, settings: dict) -> str:
     v = versions()
     ident = {"scene_hash": scene.content_hash(), "settings": settings, "mitsuba": v["mitsuba"],
-             "drjit": v["drjit"], "variant": v["variant"], "reference_source": source_hash()}
+             "drjit": v["drjit"], "variant": v["variant"], "code": source_hash()[0]}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _warn(message: str) -> None:
+    print(f"penumbra: {message}", file=sys.stderr)
 
 
 def _load(npz: Path, meta_path: Path) -> Truth | None:
     if not (npz.is_file() and meta_path.is_file()):
         return None
     try:
-        meta = json.loads(meta_path.read_text())
+        meta = json.loads(meta_path.read_bytes().decode("utf-8"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"{meta_path.name} holds a JSON {type(meta).__name__}, not an object")
         data = npz.read_bytes()
-        if hashlib.sha256(data).hexdigest() != meta["sha256"]:
-            print(f"penumbra: cached truth {npz} fails its checksum; re-rendering", file=sys.stderr)
+        if sha256(data) != meta["sha256"]:
+            _warn(f"cached truth {npz} fails its checksum; re-rendering")
             return None
-        with np.load(npz) as z:
+        import io
+
+        with np.load(io.BytesIO(data)) as z:
             mean = {k: z[f"mean_{k}"] for k in OUTPUTS}
             var = {k: z[f"var_{k}"] for k in OUTPUTS}
             valid = z["valid"]
         return Truth(mean, var, valid, meta["settings"]["spp"], meta["seconds"], meta["settings"])
-    except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-        print(f"penumbra: cached truth {npz} is unreadable ({exc}); re-rendering", file=sys.stderr)
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        _warn(f"cached truth {npz} is unreadable ({exc}); re-rendering")
         return None
+
+
+def _writable(directory: Path) -> str | None:
+    """None when entries can be written to ``directory``, else why not."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / f".probe-{os.getpid()}.tmp"
+        probe.write_bytes(b"")
+        probe.unlink()
+        return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
 
 
 def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progress=None,
@@ -80,35 +111,55 @@ def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progre
     settings = truth_settings(spp, seed, **settings_kw)
     key = truth_key(scene, settings)
     npz, meta_path = directory / f"{key}.npz", directory / f"{key}.json"
-    if not force:
-        cached = _load(npz, meta_path)
-        if cached is not None:
-            return cached, key, npz, True
-    truth = render_truth(scene, spp, seed, sampler=settings["sampler"], light_model=settings["light_model"],
-                         tube_radius=settings["tube_radius"], batches=settings["batches"], progress=progress)
-    arrays = {f"mean_{k}": v for k, v in truth.mean.items()}
-    arrays.update({f"var_{k}": v for k, v in truth.var.items()})
-    arrays["valid"] = truth.valid
-    import io
-
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    data = buf.getvalue()
-    write_bytes(npz, data)
-    meta = {"key": key, "scene": scene.name, "scene_hash": scene.content_hash(), "settings": settings,
-            "seconds": truth.seconds, "noise_floor": truth.noise_floor(), "sha256": hashlib.sha256(data).hexdigest(),
-            "versions": versions(), "reference_source": source_hash()}
-    write_json(meta_path, meta)
-    _update_manifest(directory, key, meta)
+    why_not = _writable(directory)
+    if why_not:
+        _warn(f"truth cache {directory} cannot be written ({why_not}): the truth is kept in memory only")
+    else:
+        remove_stale_temps(directory, STALE_TEMP_SECONDS)
+    lock = nullcontext() if why_not else file_lock(directory / ".locks" / f"{key}.lock", wait=True, what=f"truth {key}")
+    with lock:
+        if not force:
+            cached = _load(npz, meta_path)
+            if cached is not None:
+                return cached, key, npz, True
+        truth = render_truth(scene, spp, seed, sampler=settings["sampler"], light_model=settings["light_model"],
+                             tube_radius=settings["tube_radius"], batches=settings["batches"], progress=progress)
+        if why_not:
+            return truth, key, npz, False
+        arrays = {f"mean_{k}": v for k, v in truth.mean.items()}
+        arrays.update({f"var_{k}": v for k, v in truth.var.items()})
+        arrays["valid"] = truth.valid
+        data = npz_bytes(arrays)
+        code, files = source_hash()
+        meta = {"key": key, "scene": scene.name, "scene_hash": scene.content_hash(), "settings": settings,
+                "seconds": truth.seconds, "noise_floor": truth.noise_floor(), "sha256": sha256(data),
+                "versions": versions(), "code": code, "code_files": files}
+        try:
+            write_bytes(npz, data)
+            write_json(meta_path, meta)
+        except OSError as exc:
+            _warn(f"truth cache {directory}: cannot store {key} ({exc.strerror or exc}); kept in memory only")
+            return truth, key, npz, False
+    _write_manifest(directory)
     return truth, key, npz, False
 
 
-def _update_manifest(directory: Path, key: str, meta: dict) -> None:
-    path = directory / "manifest.json"
-    try:
-        manifest = json.loads(path.read_text()) if path.is_file() else {}
-    except (OSError, json.JSONDecodeError):
+MANIFEST_FIELDS = ("scene", "scene_hash", "settings", "seconds", "noise_floor", "sha256")
+
+
+def _write_manifest(directory: Path) -> None:
+    """``manifest.json``: every entry whose JSON reads, rebuilt from those
+    files under the folder lock (never a read-modify-write of itself)."""
+    with file_lock(directory / ".lock", wait=True, what=f"truth cache {directory}"):
         manifest = {}
-    manifest[key] = {k: meta[k] for k in ("scene", "scene_hash", "settings", "seconds", "noise_floor", "sha256")}
-    manifest[key]["file"] = f"{key}.npz"
-    write_json(path, manifest)
+        for p in sorted(directory.glob("*.json")):
+            if p.name == "manifest.json":
+                continue
+            try:
+                meta = json.loads(p.read_bytes().decode("utf-8"))
+                entry = {k: meta[k] for k in MANIFEST_FIELDS}
+            except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+                continue  # a corrupt entry is not listed; the next get_truth of it re-renders
+            entry["file"] = f"{p.stem}.npz"
+            manifest[p.stem] = entry
+        write_json(directory / "manifest.json", manifest)

@@ -36,7 +36,7 @@ import numpy as np
 
 from methods.interface import ParameterError
 from methods.mitsuba_backend import mitsuba
-from methods.scene import Scene
+from methods.scene import Scene, SceneError
 
 from .convert import mitsuba_scene
 
@@ -57,6 +57,8 @@ class Truth:
 
     def noise_floor(self, key: str = "radiance") -> float:
         """Mean relative standard error over lit pixels (channel mean)."""
+        if not self.valid.any():
+            return 0.0
         m = self.mean[key][self.valid]
         v = self.var[key][self.valid]
         if m.ndim > 1:
@@ -81,6 +83,10 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     origin = mi.Point3f(*[float(c) for c in (eye - shift)])
     e0 = mi.Point3f(*[float(c) for c in (scene.light.end0 - shift)])
     e1 = mi.Point3f(*[float(c) for c in (scene.light.end1 - shift)])
+    if not dr.any(mscene.ray_intersect_preliminary(mi.Ray3f(origin, dirs)).is_valid()):
+        # refuse before the sampling, so no truth (and no cache entry) exists for nothing
+        raise SceneError(scene.source, "camera", f"sees no surface at {scene.camera.width}x{scene.camera.height} "
+                                                 "(every pixel misses the scene): the truth has nothing to render")
     sums = {k: np.zeros((batches, n_pix, 3 if k != "visibility" else 1)) for k in OUTPUTS}
     hit = np.zeros(n_pix, dtype=bool)
     pix_per_call = max(1, LANES_PER_CALL // per_batch)

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.store import StoreError, StoreView, file_problem, read_store
 from methods.atomic import write_bytes
-from bench.store import load_table
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
 ERROR_VIS = "rmse_visibility_exact"
@@ -202,16 +202,20 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
     return files
 
 
-def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path) -> list[str]:
+def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path, say=print) -> list[str]:
     """Truth, each method at its most accurate setting, and error maps."""
     plt = _plt()
     files = []
     for (scene, size), g in df.groupby(["scene", "size"]):
         g = g[g["reason"].isna() & g[err].notna()]
-        refs = sorted((results / "arrays").glob(f"reference-{scene}-{size}-*.npz"))
+        refs = [r for r in g["reference_arrays"] if isinstance(r, dict)] if "reference_arrays" in g else []
         if g.empty or not refs:
             continue
-        with np.load(refs[0]) as z:
+        problem = file_problem(results, refs[0])
+        if problem:
+            say(f"{scene} {size}: image grid left out: {problem}")
+            continue
+        with np.load(results / refs[0]["file"]) as z:
             ref = z["truth_radiance"] if "truth_radiance" in z else z["exact_radiance"]
             valid = z["valid"]
         best = g.loc[g.groupby("method")[err].idxmin()]
@@ -225,7 +229,7 @@ def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path) -> list[st
         err_max = 0.0
         images = []
         for _, r in best.iterrows():
-            with np.load(results / "arrays" / f"{r['key']}.npz") as z:
+            with np.load(results / r["arrays"]["file"]) as z:
                 images.append((r, z["radiance"].copy()))
                 err_max = max(err_max, float(np.percentile(np.abs(z["radiance"] - ref).mean(-1)[valid], 99.5)))
         for j, (r, img) in enumerate(images, 1):
@@ -339,12 +343,40 @@ def claims(df: pd.DataFrame, err: str) -> str:
     return "".join(lines)
 
 
-def build_report(results: str | Path, out: str | Path | None = None) -> Path:
+def failed_cells(df: pd.DataFrame) -> str:
+    if "failure" not in df or not df["failure"].notna().any():
+        return ""
+    rows = [[r["scene"], r["size"], r["method"], r["label"], r["failure"]]
+            for _, r in df[df["failure"].notna()].sort_values("label").iterrows()]
+    return ("\n## Failed cells (not scored)\n\n" + _md_table(["scene", "size", "method", "cell", "failure"], rows))
+
+
+def build_report(results: str | Path, out: str | Path | None = None, say=None) -> Path:
+    """The report of a store. Invalid records are skipped and named through
+    ``say`` (stderr by default); an incomplete store says so at the top."""
+    import sys
+
+    say = say or (lambda m: print(f"penumbra: {m}", file=sys.stderr))
     results = Path(results)
+    view = read_store(results)
+    for problem in view.problems():
+        say(problem)
+    if not view.records:
+        raise StoreError(f"{results}: no valid records to report" +
+                         (f" ({len(view.skipped)} skipped)" if view.skipped else ""))
+    for line in view.completeness():
+        if not view.complete:
+            say(line)
     out = Path(out) if out else results / "report"
     out.mkdir(parents=True, exist_ok=True)
-    df = load_table(results)
-    df["size"] = df["image_size"].map(lambda s: f"{s[0]}x{s[1]}")
+    all_cells = view.table()
+    all_cells["size"] = all_cells["image_size"].map(lambda s: f"{s[0]}x{s[1]}")
+    if "failure" not in all_cells:
+        all_cells["failure"] = None
+    failures_md = failed_cells(all_cells)
+    df = all_cells[all_cells["failure"].isna()].copy()
+    if df.empty:
+        raise StoreError(f"{results}: every recorded cell failed; nothing to tabulate")
     df["params_json"] = df["params"].map(lambda p: json.dumps(p, sort_keys=True))
     if "reason" not in df:
         df["reason"] = None
@@ -357,18 +389,25 @@ def build_report(results: str | Path, out: str | Path | None = None) -> Path:
     write_bytes(out / "table2_sizes.csv", t2.to_csv(index=False).encode())
     plots = error_time_plots(df, err, out)
     conv = convergence_plots(df, err, out)
-    grids = image_grids(df, results, err, out)
+    grids = image_grids(df, results, err, out, say)
     summary = summary_figure(df, err, out)
     registry = {}
-    if (results / "metrics.json").is_file():
-        registry = json.loads((results / "metrics.json").read_text())
+    try:
+        registry = json.loads((results / "metrics.json").read_bytes().decode("utf-8"))
+    except (OSError, ValueError):
+        say(f"{results / 'metrics.json'}: missing or unreadable; metric descriptions left out")
+    if not isinstance(registry, dict):
+        registry = {}
     noise = df["truth_noise_floor"].dropna() if "truth_noise_floor" in df else pd.Series(dtype=float)
+    store_md = _store_state(view)
     md = [f"# penumbra report: {', '.join(sorted(df['matrix'].unique()))}\n",
+          store_md,
           f"\n{len(df)} cells, {df['scene'].nunique()} scenes, {df['method'].nunique()} methods. Headline error: "
           f"`{err}` ({registry.get(err, {}).get('description', '')}); `{ERROR_VIS}` beside it. Times are warm "
           "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
           + (f"Truth noise floor (mean relative standard error of radiance): "
              f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}.\n" if len(noise) else "No truth.\n"),
+          failures_md,
           "\n", claims(df, err),
           "\n## Tables\n\n- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
           "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n",
@@ -376,3 +415,16 @@ def build_report(results: str | Path, out: str | Path | None = None) -> Path:
           "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for f in plots + conv + grids + ([summary] if summary else []))]
     write_bytes(out / "index.md", "".join(md).encode())
     return out / "index.md"
+
+
+def _store_state(view: StoreView) -> str:
+    lines = []
+    if not view.complete:
+        lines.append("**This store is incomplete**: " + "; ".join(view.completeness()) + ".")
+    elif view.matrices:
+        lines.append("Store complete: " + "; ".join(view.completeness()) + ".")
+    if view.skipped:
+        lines.append(f"**{len(view.skipped)} record(s) skipped** as not valid: " +
+                     "; ".join(f"`{Path(f).name}` ({why})" for f, why in view.skipped[:10]) +
+                     (" ..." if len(view.skipped) > 10 else "") + ".")
+    return ("\n" + "\n\n".join(lines) + "\n") if lines else ""

@@ -14,7 +14,7 @@ from bench.cli import main
 from bench.matrix import MatrixError, load_matrix
 from bench.regression import check, make_baseline
 from bench.runner import run_matrix
-from bench.store import load_records
+from bench.store import read_store
 from conftest import REPO
 
 TINY = """
@@ -33,6 +33,10 @@ points = [1, 4]
 resolution = [32]
 bias = [1.0, 2.0]
 """
+
+
+def load_records(out):
+    return read_store(out).records
 
 
 @pytest.fixture
@@ -105,12 +109,13 @@ def test_run_resume_and_interruption(tiny, tmp_path, monkeypatch):
         if p.name in mtimes:
             assert p.stat().st_mtime_ns == mtimes[p.name]  # finished cells were not redone
     table = pd.read_csv(out / "results.csv")
-    assert len(table) == len(tiny.cells) and table["key"].is_unique
+    assert len(table) == len(tiny.cells) and table["key"].is_unique and table["identity"].is_unique
     r = [x for x in records if x["method"] == "polygonal_shadow_map"][0]
     assert [s["name"] for s in r["stages"]] == ["shadow map 0", "shadow map 1", "polygonal s.m.", "rendering"]
     assert all(s["warm_min"] <= s["warm_median"] <= s["warm_max"] for s in r["stages"])
     assert r["truth_key"] and r["method_source"] and r["rmse_visibility_exact"] >= 0
-    run_files = list(out.glob("run-*.json"))
+    run_files = list((out / "runs").glob("run-*.json"))
+    assert len(run_files) == 2  # one per run, never shared
     prov = json.loads(run_files[0].read_text())["provenance"]
     assert {"git", "machine", "versions"} <= set(prov) and prov["versions"]["drjit"] == "1.5.0"
 

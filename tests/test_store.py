@@ -1,0 +1,377 @@
+"""Trust in stored numbers: keys that cover the code, one generation per
+cell, corruption detected and recomputed, non-finite output refused,
+locks against concurrent writers."""
+
+import json
+import multiprocessing
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bench import runner
+from bench.cli import main
+from bench.matrix import load_matrix
+from bench.regression import check, make_baseline
+from bench.store import RECORD_FORMAT, StoreError, read_store, record_path
+from conftest import REPO
+from methods.atomic import LockedError, file_lock, npz_bytes
+from methods.code_hash import code_hash, module_closure
+
+SMALL = """
+name = "small"
+[truth]
+spp = 0
+[timing]
+repeats = 1
+[[group]]
+scenes = ["fig15"]
+image_sizes = [16]
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [2, 4]
+"""
+
+
+@pytest.fixture
+def small(tmp_path, monkeypatch):
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    return load_matrix(path)
+
+
+def _files(entry):
+    return {p.relative_to(REPO).as_posix() for p in module_closure(entry)}
+
+
+def test_method_code_covers_sibling_modules_it_imports():
+    # pcf, point shadow maps and view interpolation use helpers of algorithms/point_sampling.py
+    for name in ("pcf", "point_shadow_maps", "view_interpolation"):
+        files = set(runner.cell_code(name)[1])
+        assert "methods/algorithms/point_sampling.py" in files, name
+        assert {"methods/run.py", "methods/gbuffer.py", "methods/shading.py", "methods/algorithms/exact.py",
+                "methods/clipping.py", "bench/metrics.py", "methods/__init__.py"} <= files, name
+    # a method's key does not depend on methods it does not import
+    assert "methods/algorithms/pcf.py" not in runner.cell_code("light_buffer")[1]
+
+
+def test_truth_code_covers_the_methods_modules_it_runs():
+    from reference.cache import source_hash
+
+    files = set(source_hash()[1])
+    assert {"reference/truth.py", "reference/convert.py", "reference/plugins.py", "reference/cache.py",
+            "methods/scene.py", "methods/mitsuba_backend.py"} <= files
+    assert not any(f.startswith("bench/") for f in files)
+
+
+def test_code_hash_changes_with_any_file_in_the_closure(tmp_path, monkeypatch):
+    import methods.code_hash as ch
+
+    for pkg in ("methods", "reference", "bench", "reports"):
+        shutil.copytree(REPO / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(ch, "REPO", tmp_path)
+    entry = ["methods.algorithms.pcf"]
+    before = code_hash(entry)[0]
+    sibling = tmp_path / "methods" / "algorithms" / "point_sampling.py"
+    sibling.write_text(sibling.read_text() + "\n# a change\n")
+    assert code_hash(entry)[0] != before
+    unrelated = tmp_path / "methods" / "algorithms" / "light_buffer.py"
+    after = code_hash(entry)[0]
+    unrelated.write_text(unrelated.read_text() + "\n# a change elsewhere\n")
+    assert code_hash(entry)[0] == after
+    truth_before = code_hash(["reference.cache"])[0]
+    scene = tmp_path / "methods" / "scene.py"
+    scene.write_text(scene.read_text() + "\n# the camera's rays changed\n")
+    assert code_hash(["reference.cache"])[0] != truth_before
+
+
+def test_new_code_replaces_the_old_generation(small, tmp_path, monkeypatch):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    first = {r["identity"]: r for r in read_store(out).records}
+    assert len(first) == len(small.cells)
+    real = runner.cell_code
+    monkeypatch.setattr(runner, "cell_code", lambda name: (("changed" + real(name)[0])[:16], real(name)[1])
+                        if name == "point_sampling" else real(name))
+    summary = runner.run_matrix(small, out)
+    assert summary["skipped"] == 1  # exact only: its code did not change
+    second = {r["identity"]: r for r in read_store(out).records}
+    assert len(second) == len(small.cells) == len(list((out / "records").glob("*.json")))
+    changed = [i for i in second if second[i]["key"] != first[i]["key"]]
+    assert sorted(second[i]["method"] for i in changed) == ["point_sampling", "point_sampling"]
+    assert len(list((out / "arrays").glob("*.npz"))) == len(small.cells) + 1  # + one reference file
+
+
+def _corrupt(path, how):
+    data = path.read_bytes()
+    if how == "non-utf8":
+        path.write_bytes(data[:40] + b"\xff\xfe" + data[40:])
+    elif how == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif how == "digit":
+        record = json.loads(data)
+        record["rmse_visibility_exact"] = record["rmse_visibility_exact"] * 0.5 + 1e-3
+        path.write_text(json.dumps(record, indent=2, sort_keys=True))
+    elif how == "not-an-object":
+        path.write_text("[1, 2, 3]")
+
+
+@pytest.mark.parametrize("target, how", [("record", "non-utf8"), ("record", "truncated"), ("record", "digit"),
+                                         ("record", "not-an-object"), ("arrays", "truncated"),
+                                         ("reference", "truncated")])
+def test_corruption_is_named_skipped_and_recomputed(small, tmp_path, capsys, target, how):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    victim = next(r for r in read_store(out).records if r["method"] == "point_sampling")
+    path = {"record": record_path(out, victim["identity"]), "arrays": out / victim["arrays"]["file"],
+            "reference": out / victim["reference_arrays"]["file"]}[target]
+    _corrupt(path, how)
+    capsys.readouterr()
+    if target == "reference":
+        # the numbers stand; the report leaves the image grid out and says why, run rewrites the file
+        assert not read_store(out).skipped
+        assert main(["report", str(out)]) == 0
+        assert "image grid left out" in capsys.readouterr().err
+        assert runner.run_matrix(small, out)["skipped"] == len(small.cells)
+        assert "rewriting it" in capsys.readouterr().err
+        assert all(store_file_ok(out, r) for r in read_store(out).records)
+        return
+    view = read_store(out)
+    assert view.skipped and any(str(record_path(out, victim["identity"])) == f for f, _ in view.skipped)
+    assert not view.complete
+    # the report names what it skipped and says the store is incomplete; no traceback
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert victim["identity"] in err and "of 3 cells recorded" in err
+    index = (out / "report" / "index.md").read_text()
+    assert "This store is incomplete" in index and "skipped" in index
+    # run recomputes exactly what is not valid, and says which file it replaces
+    summary = runner.run_matrix(small, out)
+    err = capsys.readouterr().err
+    assert "recomputing" in err and victim["identity"] in err
+    assert summary["skipped"] == len(small.cells) - 1
+    view = read_store(out)
+    assert view.complete and not view.skipped and len(view.records) == len(small.cells)
+
+
+def store_file_ok(out, record):
+    from bench.store import file_problem
+
+    return file_problem(out, record["reference_arrays"]) is None
+
+
+def test_check_fails_on_an_invalid_record(small, tmp_path):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    base = tmp_path / "base.json"
+    make_baseline(out, base)
+    assert check(out, base)[0] == []
+    victim = read_store(out).records[0]
+    _corrupt(record_path(out, victim["identity"]), "digit")
+    failures, _ = check(out, base)
+    assert any("not a valid record" in f for f in failures) and any("missing from the run" in f for f in failures)
+    with pytest.raises(StoreError, match="not valid"):
+        make_baseline(out, tmp_path / "base2.json")
+
+
+def test_old_format_records_are_refused_then_replaced(small, tmp_path, capsys):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    old = out / "records" / "0123abcd.json"  # a format-1 record: no format field, keyed by its key
+    old.write_text(json.dumps({"key": "0123abcd", "scene": "fig15", "method": "exact"}))
+    view = read_store(out)
+    assert any("record format 1" in why for _, why in view.skipped)
+    runner.run_matrix(small, out)
+    assert "older format" in capsys.readouterr().err and not old.exists()
+    assert all(r["format"] == RECORD_FORMAT for r in read_store(out).records)
+
+
+def test_nonfinite_output_fails_the_cell_and_the_baseline_refuses_it(small, tmp_path, monkeypatch, capsys):
+    from methods.algorithms import point_sampling
+
+    real = point_sampling.PointSampling.render
+
+    def nan_render(self, ctx, **kw):
+        shading = real(self, ctx, **kw)
+        if kw["points"] == 4:
+            shading.radiance[:3] = np.nan
+        return shading
+
+    monkeypatch.setattr(point_sampling.PointSampling, "render", nan_render)
+    out = tmp_path / "res"
+    summary = runner.run_matrix(small, out)
+    assert summary["failed"] == 1
+    failed = [r for r in read_store(out).records if r.get("failure")]
+    assert len(failed) == 1 and "radiance in 3 pixel(s)" in failed[0]["failure"]
+    assert "rmse_visibility_exact" not in failed[0] and "arrays" not in failed[0]
+    with pytest.raises(StoreError, match="failed"):
+        make_baseline(out, tmp_path / "base.json")
+    assert main(["baseline", str(out), "--out", str(tmp_path / "base.json")]) == 2
+    assert not (tmp_path / "base.json").exists()
+    # the report lists the failed cell apart and scores the rest
+    assert main(["report", str(out)]) == 0
+    index = (out / "report" / "index.md").read_text()
+    assert "Failed cells" in index and "radiance in 3 pixel(s)" in index
+    # `run` exits 1 when a cell failed
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "small.toml"), "--out", str(out), "--force"]) == 1
+    assert "FAILED" in capsys.readouterr().out
+
+
+def test_check_fails_on_nan_on_either_side(small, tmp_path):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    base = tmp_path / "base.json"
+    make_baseline(out, base)
+    data = json.loads(base.read_text())
+    cid = next(iter(data["cells"]))
+    data["cells"][cid]["errors"]["rmse_visibility_exact"] = float("nan")
+    base.write_text(json.dumps(data))  # json writes NaN
+    failures, _ = check(out, base)
+    assert any(cid in f and "not a finite number" in f for f in failures)
+
+
+def _hold_lock(path, ready, release):
+    with file_lock(path, wait=False, what="test store"):
+        ready.set()
+        release.wait(30)
+
+
+def test_a_second_run_on_a_locked_store_is_refused(small, tmp_path, capsys):
+    out = tmp_path / "res"
+    out.mkdir()
+    ctx = multiprocessing.get_context("fork")
+    ready, release = ctx.Event(), ctx.Event()
+    holder = ctx.Process(target=_hold_lock, args=(out / ".lock", ready, release))
+    holder.start()
+    try:
+        assert ready.wait(30)
+        with pytest.raises(LockedError, match="in use by another process"):
+            runner.run_matrix(small, out)
+        capsys.readouterr()
+        assert main(["run", str(tmp_path / "small.toml"), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "in use by another process" in err and f"pid {holder.pid}" in err and "Traceback" not in err
+        assert not (out / "records").exists()  # nothing was done twice
+    finally:
+        release.set()
+        holder.join(30)
+    runner.run_matrix(small, out)  # released when its holder ends
+    assert len(read_store(out).records) == len(small.cells)
+
+
+def test_stale_temp_files_of_a_killed_writer_are_removed(small, tmp_path):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    left = out / "records" / ".abc.json.x1y2.tmp"
+    left.write_bytes(b"half a record")
+    runner.run_matrix(small, out)
+    assert not left.exists()
+
+
+def test_files_get_the_umask_mode(tmp_path):
+    import os
+
+    from methods.atomic import write_json
+
+    old = os.umask(0o022)
+    try:
+        write_json(tmp_path / "a.json", {"a": 1})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+
+
+def test_npz_bytes_depend_only_on_content():
+    a = {"x": np.arange(5.0), "m": np.eye(2, dtype=bool)}
+    assert npz_bytes(a) == npz_bytes({k: v.copy() for k, v in a.items()})
+    assert npz_bytes(a) != npz_bytes({"x": np.arange(5.0) + 1e-12, "m": a["m"]})
+
+
+# --- the truth cache -------------------------------------------------------------------------
+
+def _truth_worker(args):
+    cache, scene_file, seed = args
+    import os
+
+    os.environ["PENUMBRA_CACHE"] = cache
+    from methods.scene_file import load_scene
+    from reference.cache import get_truth
+
+    scene = load_scene(scene_file).with_resolution(8, 8)
+    return get_truth(scene, 32, seed=seed)[1]
+
+
+def test_parallel_truth_renders_keep_every_manifest_entry(tmp_path):
+    cache = tmp_path / "cache"
+    jobs = [(str(cache), str(REPO / "scenes" / "fig15.toml"), seed) for seed in range(6)] * 2
+    with multiprocessing.get_context("spawn").Pool(4) as pool:
+        keys = pool.map(_truth_worker, jobs)
+    manifest = json.loads((cache / "manifest.json").read_text())
+    assert set(manifest) == set(keys) and len(manifest) == 6
+    assert len(list(cache.glob("*.npz"))) == 6
+
+
+def test_truth_cache_entry_that_is_not_an_object_is_rerendered(tmp_path, monkeypatch, capsys):
+    from methods.scene_file import load_scene
+    from reference.cache import get_truth
+
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    scene = load_scene(REPO / "scenes" / "fig15.toml").with_resolution(8, 8)
+    truth, key, path, cached = get_truth(scene, 32)
+    path.with_suffix(".json").write_text('"a string"')
+    _, _, _, cached = get_truth(scene, 32)
+    assert not cached and "not an object" in capsys.readouterr().err
+    assert get_truth(scene, 32)[3]  # and stored again
+
+
+def test_unwritable_truth_cache_keeps_the_truth_in_memory(tmp_path, monkeypatch, capsys):
+    from methods.scene_file import load_scene
+    from reference.cache import get_truth
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("PENUMBRA_CACHE", str(blocker / "cache"))  # a folder under a file cannot be made
+    scene = load_scene(REPO / "scenes" / "fig15.toml").with_resolution(8, 8)
+    truth, _, _, cached = get_truth(scene, 32)
+    assert not cached and truth.valid.any()
+    assert "kept in memory only" in capsys.readouterr().err
+    assert main(["reference", str(REPO / "scenes" / "fig15.toml"), "--spp", "32"]) == 0
+
+
+def test_a_camera_that_sees_nothing_is_refused_before_the_truth(tmp_path, monkeypatch, capsys):
+    text = (REPO / "scenes" / "fig15.toml").read_text()
+    assert "target = [0.0, 0.0, 0.0]" in text
+    scene = tmp_path / "away.toml"
+    scene.write_text(text.replace("target = [0.0, 0.0, 0.0]", "target = [0.0, -8.0, 6.0]"))  # looks away
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("PENUMBRA_CACHE", str(cache))
+    assert main(["reference", str(scene), "--spp", "32"]) == 2
+    err = capsys.readouterr().err
+    assert "camera" in err and "sees no surface" in err and str(scene) in err
+    assert not list(cache.glob("*.npz")) and not list(cache.glob("*.json"))  # no orphan entry
+
+
+def test_report_of_a_partial_store_says_so(small, tmp_path, capsys):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    gone = read_store(out).records[0]
+    record_path(out, gone["identity"]).unlink()
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    assert "2 of 3 cells recorded" in capsys.readouterr().err
+    assert "2 of 3 cells recorded" in (out / "report" / "index.md").read_text()
+
+
+def test_report_cli_never_shows_a_traceback(tmp_path):
+    out = tmp_path / "res"
+    (out / "records").mkdir(parents=True)
+    (out / "records" / "x.json").write_bytes(b"\xff\xfe garbage")
+    res = subprocess.run([sys.executable, "-m", "bench.cli", "report", str(out)], capture_output=True, text=True,
+                         cwd=REPO)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "x.json" in res.stderr and "not valid UTF-8" in res.stderr
