@@ -97,54 +97,107 @@ def _fan(vertices: np.ndarray, polygons: list[list[int]]) -> np.ndarray:
     return vertices[idx]
 
 
+def _decode(data: bytes, offset: int = 0) -> str:
+    """Strict UTF-8: an ASCII mesh format with a byte that is not UTF-8 is
+    corrupt or binary, and silently replacing the byte would hide that."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MeshFormatError(f"not valid UTF-8 (byte 0x{data[exc.start]:02x} at offset {offset + exc.start})") \
+            from None
+
+
 def _load_obj(path: Path) -> np.ndarray:
     vertices, polygons = [], []
-    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+    for lineno, line in enumerate(_decode(path.read_bytes()).splitlines(), 1):
         parts = line.split("#", 1)[0].split()
         if not parts:
             continue
         try:
             if parts[0] == "v":
+                if len(parts) < 4:  # x y z, then optional w or colours
+                    raise MeshFormatError(f"line {lineno}: a vertex needs 3 coordinates, got {len(parts) - 1}")
                 vertices.append([float(x) for x in parts[1:4]])
             elif parts[0] == "f":
                 poly = []
                 for tok in parts[1:]:
                     i = int(tok.split("/")[0])
+                    if i == 0:
+                        raise MeshFormatError(f"line {lineno}: face index 0 (OBJ indices start at 1)")
                     poly.append(i - 1 if i > 0 else len(vertices) + i)
                 if len(poly) < 3:
                     raise MeshFormatError(f"line {lineno}: a face needs 3 or more vertices")
                 polygons.append(poly)
+        except MeshFormatError:
+            raise
         except ValueError as exc:
             raise MeshFormatError(f"line {lineno}: {exc}") from exc
     v = np.array(vertices, dtype=np.float64).reshape(-1, 3)
     return _fan(v, polygons)
 
 
+def _ply_count(parts: list[str], lineno: int) -> int:
+    if len(parts) != 3:
+        raise MeshFormatError(f"line {lineno}: expected 'element {parts[1]} COUNT', got {' '.join(parts)!r}")
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise MeshFormatError(f"line {lineno}: element {parts[1]} count {parts[2]!r} is not an integer") from None
+    if n < 0:
+        raise MeshFormatError(f"line {lineno}: element {parts[1]} count {n} is negative")
+    return n
+
+
 def _load_ply(path: Path) -> np.ndarray:
-    lines = path.read_text(errors="replace").splitlines()
-    if not lines or lines[0].strip() != "ply":
-        raise MeshFormatError("not a PLY file")
+    data = path.read_bytes()
+    raw_lines = data.splitlines(keepends=True)
+    if not raw_lines or raw_lines[0].strip() != b"ply":
+        raise MeshFormatError("not a PLY file (the first line must be 'ply')")
+    # the header is ASCII whatever the format; the body is decoded only once
+    # the header says it is ASCII (a binary body is refused, not misread)
     n_vertex = n_face = 0
     body = None
-    for i, line in enumerate(lines[1:], 1):
-        parts = line.split()
-        if parts[:1] == ["format"] and parts[1] != "ascii":
-            raise MeshFormatError(f"PLY format {parts[1]!r} is not supported (ASCII only)")
+    offset = len(raw_lines[0])
+    for i, raw in enumerate(raw_lines[1:], 1):
+        parts = _decode(raw, offset).split()
+        offset += len(raw)
+        lineno = i + 1
+        if parts[:1] == ["format"]:
+            if len(parts) < 2:
+                raise MeshFormatError(f"line {lineno}: 'format' without a value (expected 'format ascii 1.0')")
+            if parts[1] != "ascii":
+                raise MeshFormatError(f"PLY format {parts[1]!r} is not supported (ASCII only)")
         if parts[:2] == ["element", "vertex"]:
-            n_vertex = int(parts[2])
+            n_vertex = _ply_count(parts, lineno)
         if parts[:2] == ["element", "face"]:
-            n_face = int(parts[2])
+            n_face = _ply_count(parts, lineno)
         if parts[:1] == ["end_header"]:
             body = i + 1
             break
     if body is None:
         raise MeshFormatError("PLY header has no end_header")
-    try:
-        v = np.array([[float(x) for x in lines[body + k].split()[:3]] for k in range(n_vertex)], dtype=np.float64)
-        polygons = []
-        for k in range(n_face):
-            nums = [int(x) for x in lines[body + n_vertex + k].split()]
-            polygons.append(nums[1:1 + nums[0]])
-    except (IndexError, ValueError) as exc:
-        raise MeshFormatError(f"PLY body: {exc}") from exc
-    return _fan(v.reshape(-1, 3), polygons)
+    lines = _decode(b"".join(raw_lines[body:]), offset).splitlines()
+    if len(lines) < n_vertex + n_face:
+        raise MeshFormatError(f"PLY body has {len(lines)} lines, the header declares {n_vertex} vertices and "
+                              f"{n_face} faces")
+    vertices, polygons = [], []
+    for k in range(n_vertex + n_face):
+        lineno = body + 1 + k
+        try:
+            if k < n_vertex:
+                nums = [float(x) for x in lines[k].split()]
+                if len(nums) < 3:
+                    raise MeshFormatError(f"line {lineno}: a vertex needs 3 coordinates, got {len(nums)}")
+                vertices.append(nums[:3])
+            else:
+                tokens = lines[k].split()
+                count = int(tokens[0]) if tokens else 0
+                if count < 3 or len(tokens) < 1 + count:  # further per-face properties may follow
+                    raise MeshFormatError(f"line {lineno}: a face line is 'COUNT i1 ... iCOUNT' with COUNT >= 3, "
+                                          f"got {lines[k].strip()!r}")
+                polygons.append([int(x) for x in tokens[1:1 + count]])
+        except ValueError as exc:
+            if isinstance(exc, MeshFormatError):
+                raise
+            raise MeshFormatError(f"line {lineno}: {exc}") from None
+    return _fan(np.array(vertices, dtype=np.float64).reshape(-1, 3), polygons)
