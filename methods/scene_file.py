@@ -4,6 +4,7 @@ the field, e.g. ``scenes/fig15.toml: objects[1].points[2]: not a finite number``
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -18,6 +19,31 @@ MAX_SPHERE_SUBDIVISIONS = 7
 DEFAULT_SPHERE_SUBDIVISIONS = 3
 # 2*area / longest_edge^2 below this is a zero-area triangle, not a sliver.
 DEGENERATE_TRIANGLE_RATIO = 1e-12
+# Largest |coordinate| of any point of a scene (camera, light ends, object
+# points, centres, sizes, radii, mesh vertices after their transform).
+# Mitsuba casts rays in float32 and offsets each ray's start by an epsilon of
+# about (1 + max|p|) * 8.9e-5 to avoid self-intersection: at 1e7 that offset
+# is ~900 units, larger than any sane scene detail, and beyond it shadow
+# boundaries are noise. float64 shading would still work; the truth and the
+# ray-cast methods would not.
+MAX_COORDINATE = 1e7
+# Largest light intensity component. Stored images and Mitsuba's radiance are
+# float32 (max 3.4e38). Radiance = I * BRDF * line integral: the normalized
+# Phong peak is at most 1/pi + (n + 2) / (2 pi) < 1.6e6 for n <= 1e7, and the
+# line integral of sin(phi) cos(theta) / r^2 is at most pi / h at distance h
+# from the light's line, ~3e10 for h = 1e-10 (far below the ray epsilon
+# above). 1e20 * 1.6e6 * 3e10 = 5e36 leaves float32 head room; 1e300 would
+# give inf radiance.
+MAX_INTENSITY = 1e20
+# A light shorter than this times max(1, largest |coordinate| of its ends)
+# is refused: float32 rounds each end by up to half a unit in the last place
+# (2^-24 relative), so such a light keeps only a few float32 steps of length
+# and its direction is not resolved in ray casting. 2^-21 (4.8e-7) is 4
+# float32 steps at the scale of the coordinates; the stress case of a light
+# of length 1e-6 at height 2 (scenes/stress/short_light.toml) stays in.
+MIN_LIGHT_LENGTH_RATIO = 2.0 ** -21
+_COORD_WHY = (f"beyond +-{MAX_COORDINATE:g} float32 ray casting cannot resolve the scene (ray offset "
+              f"~(1 + |p|) * 8.9e-5)")
 
 _TOP_KEYS = {"name", "description", "camera", "light", "materials", "objects"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "resolution"}
@@ -31,6 +57,10 @@ _OBJECT_KEYS = {
     "sphere": {"center", "radius", "subdivisions"},
 }
 _OBJECT_COMMON = {"type", "material", "name"}
+
+
+def _bound(x: float) -> str:
+    return f"{x:g}" if abs(x) >= 1e5 else f"{x}"  # 1e+07, not 10000000.0; 1.0 stays 1.0
 
 
 class _Reader:
@@ -51,16 +81,17 @@ class _Reader:
                 self.fail(f"{field}.{key}" if field else key, "missing")
         return data
 
-    def number(self, value, field: str, lo=None, hi=None, lo_open=False) -> float:
+    def number(self, value, field: str, lo=None, hi=None, lo_open=False, why: str = "") -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(field, f"expected a number, got {value!r}")
         x = float(value)
         if not math.isfinite(x):
             self.fail(field, f"not a finite number ({value!r})")
+        why = f" ({why})" if why else ""
         if lo is not None and (x < lo or (lo_open and x == lo)):
-            self.fail(field, f"must be {'>' if lo_open else '>='} {lo}, got {x}")
+            self.fail(field, f"must be {'>' if lo_open else '>='} {_bound(lo)}{why}, got {x:g}")
         if hi is not None and x > hi:
-            self.fail(field, f"must be <= {hi}, got {x}")
+            self.fail(field, f"must be <= {_bound(hi)}{why}, got {x:g}")
         return x
 
     def integer(self, value, field: str, lo: int, hi: int) -> int:
@@ -70,19 +101,28 @@ class _Reader:
             self.fail(field, f"must be in [{lo}, {hi}], got {value}")
         return int(value)
 
-    def vector(self, value, field: str, length: int = 3, lo=None, hi=None) -> np.ndarray:
+    def vector(self, value, field: str, length: int = 3, lo=None, hi=None, why: str = "") -> np.ndarray:
         if not isinstance(value, list):
             self.fail(field, f"expected a list of {length} numbers, got {value!r}")
         if len(value) != length:
             self.fail(field, f"expected {length} numbers, got {len(value)}")
-        return np.array([self.number(v, f"{field}[{i}]", lo, hi) for i, v in enumerate(value)], dtype=np.float64)
+        return np.array([self.number(v, f"{field}[{i}]", lo, hi, why=why) for i, v in enumerate(value)],
+                        dtype=np.float64)
+
+    def position(self, value, field: str) -> np.ndarray:
+        """A point: three finite numbers within +-MAX_COORDINATE."""
+        p = self.vector(value, field)
+        for i, x in enumerate(p):
+            if abs(x) > MAX_COORDINATE:
+                self.fail(f"{field}[{i}]", f"|{x:g}| is {_COORD_WHY}")
+        return p
 
     def points(self, value, field: str, count: int) -> np.ndarray:
         if not isinstance(value, list):
             self.fail(field, f"expected a list of {count} points, got {value!r}")
         if len(value) != count:
             self.fail(field, f"expected {count} points, got {len(value)}")
-        return np.stack([self.vector(p, f"{field}[{i}]") for i, p in enumerate(value)])
+        return np.stack([self.position(p, f"{field}[{i}]") for i, p in enumerate(value)])
 
     def string(self, value, field: str) -> str:
         if not isinstance(value, str):
@@ -95,9 +135,14 @@ def load_scene(path: str | Path) -> Scene:
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as exc:
         raise SceneError(source, "file", f"cannot read ({exc.strerror or exc})") from exc
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(source, "file", f"not valid UTF-8 (byte 0x{raw[exc.start]:02x} at offset {exc.start})") \
+            from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -134,9 +179,10 @@ def scene_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = 
 
 def _camera(r: _Reader, data) -> Camera:
     r.table(data, "camera", _CAMERA_KEYS, _CAMERA_KEYS)
-    eye = r.vector(data["eye"], "camera.eye")
-    target = r.vector(data["target"], "camera.target")
-    up = r.vector(data["up"], "camera.up")
+    eye = r.position(data["eye"], "camera.eye")
+    target = r.position(data["target"], "camera.target")
+    up = r.vector(data["up"], "camera.up", lo=-MAX_COORDINATE, hi=MAX_COORDINATE,
+                  why="a direction: any length will do, but its norm must not overflow")
     fov = r.number(data["fov"], "camera.fov", lo=0.0, lo_open=True, hi=179.0)
     res = data["resolution"]
     if not isinstance(res, list) or len(res) != 2:
@@ -157,12 +203,17 @@ def _camera(r: _Reader, data) -> Camera:
 
 def _light(r: _Reader, data) -> Light:
     r.table(data, "light", _LIGHT_KEYS, _LIGHT_KEYS)
-    end0 = r.vector(data["end0"], "light.end0")
-    end1 = r.vector(data["end1"], "light.end1")
-    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0)
+    end0 = r.position(data["end0"], "light.end0")
+    end1 = r.position(data["end1"], "light.end1")
+    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0, hi=MAX_INTENSITY,
+                         why="float32 radiance would overflow")
     length = np.linalg.norm(end1 - end0)
-    if length <= 1e-12 * max(1.0, np.abs(end0).max(), np.abs(end1).max()):
-        r.fail("light.end1", f"zero-length light: end1 equals end0 (length {length:g})")
+    if np.array_equal(end0, end1):
+        r.fail("light.end1", "zero-length light: end1 equals end0")
+    bound = MIN_LIGHT_LENGTH_RATIO * max(1.0, np.abs(end0).max(), np.abs(end1).max())
+    if length < bound:
+        r.fail("light.end1", f"light too short to resolve in float32 ray casting: length {length:.3g} < {bound:.3g} "
+                             f"(2^-21 x max(1, largest |coordinate| of the ends))")
     if not intensity.any():
         r.fail("light.intensity", "all components are zero: the scene would be black")
     return Light(end0, end1, intensity)
@@ -209,19 +260,19 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
         _check_quad(r, p, f"{field}.points")
         return quad_triangles(p), info
     if kind == "box":
-        size = r.vector(obj["size"], f"{field}.size", lo=0.0)
+        size = r.vector(obj["size"], f"{field}.size", lo=0.0, hi=MAX_COORDINATE, why=_COORD_WHY)
         if np.any(size == 0.0):
             r.fail(f"{field}.size", "a box needs three positive extents")
         rot = r.vector(obj.get("rotation", [0.0, 0.0, 0.0]), f"{field}.rotation")
-        return box_triangles(r.vector(obj["center"], f"{field}.center"), size, rot), info
+        return box_triangles(r.position(obj["center"], f"{field}.center"), size, rot), info
     if kind == "sphere":
-        radius = r.number(obj["radius"], f"{field}.radius", lo=0.0, lo_open=True)
+        radius = r.number(obj["radius"], f"{field}.radius", lo=0.0, lo_open=True, hi=MAX_COORDINATE, why=_COORD_WHY)
         sub = r.integer(obj.get("subdivisions", DEFAULT_SPHERE_SUBDIVISIONS), f"{field}.subdivisions",
                         0, MAX_SPHERE_SUBDIVISIONS)
         info["curved"] = True
         info["tessellation"] = (f"icosphere, {sub} subdivisions, {20 * 4 ** sub} flat triangles, "
                                 f"max facet-to-sphere distance {icosphere_chord_error(sub) * radius:.3g}")
-        return sphere_triangles(r.vector(obj["center"], f"{field}.center"), radius, sub), info
+        return sphere_triangles(r.position(obj["center"], f"{field}.center"), radius, sub), info
     # mesh
     rel = r.string(obj["path"], f"{field}.path")
     path = (base_dir / rel) if not Path(rel).is_absolute() else Path(rel)
@@ -237,10 +288,16 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
     if np.any(scale == 0.0):
         r.fail(f"{field}.scale", "a zero scale flattens the mesh")
     rot = rotation_matrix(r.vector(obj.get("rotation", [0.0, 0.0, 0.0]), f"{field}.rotation"))
-    translate = r.vector(obj.get("translate", [0.0, 0.0, 0.0]), f"{field}.translate")
+    translate = r.position(obj.get("translate", [0.0, 0.0, 0.0]), f"{field}.translate")
     if not np.all(np.isfinite(tris)):
         r.fail(f"{field}.path", f"{path}: vertex coordinates are not finite")
-    return (tris * scale) @ rot.T + translate, info
+    with np.errstate(over="ignore", invalid="ignore"):
+        placed = (tris * scale) @ rot.T + translate
+        reach = np.abs(placed).max()
+    if not reach <= MAX_COORDINATE:  # also catches inf / NaN from an overflowing scale
+        r.fail(f"{field}.scale", f"{path}: vertex coordinates after scale, rotation and translate reach {reach:g}: "
+                                 f"{_COORD_WHY}")
+    return placed, info
 
 
 def _check_quad(r: _Reader, p: np.ndarray, field: str):
@@ -265,9 +322,26 @@ def _check_triangles(r: _Reader, tris: np.ndarray, field: str):
         r.fail(field, "no triangles")
     if not np.all(np.isfinite(tris)):
         r.fail(field, "non-finite vertex coordinates")
+    if np.abs(tris).max() > MAX_COORDINATE:  # e.g. a box whose centre and size are each in range
+        r.fail(field, f"vertex coordinates reach {np.abs(tris).max():g}: {_COORD_WHY}")
     e0, e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]
     longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (e0, e1, e2)], axis=0))
     twice_area = np.linalg.norm(np.cross(e0, -e2), axis=1)
     bad = np.nonzero(twice_area <= DEGENERATE_TRIANGLE_RATIO * longest ** 2)[0]
     if bad.size:
         r.fail(field, f"degenerate triangle(s) with zero area: index {bad[:5].tolist()} of this object")
+
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def safe_name(name: str, fallback: str) -> str:
+    """A scene (or matrix) name made safe as one path component: characters
+    other than ``[A-Za-z0-9._-]`` become ``_``, leading dots are stripped (no
+    ``..``, no hidden files); an empty result falls back to ``fallback`` (e.g.
+    the file's stem), itself made safe, and then to ``"scene"``."""
+    for candidate in (name, fallback):
+        cleaned = _UNSAFE.sub("_", str(candidate)).lstrip(".")
+        if cleaned:
+            return cleaned
+    return "scene"

@@ -86,6 +86,32 @@ BAD_INPUTS = [
     ("non-convex quad", ["objects", 0, "points"], [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
      "objects[0].points", "not convex"),
     ("unknown object key", ["objects", 0, "colour"], "red", "objects[0].colour", "unknown key"),
+    # values float32 ray casting / float32 radiance cannot carry
+    ("camera eye beyond the coordinate bound", ["camera", "eye"], [0.0, -4e7, 3.0], "camera.eye[1]",
+     "float32 ray casting"),
+    ("camera target beyond the coordinate bound", ["camera", "target"], [0.0, 0.0, -1e300], "camera.target[2]",
+     "float32 ray casting"),
+    ("camera up overflowing", ["camera", "up"], [0.0, 0.0, 1e308], "camera.up[2]", "<= 1e+07"),
+    ("light end at 1e308", ["light", "end0"], [-1e308, 0.0, 2.0], "light.end0[0]", "float32 ray casting"),
+    ("light ends at +-1e308", ["light"], {"end0": [-1e308, 0.0, 2.0], "end1": [1e308, 0.0, 2.0],
+                                           "intensity": [1.0, 1.0, 1.0]}, "light.end0[0]", "float32 ray casting"),
+    ("intensity 1e300", ["light", "intensity"], [1e300, 1.0, 1.0], "light.intensity[0]",
+     "float32 radiance would overflow"),
+    ("light too short for float32", ["light", "end1"], [-1.0 + 1e-7, 0.0, 2.0], "light.end1",
+     "light too short to resolve in float32 ray casting"),
+    ("light too short far out", ["light"], {"end0": [1e6, 0.0, 2.0], "end1": [1e6 + 0.1, 0.0, 2.0],
+                                            "intensity": [1.0, 1.0, 1.0]}, "light.end1", "too short"),
+    ("quad at 1e308", ["objects", 0, "points"], [[-1e308, -3, 0], [1e308, -3, 0], [1e308, 3, 0], [-1e308, 3, 0]],
+     "objects[0].points[0][0]", "float32 ray casting"),
+    ("box size beyond the bound", ["objects", 0], {"type": "box", "center": [0, 0, 0], "size": [1, 1, 3e7],
+                                                   "material": "floor"}, "objects[0].size[2]", "<= 1e+07"),
+    ("box corners beyond the bound", ["objects", 0], {"type": "box", "center": [9e6, 0, 0], "size": [9e6, 1, 1],
+                                                      "material": "floor"}, "objects[0]", "reach 1.35e+07"),
+    ("sphere radius beyond the bound", ["objects", 0], {"type": "sphere", "center": [0, 0, 0], "radius": 1e9,
+                                                        "material": "floor"}, "objects[0].radius", "<= 1e+07"),
+    ("sphere centre beyond the bound", ["objects", 0], {"type": "sphere", "center": [0, 2e7, 0], "radius": 1,
+                                                        "material": "floor"}, "objects[0].center[1]",
+     "float32 ray casting"),
 ]
 
 
@@ -142,3 +168,98 @@ def test_mesh_objects(tmp_path, base_scene_dict):
     d["objects"][-1]["path"] = "bad.obj"
     with pytest.raises(SceneError, match=r"objects\[3\]\.path: .*out of range"):
         scene_from_dict(d, source="s.toml", base_dir=tmp_path)
+
+
+def test_light_length_bounds(base_scene_dict):
+    d = copy.deepcopy(base_scene_dict)
+    # the stress case: length 1e-6 at height 2 is resolvable (a few float32 steps) and stays accepted
+    d["light"]["end0"], d["light"]["end1"] = [-5e-7, 0.0, 2.0], [5e-7, 0.0, 2.0]
+    assert scene_from_dict(d).light.length == pytest.approx(1e-6)
+    d["light"]["end1"] = [-5e-7, 0.0, 2.0]
+    with pytest.raises(SceneError, match=r"light\.end1: zero-length light: end1 equals end0"):
+        scene_from_dict(d)
+    d["light"]["end1"] = [-5e-7 + 5e-7, 0.0, 2.0]  # 5e-7 < 2^-21 * 2
+    with pytest.raises(SceneError, match=r"light\.end1: light too short to resolve in float32 ray casting"):
+        scene_from_dict(d)
+
+
+def test_coordinate_bound_is_inclusive(base_scene_dict):
+    from methods.scene_file import MAX_COORDINATE, MAX_INTENSITY
+
+    d = copy.deepcopy(base_scene_dict)
+    d["camera"]["eye"] = [0.0, -MAX_COORDINATE, 3.0]
+    d["light"]["intensity"] = [MAX_INTENSITY, 1.0, 1.0]
+    scene_from_dict(d)
+
+
+def test_non_utf8_scene_file(tmp_path):
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b'name = "caf\xe9"\n')
+    with pytest.raises(SceneError) as err:
+        load_scene(bad)
+    assert str(err.value) == f"{bad}: file: not valid UTF-8 (byte 0xe9 at offset 11)"
+
+
+PLY_HEADER = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+              "element face 1\nproperty list uchar int vertex_indices\nend_header\n")
+BAD_MESHES = [
+    ("ply vertex count not a number", "m.ply", "ply\nformat ascii 1.0\nelement vertex abc\nend_header\n",
+     "line 3: element vertex count 'abc' is not an integer"),
+    ("ply bare format", "m.ply", "ply\nformat\nelement vertex 3\nend_header\n", "line 2: 'format' without a value"),
+    ("ply binary", "m.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nend_header\n\xff\xfe\x00",
+     "'binary_little_endian' is not supported"),
+    ("ply vertex with 2 numbers", "m.ply", PLY_HEADER + "0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+     "line 10: a vertex needs 3 coordinates, got 2"),
+    ("ply face shorter than its count", "m.ply", PLY_HEADER + "0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", "line 13: a face line"),
+    ("ply body too short", "m.ply", PLY_HEADER + "0 0 0\n1 0 0\n0 1 0\n", "PLY body has 3 lines"),
+    ("ply non-utf8", "m.ply", PLY_HEADER.encode() + b"0 0 0\n1 0 0\n0 1 0 \xe9\n3 0 1 2\n",
+     f"not valid UTF-8 (byte 0xe9 at offset {len(PLY_HEADER) + 18})"),
+    ("obj vertex with 2 numbers", "m.obj", "v 0 0\nv 1 0\nv 0 1\nf 1 2 3\n", "line 1: a vertex needs 3 coordinates"),
+    ("obj face index 0", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "line 4: face index 0"),
+    ("obj non-utf8", "m.obj", b"v 0 0 0\nv 1 0 0 \xff\nv 0 1 0\nf 1 2 3\n", "not valid UTF-8 (byte 0xff at offset 16)"),
+]
+
+
+@pytest.mark.parametrize("what, name, content, words", BAD_MESHES, ids=[b[0] for b in BAD_MESHES])
+def test_bad_mesh_names_scene_mesh_and_line(tmp_path, base_scene_dict, what, name, content, words):
+    (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
+    d = copy.deepcopy(base_scene_dict)
+    d["objects"].append({"type": "mesh", "path": name, "material": "floor"})
+    with pytest.raises(SceneError) as err:
+        scene_from_dict(d, source="s.toml", base_dir=tmp_path)
+    message = str(err.value)
+    assert message.startswith(f"s.toml: objects[1].path: {tmp_path / name}: "), message
+    assert words in message, message
+
+
+def test_obj_extra_vertex_numbers_and_ply_face_properties(tmp_path, base_scene_dict):
+    (tmp_path / "w.obj").write_text("v 0 0 1 1\nv 1 0 1 1 0.5 0.5\nv 0 1 1\nf 1 2 3\n")
+    (tmp_path / "c.ply").write_text(PLY_HEADER + "0 0 1\n1 0 1\n0 1 1\n3 0 1 2 255 0 0\n")
+    d = copy.deepcopy(base_scene_dict)
+    d["objects"] += [{"type": "mesh", "path": "w.obj", "material": "floor"},
+                     {"type": "mesh", "path": "c.ply", "material": "floor"}]
+    scene = scene_from_dict(d, base_dir=tmp_path)
+    assert scene.triangle_count == 4
+    assert np.array_equal(scene.triangles[2], [[0, 0, 1], [1, 0, 1], [0, 1, 1]])
+
+
+def test_mesh_placed_beyond_the_coordinate_bound(tmp_path, base_scene_dict):
+    (tmp_path / "t.obj").write_text("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n")
+    d = copy.deepcopy(base_scene_dict)
+    d["objects"].append({"type": "mesh", "path": "t.obj", "material": "floor", "scale": 1e300})
+    with pytest.raises(SceneError, match=r"objects\[1\]\.scale: .*t\.obj: vertex coordinates after scale"):
+        scene_from_dict(d, source="s.toml", base_dir=tmp_path)
+    d["objects"][-1]["scale"] = 1e6
+    d["objects"][-1]["translate"] = [0.0, 0.0, 9.5e6]
+    with pytest.raises(SceneError, match=r"objects\[1\]\.scale: .*reach 1.05e\+07"):
+        scene_from_dict(d, source="s.toml", base_dir=tmp_path)
+
+
+@pytest.mark.parametrize("name, stem, want", [
+    ("fig15", "x", "fig15"), ("../../x", "f", "_.._x"), ("a b/c", "f", "a_b_c"), ("...", "stem", "stem"),
+    ("", "my scene", "my_scene"), ("", "", "scene"), ("ümlaut", "f", "_mlaut"), (".hidden", "f", "hidden"),
+])
+def test_safe_name(name, stem, want):
+    from methods.scene_file import safe_name
+
+    assert safe_name(name, stem) == want
