@@ -70,6 +70,11 @@ class Matrix:
     description: str = ""
 
 
+def _is_int(value) -> bool:
+    """An integer, not a bool (``True`` is an ``int`` in Python, not a seed)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def resolve_scene(name: str, source: str, key: str) -> str:
     candidates = [REPO / "scenes" / f"{name}.toml", REPO / name, Path(name)]
     for c in candidates:
@@ -87,9 +92,13 @@ def load_matrix(path: str | Path) -> Matrix:
         path = MATRICES / f"{path}.toml"
     src = str(path)
     try:
-        data = tomllib.loads(path.read_text())
+        raw = path.read_bytes()
+        data = tomllib.loads(raw.decode("utf-8"))
     except OSError as exc:
         raise MatrixError(src, "file", f"cannot read ({exc.strerror or exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise MatrixError(src, "file", f"not valid UTF-8 (byte 0x{raw[exc.start]:02x} at offset {exc.start})") \
+            from None
     except tomllib.TOMLDecodeError as exc:
         raise MatrixError(src, "file", f"not valid TOML ({exc})") from exc
     allowed = {"name", "description", "truth", "timing", "group"}
@@ -98,6 +107,12 @@ def load_matrix(path: str | Path) -> Matrix:
             raise MatrixError(src, k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
     truth = data.get("truth", {})
     timing = data.get("timing", {})
+    for key, table in (("truth", truth), ("timing", timing)):
+        if not isinstance(table, dict):
+            raise MatrixError(src, key, f"expected a table ([{key}]), got {table!r}")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise MatrixError(src, key, f"expected a string, got {data[key]!r}")
     for k in truth:
         if k not in ("spp", "seed"):
             raise MatrixError(src, f"truth.{k}", "unknown key (allowed: seed, spp)")
@@ -105,13 +120,13 @@ def load_matrix(path: str | Path) -> Matrix:
         if k != "repeats":
             raise MatrixError(src, f"timing.{k}", "unknown key (allowed: repeats)")
     spp = truth.get("spp", 256)
-    if not isinstance(spp, int) or isinstance(spp, bool) or spp < 0 or (spp and spp % 32):
+    if not _is_int(spp) or spp < 0 or (spp and spp % 32):
         raise MatrixError(src, "truth.spp", f"must be 0 or a positive multiple of 32, got {spp!r}")
     seed = truth.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
+    if not _is_int(seed) or seed < 0:
         raise MatrixError(src, "truth.seed", f"must be a non-negative integer, got {seed!r}")
     repeats = timing.get("repeats", 3)
-    if not isinstance(repeats, int) or isinstance(repeats, bool) or repeats < 1:
+    if not _is_int(repeats) or repeats < 1:
         raise MatrixError(src, "timing.repeats", f"must be a positive integer, got {repeats!r}")
     groups = data.get("group")
     if not isinstance(groups, list) or not groups:
@@ -120,18 +135,20 @@ def load_matrix(path: str | Path) -> Matrix:
     seen = set()
     for gi, g in enumerate(groups):
         gk = f"group[{gi}]"
+        if not isinstance(g, dict):
+            raise MatrixError(src, gk, f"expected a table ([[group]]), got {g!r}")
         for k in g:
             if k not in ("name", "scenes", "image_sizes", "methods", "truth_spp"):
                 raise MatrixError(src, f"{gk}.{k}", "unknown key (allowed: image_sizes, methods, name, scenes, "
                                                     "truth_spp)")
         g_spp = g.get("truth_spp")
-        if g_spp is not None and (not isinstance(g_spp, int) or g_spp < 0 or (g_spp and g_spp % 32)):
+        if g_spp is not None and (not _is_int(g_spp) or g_spp < 0 or (g_spp and g_spp % 32)):
             raise MatrixError(src, f"{gk}.truth_spp", f"must be 0 or a positive multiple of 32, got {g_spp!r}")
         scenes = g.get("scenes")
         if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
             raise MatrixError(src, f"{gk}.scenes", "expected a non-empty list of scene names or paths")
         sizes = g.get("image_sizes", [None])
-        if not isinstance(sizes, list) or not all(s is None or (isinstance(s, int) and 1 <= s <= 8192)
+        if not isinstance(sizes, list) or not sizes or not all(s is None or (_is_int(s) and 1 <= s <= 8192)
                                                   for s in sizes):
             raise MatrixError(src, f"{gk}.image_sizes", f"expected a list of sizes in 1..8192, got {sizes!r}")
         methods = g.get("methods")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..interface import Context, Method, Param
+from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
@@ -46,13 +46,25 @@ class PercentageCloserFiltering(Method):
         Param("filter", 9, "render", "filter length in cells along the light's direction", int, minimum=1,
               maximum=1025),
         Param("filter_rows", 1, "render", "filter width in cells across the light", int, minimum=1, maximum=257),
-        Param("samples", 0, "render", "jittered comparisons (0: the regular grid filter x filter_rows)", int,
-              minimum=0, maximum=4096),
+        Param("samples", 0, "render", "jittered comparisons, with jitter=true only (0: filter x filter_rows)",
+              int, minimum=0, maximum=4096),
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
     )
     build_stages = ("shadow map",)
+
+    @classmethod
+    def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
+        build, render = super().resolve_params(given)
+        if render["samples"] and not render["jitter"]:
+            # without jitter the taps are the regular filter x filter_rows grid
+            # and `samples` would be silently ignored: refuse, do not guess a
+            # sub-grid the report never describes
+            raise ParameterError(f"method {cls.name!r}, parameter 'samples': samples={render['samples']} needs "
+                                 "jitter=true (without jitter the taps are the regular filter x filter_rows grid; "
+                                 "set samples=0 or jitter=true)")
+        return build, render
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:
