@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import secrets
 import sys
 import time
 from pathlib import Path
@@ -14,6 +17,64 @@ DEFAULT_SCENES = REPO / "scenes"
 
 class CliError(Exception):
     pass
+
+
+MAX_SEED = 2 ** 32 - 1  # Mitsuba's sampler seed is a UInt32: larger seeds would repeat smaller ones
+
+
+def _probe_folder(folder: Path, option: str, shown: Path) -> None:
+    """Create and remove a probe file in ``folder``: the only test of
+    writability that also holds for root (who ignores mode bits but not
+    read-only mounts or immutable folders)."""
+    probe = folder / f".penumbra-probe-{os.getpid()}-{secrets.token_hex(4)}"
+    try:
+        fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+    except OSError as exc:
+        where = "" if folder == shown else f" in {folder}"
+        raise CliError(f"{option} {shown}: not writable ({exc.strerror or exc}{where})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _nearest_existing(path: Path) -> Path:
+    existing = path
+    while not (existing.exists() or existing.is_symlink()) and existing != existing.parent:
+        existing = existing.parent
+    return existing
+
+
+def _writable_folder(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as an output folder, checked before any work starts: it is a
+    folder we can write in, or can be created (its nearest existing ancestor
+    is a writable folder). Nothing is created. Raises ``CliError``."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{option} {out}: is a file, not a folder")
+    existing = _nearest_existing(out)
+    if not existing.is_dir():
+        raise CliError(f"{option} {out}: cannot be created: {existing} is a file, not a folder")
+    _probe_folder(existing, option, out)
+    return out
+
+
+def _writable_file(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as an output file (written atomically: a temporary file in its
+    folder, then renamed), checked before any work. Raises ``CliError``."""
+    out = Path(path)
+    if out.is_dir():
+        raise CliError(f"{option} {out}: is a folder, not a file")
+    existing = _nearest_existing(out.parent)
+    if not existing.is_dir():
+        raise CliError(f"{option} {out}: cannot be created: {existing} is a file, not a folder")
+    _probe_folder(existing, option, out)
+    return out
+
+
+def _result_folder(path: str) -> Path:
+    results = Path(path)
+    if not results.is_dir():
+        raise CliError(f"{results}: not a result folder ({'a file' if results.exists() else 'no such folder'})")
+    return results
 
 
 def _parse_sets(items: list[str] | None) -> dict:
@@ -47,13 +108,19 @@ def cmd_render(args) -> int:
 
     from .output import write_result
 
+    from methods.registry import get_method
+
+    out = _writable_folder(args.out)
+    if args.exposure is not None and not (math.isfinite(args.exposure) and args.exposure > 0):
+        raise CliError(f"--exposure {args.exposure}: must be a positive finite number")
     scene = load_scene(args.scene)
     params = _parse_sets(args.set)
+    get_method(args.method).resolve_params(params)  # fail before any work
     prepared = prepare(scene)
     result = run_method(args.method, prepared, params)
     _refuse_nonfinite(result, scene)
-    record = write_result(Path(args.out), result, scene, prepared.seconds, args.exposure)
-    _print_result(record, Path(args.out))
+    record = write_result(out, result, scene, prepared.seconds, args.exposure)
+    _print_result(record, out)
     return 0
 
 
@@ -83,7 +150,7 @@ def _print_result(record: dict, out: Path) -> None:
 def cmd_render_scenes(args) -> int:
     from methods.registry import get_method
     from methods.run import prepare, run_method
-    from methods.scene_file import load_scene
+    from methods.scene_file import load_scene, safe_name
 
     from .output import render_code, write_result
     from .progress import Progress
@@ -91,32 +158,47 @@ def cmd_render_scenes(args) -> int:
     files = _scene_files(args.scenes or [str(DEFAULT_SCENES)])
     params = _parse_sets(args.set)
     get_method(args.method).resolve_params(params)  # fail before any work
-    out = Path(args.out)
+    out = _writable_folder(args.out)
     scenes = [load_scene(f) for f in files]  # every file validated up front
+    # a scene's name becomes one folder under --out, never a path out of it
+    folders, owner = [], {}
+    for f, scene in zip(files, scenes):
+        folder = safe_name(scene.name, f.stem)
+        other = owner.setdefault(folder.casefold(), (f, scene.name))
+        if other[0] != f:
+            raise CliError(f"{other[0]} (name {other[1]!r}) and {f} (name {scene.name!r}) would both write "
+                           f"{out / folder}: give the scenes different names")
+        folders.append(folder)
     progress = Progress(len(scenes), label=f"render {args.method}")
     rows = []
-    for i, scene in enumerate(scenes):
-        target = out / scene.name
+    for i, (scene, folder) in enumerate(zip(scenes, folders)):
+        target = out / folder
         progress.update(i, item=scene.name)
-        done = target / "result.json"
-        if done.is_file() and not args.force:
-            try:
-                old = json.loads(done.read_bytes().decode("utf-8"))
-            except (OSError, ValueError):
-                old = {}  # unreadable: rendered again
-            if isinstance(old, dict) and old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
+        old = _previous_result(target / "result.json")
+        if old is not None and not args.force:
+            if old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
                     and old.get("code") == render_code(args.method) \
+                    and isinstance(old.get("params"), dict) \
                     and all(str(old["params"].get(k)) == str(v) for k, v in params.items()):
-                rows.append(old)
+                rows.append((old, target))
                 continue
         prepared = prepare(scene)
         result = run_method(args.method, prepared, params)
         _refuse_nonfinite(result, scene)
-        rows.append(write_result(target, result, scene, prepared.seconds))
+        rows.append((write_result(target, result, scene, prepared.seconds), target))
     progress.close()
-    for record in rows:
-        _print_result(record, out / record["scene"])
+    for record, target in rows:
+        _print_result(record, target)
     return 0
+
+
+def _previous_result(path: Path) -> dict | None:
+    """A finished result.json, or None (missing, unreadable or not ours: render again)."""
+    try:
+        old = json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return None
+    return old if isinstance(old, dict) else None
 
 
 def cmd_reference(args) -> int:
@@ -128,6 +210,11 @@ def cmd_reference(args) -> int:
     from .progress import Progress
     from .provenance import provenance
 
+    if args.spp <= 0 or args.spp % 32:
+        raise CliError(f"--spp {args.spp}: must be a positive multiple of 32 (the truth's batches)")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise CliError(f"--seed {args.seed}: must be in [0, {MAX_SEED}] (Mitsuba's seed is 32-bit)")
+    out = _writable_folder(args.out) if args.out else None
     scene = load_scene(args.scene)
     progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
     truth, key, path, cached = get_truth(scene, args.spp, args.seed, force=args.force,
@@ -136,10 +223,9 @@ def cmd_reference(args) -> int:
     origin = "cache" if cached else f"rendered in {truth.seconds:.1f} s"
     print(f"{scene.name}: truth {args.spp} spp, seed {args.seed} ({origin}); noise floor "
           f"(mean relative standard error of radiance) {truth.noise_floor():.3%}; stored {path} (key {key})")
-    if args.out:
+    if out is not None:
         from methods.run import prepare
 
-        out = Path(args.out)
         prepared = prepare(scene)
         gb = prepared.gbuffer
         arrays = dict(truth.mean)
@@ -162,8 +248,10 @@ def cmd_run(args) -> int:
     from .matrix import load_matrix
     from .runner import run_matrix
 
+    from methods.scene_file import safe_name
+
     matrix = load_matrix(args.matrix)
-    out = Path(args.out or f"out/{matrix.name}")
+    out = _writable_folder(args.out or Path("out") / safe_name(matrix.name, Path(matrix.source).stem))
     start = time.perf_counter()
     summary = run_matrix(matrix, out, force=args.force)
     failed = f", {summary['failed']} FAILED (non-finite output; see the records)" if summary["failed"] else ""
@@ -175,7 +263,9 @@ def cmd_run(args) -> int:
 def cmd_report(args) -> int:
     from reports.build import build_report
 
-    index = build_report(args.results, args.out)
+    results = _result_folder(args.results)
+    out = _writable_folder(args.out or results / "report")
+    index = build_report(results, out)
     print(f"report: {index}")
     return 0
 
@@ -183,7 +273,11 @@ def cmd_report(args) -> int:
 def cmd_baseline(args) -> int:
     from .regression import make_baseline
 
-    base = make_baseline(Path(args.results), Path(args.out), args.rel_tol)
+    if not (math.isfinite(args.rel_tol) and args.rel_tol >= 0):
+        raise CliError(f"--rel-tol {args.rel_tol}: must be a finite number >= 0")
+    results = _result_folder(args.results)
+    out = _writable_file(args.out)
+    base = make_baseline(results, out, args.rel_tol)
     print(f"baseline of {len(base['cells'])} cells -> {args.out}")
     return 0
 
@@ -204,7 +298,8 @@ def cmd_stability(args) -> int:
     from .stability import run_stability, table_markdown
 
     methods = args.methods.split(",") if args.methods else None
-    rows = run_stability(methods, Path(args.out))
+    out = _writable_folder(args.out)
+    rows = run_stability(methods, out)
     print(table_markdown(rows))
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"stability: {len(rows)} results, {failed} failed, stored in {args.out}")
@@ -326,7 +421,10 @@ def main(argv: list[str] | None = None) -> int:
     from .matrix import MatrixError
     from .store import StoreError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2): argparse has printed it
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return args.func(args)
     except (CliError, SceneError, ParameterError, MatrixError, StoreError) as exc:
@@ -338,11 +436,16 @@ def main(argv: list[str] | None = None) -> int:
     except MethodFailure as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 1
-    except FileNotFoundError as exc:
-        print(f"penumbra: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+    except OSError as exc:
+        # a folder that turned unwritable, a full disk, a file where a folder was expected, ...
+        where = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 else "") if exc.filename else ""
+        print(f"penumbra: error: {where + ': ' if where else ''}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except json.JSONDecodeError as exc:
         print(f"penumbra: error: not valid JSON ({exc})", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError as exc:
+        print(f"penumbra: error: not valid UTF-8 ({exc})", file=sys.stderr)
         return 2
     except BackendError as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)

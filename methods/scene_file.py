@@ -42,8 +42,9 @@ MAX_INTENSITY = 1e20
 # float32 steps at the scale of the coordinates; the stress case of a light
 # of length 1e-6 at height 2 (scenes/stress/short_light.toml) stays in.
 MIN_LIGHT_LENGTH_RATIO = 2.0 ** -21
-_COORD_WHY = (f"beyond +-{MAX_COORDINATE:g} float32 ray casting cannot resolve the scene (ray offset "
+_COORD_WHY = (f"beyond +-{MAX_COORDINATE:g}, where float32 ray casting cannot resolve the scene (ray offset "
               f"~(1 + |p|) * 8.9e-5)")
+_SIZE_WHY = "the float32 ray-casting bound on coordinates"
 
 _TOP_KEYS = {"name", "description", "camera", "light", "materials", "objects"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "resolution"}
@@ -114,7 +115,7 @@ class _Reader:
         p = self.vector(value, field)
         for i, x in enumerate(p):
             if abs(x) > MAX_COORDINATE:
-                self.fail(f"{field}[{i}]", f"|{x:g}| is {_COORD_WHY}")
+                self.fail(f"{field}[{i}]", f"{x:g} is {_COORD_WHY}")
         return p
 
     def points(self, value, field: str, count: int) -> np.ndarray:
@@ -260,13 +261,13 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
         _check_quad(r, p, f"{field}.points")
         return quad_triangles(p), info
     if kind == "box":
-        size = r.vector(obj["size"], f"{field}.size", lo=0.0, hi=MAX_COORDINATE, why=_COORD_WHY)
+        size = r.vector(obj["size"], f"{field}.size", lo=0.0, hi=MAX_COORDINATE, why=_SIZE_WHY)
         if np.any(size == 0.0):
             r.fail(f"{field}.size", "a box needs three positive extents")
         rot = r.vector(obj.get("rotation", [0.0, 0.0, 0.0]), f"{field}.rotation")
         return box_triangles(r.position(obj["center"], f"{field}.center"), size, rot), info
     if kind == "sphere":
-        radius = r.number(obj["radius"], f"{field}.radius", lo=0.0, lo_open=True, hi=MAX_COORDINATE, why=_COORD_WHY)
+        radius = r.number(obj["radius"], f"{field}.radius", lo=0.0, lo_open=True, hi=MAX_COORDINATE, why=_SIZE_WHY)
         sub = r.integer(obj.get("subdivisions", DEFAULT_SPHERE_SUBDIVISIONS), f"{field}.subdivisions",
                         0, MAX_SPHERE_SUBDIVISIONS)
         info["curved"] = True
@@ -295,7 +296,7 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
         placed = (tris * scale) @ rot.T + translate
         reach = np.abs(placed).max()
     if not reach <= MAX_COORDINATE:  # also catches inf / NaN from an overflowing scale
-        r.fail(f"{field}.scale", f"{path}: vertex coordinates after scale, rotation and translate reach {reach:g}: "
+        r.fail(f"{field}.scale", f"{path}: vertex coordinates after scale, rotation and translate reach {reach:g}, "
                                  f"{_COORD_WHY}")
     return placed, info
 
@@ -323,7 +324,7 @@ def _check_triangles(r: _Reader, tris: np.ndarray, field: str):
     if not np.all(np.isfinite(tris)):
         r.fail(field, "non-finite vertex coordinates")
     if np.abs(tris).max() > MAX_COORDINATE:  # e.g. a box whose centre and size are each in range
-        r.fail(field, f"vertex coordinates reach {np.abs(tris).max():g}: {_COORD_WHY}")
+        r.fail(field, f"vertex coordinates reach {np.abs(tris).max():g}, {_COORD_WHY}")
     e0, e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]
     longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (e0, e1, e2)], axis=0))
     twice_area = np.linalg.norm(np.cross(e0, -e2), axis=1)
