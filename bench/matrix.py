@@ -123,8 +123,8 @@ def load_matrix(path: str | Path) -> Matrix:
     if not _is_int(spp) or spp < 0 or (spp and spp % 32):
         raise MatrixError(src, "truth.spp", f"must be 0 or a positive multiple of 32, got {spp!r}")
     seed = truth.get("seed", 0)
-    if not _is_int(seed) or seed < 0:
-        raise MatrixError(src, "truth.seed", f"must be a non-negative integer, got {seed!r}")
+    if not _is_int(seed) or not 0 <= seed <= 2 ** 32 - 1:  # Mitsuba's seed is 32-bit: larger ones repeat
+        raise MatrixError(src, "truth.seed", f"must be an integer in [0, 2^32 - 1], got {seed!r}")
     repeats = timing.get("repeats", 3)
     if not _is_int(repeats) or repeats < 1:
         raise MatrixError(src, "timing.repeats", f"must be a positive integer, got {repeats!r}")

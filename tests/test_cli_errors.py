@@ -196,6 +196,8 @@ CASES = [
     # matrix files
     ("matrix-seed-true", lambda t, m: (["run", matrix_file(t, "seed = true"), "--out", str(t / "o")],
                                        ["m.toml", "truth.seed", "got True"])),
+    ("matrix-seed-beyond-32-bit", lambda t, m: (["run", matrix_file(t, "seed = 4294967296"), "--out", str(t / "o")],
+                                                ["m.toml", "truth.seed", "2^32 - 1"])),
     ("matrix-spp-true", lambda t, m: (["run", edited_matrix(t, b"spp = 0", b"spp = true"), "--out", str(t / "o")],
                                       ["m.toml", "truth.spp", "got True"])),
     ("matrix-group-truth-spp-true",
@@ -259,3 +261,14 @@ def test_no_traceback_reaches_the_terminal(tmp_path):
     assert "Traceback" not in res.stdout + res.stderr
     assert res.stderr.strip() == (f"penumbra: error: {bad}: objects[2].path: {tmp_path / 'm.ply'}: line 3: element "
                                   "vertex count 'abc' is not an integer")
+
+
+def test_pcf_samples_apply_only_with_jitter():
+    from methods.interface import ParameterError
+    from methods.registry import get_method
+
+    pcf = get_method("pcf")
+    assert pcf.resolve_params({"samples": 16, "jitter": True})[1]["samples"] == 16
+    assert pcf.resolve_params({"samples": 0})[1]["samples"] == 0
+    with pytest.raises(ParameterError, match="samples=16 needs jitter=true"):
+        pcf.resolve_params({"samples": "16"})  # as --set gives it
