@@ -50,11 +50,17 @@ def _writable_folder(path: str | Path, option: str = "--out") -> Path:
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise CliError(f"{option} {out}: is a file, not a folder")
-    existing = _nearest_existing(out)
-    if not existing.is_dir():
-        raise CliError(f"{option} {out}: cannot be created: {existing} is a file, not a folder")
-    _probe_folder(existing, option, out)
+    _probe_folder(_existing_folder(out, option, out), option, out)
     return out
+
+
+def _existing_folder(path: Path, option: str, shown: Path) -> Path:
+    existing = _nearest_existing(path)
+    if existing.is_symlink() and not existing.exists():
+        raise CliError(f"{option} {shown}: cannot be created: {existing} is a dangling symbolic link")
+    if not existing.is_dir():
+        raise CliError(f"{option} {shown}: cannot be created: {existing} is a file, not a folder")
+    return existing
 
 
 def _writable_file(path: str | Path, option: str = "--out") -> Path:
@@ -63,10 +69,7 @@ def _writable_file(path: str | Path, option: str = "--out") -> Path:
     out = Path(path)
     if out.is_dir():
         raise CliError(f"{option} {out}: is a folder, not a file")
-    existing = _nearest_existing(out.parent)
-    if not existing.is_dir():
-        raise CliError(f"{option} {out}: cannot be created: {existing} is a file, not a folder")
-    _probe_folder(existing, option, out)
+    _probe_folder(_existing_folder(out.parent, option, out), option, out)
     return out
 
 
