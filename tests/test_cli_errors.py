@@ -172,9 +172,9 @@ CASES = [
      lambda t, m: (["baseline", results(t), "--out", str(t)], ["--out", str(t), "is a folder, not a file"])),
     ("baseline-out-under-a-file",
      lambda t, m: (["baseline", results(t), "--out", a_file(t) + "/b.json"], ["--out", "taken/b.json", "is a file"])),
-    # an OSError raised later is mapped too (here: a folder where the baseline JSON should be)
+    # a folder where the baseline JSON should be
     ("check-baseline-is-a-folder",
-     lambda t, m: (["check", results(t), "--baseline", str(t)], [f"penumbra: error: {t}: Is a directory"])),
+     lambda t, m: (["check", results(t), "--baseline", str(t)], [f"penumbra: error: {t}: cannot read the baseline (Is a directory)"])),
     # scene names that would collide as output folders
     ("render-scenes-same-folder",
      lambda t, m: (["render-scenes", scene_file(t, name="a.toml"),
