@@ -1,6 +1,7 @@
 """Error metrics, as a registry: name, description, and which direction is
-worse, so tables, plots, Pareto fronts and the regression check need no
-special cases.
+worse. The regression check (``bench.regression.check``) reads ``worse`` to
+know which way a change is a regression; ``metrics.json`` in every store
+holds the registry for readers of the records.
 
 Each base metric is taken on ``radiance`` (per channel, then averaged) and
 on ``visibility``, against the Mitsuba truth and against exact clipping, on

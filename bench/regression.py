@@ -24,6 +24,7 @@ import numpy as np
 
 from methods.atomic import write_json
 
+from .metrics import registry as metric_registry
 from .store import StoreError, read_store
 
 CHECKED = ("rmse_radiance_truth", "rmse_visibility_exact", "rmse_radiance_exact", "mae_visibility_exact")
@@ -101,6 +102,7 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
         run[cell_id(r)] = r
     rel = baseline.get("rel_tol", DEFAULT_REL_TOL)
     sig = baseline.get("noise_sigmas", NOISE_SIGMAS)
+    worse = {name: info["worse"] for name, info in metric_registry().items()}  # which way is a regression
     failures = [f"not a valid record: {p}" for p in view.problems()]
     warnings = []
     for cid, base in baseline["cells"].items():
@@ -124,9 +126,14 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
                 continue
             # the truth's noise bounds how much a truth-based error can move by chance
             noise = base.get("truth_noise_rmse_radiance", 0.0) if m.endswith("_truth") else 0.0
-            allowed = old * (1 + rel) + sig * noise + 1e-12
-            if new > allowed:
-                failures.append(f"{cid}: {m} rose from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
+            if worse.get(m, "higher") == "higher":
+                allowed = old * (1 + rel) + sig * noise + 1e-12
+                if new > allowed:
+                    failures.append(f"{cid}: {m} rose from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
+            else:
+                allowed = old * (1 - rel) - sig * noise - 1e-12
+                if new < allowed:
+                    failures.append(f"{cid}: {m} fell from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
         for t, old in base.get("times", {}).items():
             new = r.get(t)
             if _finite(new) and _finite(old) and old > 0 and new / old > TIME_WARN_RATIO:

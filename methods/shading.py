@@ -1,9 +1,10 @@
 """Shading over visible light segments, shared by every method.
 
-Model (BRIEF.md): thin Lambertian tube, intensity per unit length toward a
-direction at angle phi to the axis ``I_lin sin(phi)``; normalized modified
-Phong ``kd/pi + ks (n+2)/(2 pi) cos^n(alpha)``; direct light only; each
-segment clipped to the point's horizon before integrating.
+Model (``../shared/BRIEF.md``, "The light and shading model"): thin
+Lambertian tube, intensity per unit length toward a direction at angle phi
+to the axis ``I_lin sin(phi)``; normalized modified Phong
+``kd/pi + ks (n+2)/(2 pi) cos^n(alpha)``; direct light only; each segment
+clipped to the point's horizon before integrating.
 
 Geometry of one point x and the light's line: F is the foot of the
 perpendicular from x, h = |x - F|, v = (F - x)/h, u the light's axis, and a

@@ -19,6 +19,15 @@ ERROR_VIS = "rmse_visibility_exact"
 FLOOR = 1e-12  # errors of exact methods against exact clipping are 0: drawn at this floor on log axes
 
 
+def _file_part(name: str) -> str:
+    """A scene name as part of a file name in the report folder: never a
+    path (the same rule as ``methods.scene_file.safe_name``, which this
+    package does not import)."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "scene"
+
+
 def _short_labels(df: pd.DataFrame) -> pd.Series:
     """Parameters that vary within each (scene, size, method), as a label."""
     labels = pd.Series("", index=df.index, dtype=object)
@@ -158,7 +167,7 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
             ax.set_title(f"{scene} {size}")
             ax.legend(fontsize=7)
             fig.tight_layout()
-            name = f"error_vs_{'total' if xcol == 'total_seconds' else 'render'}_{scene}_{size}.png"
+            name = f"error_vs_{'total' if xcol == 'total_seconds' else 'render'}_{_file_part(scene)}_{size}.png"
             fig.savefig(out / name, dpi=110)
             plt.close(fig)
             files.append(name)
@@ -195,7 +204,7 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
         ax.set_title(f"{scene} {size}: {method}")
         ax.legend(fontsize=6)
         fig.tight_layout()
-        name = f"convergence_{scene}_{size}_{method}.png"
+        name = f"convergence_{_file_part(scene)}_{size}_{method}.png"
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
         files.append(name)
@@ -241,7 +250,7 @@ def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path, say=print)
             a.set_xticks([])
             a.set_yticks([])
         fig.colorbar(im, ax=axes[1, :].tolist(), shrink=0.7)
-        name = f"images_{scene}_{size}.png"
+        name = f"images_{_file_part(scene)}_{size}.png"
         fig.savefig(out / name, dpi=100)
         plt.close(fig)
         files.append(name)
