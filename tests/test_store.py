@@ -375,3 +375,32 @@ def test_report_cli_never_shows_a_traceback(tmp_path):
                          cwd=REPO)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "x.json" in res.stderr and "not valid UTF-8" in res.stderr
+
+
+def test_a_run_killed_mid_way_loses_nothing_finished(small, tmp_path):
+    """SIGKILL (no cleanup handlers run) during a run: the finished records
+    stay valid, the lock dies with the process, the next run removes the
+    killed writer's temp files and does only what is missing."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "res"
+    env = dict(os.environ, PENUMBRA_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", str(tmp_path / "small.toml"), "--out", str(out)],
+                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "records").glob("*.json")) and proc.poll() is None:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(30)
+    finished = {p.name: p.stat().st_mtime_ns for p in (out / "records").glob("*.json")}
+    assert finished, "the run was killed before its first record (make the matrix slower)"
+    (out / "arrays" / ".x.npz.abc.tmp").write_bytes(b"a write the kill cut short")
+    summary = runner.run_matrix(small, out)
+    assert summary["skipped"] >= len(finished)
+    assert not list(out.rglob("*.tmp"))
+    view = read_store(out)
+    assert view.complete and not view.skipped
+    for name, mtime in finished.items():
+        assert (out / "records" / name).stat().st_mtime_ns == mtime
