@@ -10,6 +10,51 @@ projection is monotone along a segment, so the segment clipped to the
 strip ``beta_min <= beta < h`` hides exactly the interval between its two
 ends' projections. What lies behind x (``beta <= 0``) or beyond the light
 cannot occlude.
+
+Points on, or near, the light's line
+------------------------------------
+The plane above is undefined on the line (h = 0) and ill-conditioned near
+it: the rounding of the inputs (``~1e-16 * S`` with S the point's distance
+to the farther end of the light) moves the plane's line relative to the
+triangles, which changes the projections by a relative ``~1e-16 * S / h``.
+So a point with ``h < H_EPS * S`` (``H_EPS = 1e-8``, about the square
+root of the float64 epsilon: there the rounding error just above the
+switch, ~1e-8, and the largest change of the true answer between
+``h = H_EPS * S`` and the line, ~1e-8 from a triangle edge that close to
+the line, balance) is NOT clipped in its own plane; it gets the LIMIT of
+the off-line answer as the point approaches the line, computed directly:
+
+- every light point lies on the line through x along u (within h of the
+  light's line), so only triangles that this line crosses can hide
+  anything. A triangle crossed at signed
+  distance ``a`` from x (``x + a u``) hides the light points beyond the
+  crossing, seen from x: ``a <= s <= a / BETA_MIN`` for ``a > 0`` and
+  ``a / BETA_MIN <= s <= a`` for ``a < 0`` (the off-line rule's own bound
+  ``beta >= BETA_MIN h`` in the limit); a crossing at ``a = 0`` (a surface
+  through x) hides nothing, as a plane through x does off the line;
+- for x on the line's extension beyond an end, all of the light is on one
+  side: the part beyond the nearest crossing between x and the far end is
+  hidden (all of it when the crossing is before the near end);
+- for x on the light segment itself the irradiance is infinite and the
+  light has no single direction from x; the visibility returned is still
+  the limit: the part of the light between the nearest crossing on either
+  side of x;
+- a triangle containing the line (all of its vertices coplanar with the
+  line) hides nothing (seen edge-on); a line through a triangle's edge or
+  vertex counts as crossing it (closed triangles).
+
+This is the limit for every direction of approach, at the light's ends
+too (the light points within ~h of an end are a vanishing fraction),
+unless a triangle's boundary meets the line or a triangle crosses it at x
+itself. Off the line, a triangle crossed by the light's line hides exactly
+``[a, ~a / BETA_MIN]`` at every h (its cut meets the line at the same point
+in every plane through the line), so the answer is locally constant in h
+once h is below the distance from the line to every triangle edge; below
+the switch, taking the crossings of the line through x (rather than of the
+light's line) moves them by ``h cot(angle)``, at most ~1e-8 of S: that is
+what keeps a surface through x from hiding anything, as it does off the
+line. ``tests/test_clipping.py`` sweeps h from 1e-3 to 0. The rule is
+covariant under rotation, uniform scale and translation, because S is.
 """
 
 from __future__ import annotations
@@ -26,6 +71,10 @@ from .segments import Segments, complement_of_union
 # far under Mitsuba's own ray offset (~1e-4).
 BETA_MIN = 1e-7
 
+# Points closer to the light's line than H_EPS * S (S: distance to the
+# farther end) get the on-line limit (module docstring).
+H_EPS = 1e-8
+
 _EDGES = ((0, 1), (1, 2), (2, 0))
 _EDGE_PAIRS = ((0, 1), (1, 2), (2, 0))
 
@@ -40,14 +89,7 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
     """Occluded light-parameter interval ``[lo, hi]`` of each (point, triangle)
     pair: ``x [K, 3]``, ``tris [K, 3, 3]``. No occlusion gives ``lo >= hi``."""
     u, length = light.axis, light.length
-    rel = x - light.end0
-    along = rel @ u
-    w = along[:, None] * u[None, :] - rel  # x -> foot on the line
-    h = np.linalg.norm(w, axis=1)
-    on_line = h <= 1e-300
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where(on_line[:, None], _perpendicular(u)[None, :], w / h[:, None])
-    m = np.cross(u[None, :], v)  # normal of the plane through x and the line
+    along, h, v, m, near = _line_plane_frame(light, x)
     d = tris - x[:, None, :]
     delta = np.einsum("kij,kj->ki", d, m)
     alpha = d @ u
@@ -80,7 +122,7 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
         l_leave = np.where(flat, np.where((b1 >= beta_min) & (b1 < h), 1.0, -np.inf),
                            np.minimum(1.0, np.maximum(l_min, l_max)))
         valid &= l_leave > l_enter
-        valid &= ~on_line
+        valid &= ~near
         with np.errstate(invalid="ignore", divide="ignore"):  # masked lanes may hold inf * 0
             pa_a = a1 + l_enter * (a2 - a1)
             pa_b = b1 + l_enter * (b2 - b1)
@@ -90,8 +132,30 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
             s2 = pb_a * h / pb_b
         lo = np.where(valid, np.minimum(lo, np.minimum(s1, s2)), lo)
         hi = np.where(valid, np.maximum(hi, np.maximum(s1, s2)), hi)
+    if near.any():
+        k = np.nonzero(near)[0]
+        lo[k], hi[k] = _on_line_intervals(u, d[k])
     t_foot = along / length
     return t_foot + lo / length, t_foot + hi / length
+
+
+def _on_line_intervals(u: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The on-line limit (module docstring): the occluded interval, in signed
+    distance along u from x, of each triangle ``d [K, 3, 3]`` (vertices
+    relative to x) for the line through x along u; ``lo >= hi`` for none."""
+    # the line crosses the closed triangle iff the three triple products
+    # u . (d_i x d_j) over its edges share a sign (all zero: the line lies
+    # in the triangle's plane, edge-on)
+    vol = np.stack([np.cross(d[:, i], d[:, j]) @ u for i, j in _EDGES], axis=1)
+    crosses = ((vol >= 0).all(axis=1) | (vol <= 0).all(axis=1)) & (vol != 0).any(axis=1)
+    n_u = vol.sum(axis=1)  # = u . ((d1 - d0) x (d2 - d0)), nonzero where the line crosses
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.einsum("ki,ki->k", np.cross(d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]), d[:, 0]) / n_u
+    crosses &= a != 0.0
+    far = a / BETA_MIN
+    lo = np.where(crosses, np.minimum(a, far), np.inf)
+    hi = np.where(crosses, np.maximum(a, far), -np.inf)
+    return lo, hi
 
 
 def visible_segments_from_pairs(light: Light, x: np.ndarray, triangles: np.ndarray,
@@ -126,15 +190,21 @@ def bounding_spheres(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _line_plane_frame(light: Light, x: np.ndarray):
-    """For each point: distance h to the light's line, unit v toward it, and
-    m, the normal of the plane through the point and the line."""
+    """For each point: its coordinate ``along`` the light's axis (from end0),
+    distance h to the light's line, unit v toward it, m, the normal of the
+    plane through the point and the line, and ``near``: h below
+    ``H_EPS * S`` (module docstring), where v is a fixed perpendicular of
+    the axis instead, so that the frame stays orthonormal."""
     u = light.axis
     rel = x - light.end0
-    w = (rel @ u)[:, None] * u[None, :] - rel
+    along = rel @ u
+    w = along[:, None] * u[None, :] - rel
     h = np.linalg.norm(w, axis=1)
+    reach = np.maximum(np.linalg.norm(rel, axis=1), np.linalg.norm(x - light.end1, axis=1))
+    near = h < H_EPS * reach
     with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where(h[:, None] > 1e-300, w / h[:, None], _perpendicular(u)[None, :])
-    return h, v, np.cross(u[None, :], v)
+        v = np.where(near[:, None], _perpendicular(u)[None, :], w / h[:, None])
+    return along, h, v, np.cross(u[None, :], v), near
 
 
 def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.ndarray,
@@ -144,10 +214,14 @@ def candidate_pairs(light: Light, x: np.ndarray, centre: np.ndarray, radius: np.
     the strip between the point and the line. A conservative cull (two
     matrix products per block); ``occluded_intervals`` decides exactly.
     The point's own triangle is left out: its surface cannot shade itself."""
-    h, v, m = _line_plane_frame(light, x)
+    _, h, v, m, on_line = _line_plane_frame(light, x)
+    # points near the line keep every triangle whose sphere meets the line
+    # (it lies within h < H_EPS * S of x in the fixed frame): padded by 2 h
+    pad = np.where(on_line, 2.0 * h, 0.0)[:, None]
+    r = radius[None, :] + pad
     off_plane = np.abs(m @ centre.T - np.einsum("ij,ij->i", m, x)[:, None])
     beta = v @ centre.T - np.einsum("ij,ij->i", v, x)[:, None]
-    near = (off_plane <= radius[None, :]) & (beta + radius[None, :] > 0.0) & (beta - radius[None, :] < h[:, None])
+    near = (off_plane <= r) & (beta + r > 0.0) & (beta - r < h[:, None])
     has_own = own_triangle >= 0
     near[np.nonzero(has_own)[0], own_triangle[has_own]] = False
     pts, tri = np.nonzero(near)
