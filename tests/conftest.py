@@ -1,13 +1,30 @@
 import copy
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from methods.gbuffer import GBuffer
 from methods.scene import Light, Material, Scene, Camera, SceneObject
 
 REPO = Path(__file__).resolve().parent.parent
+
+# Hypothesis profiles, chosen by the environment variable HYPOTHESIS_PROFILE:
+# - "deterministic" (the default, used by the README's command and CI): the
+#   same 60 examples per test on every run and machine (derandomized, from
+#   the test's own source), no example database, so a fresh clone and a
+#   used one run exactly the same examples and a failure is reproducible
+#   from the log alone (print_blob);
+# - "explore" (opt-in, ``HYPOTHESIS_PROFILE=explore``): random, 1000
+#   examples per test, with the default database under .hypothesis/ so
+#   that failures it finds are replayed until fixed.
+# Tests take every setting from the loaded profile (no per-test settings).
+_COMMON = dict(deadline=None, print_blob=True, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("deterministic", derandomize=True, database=None, max_examples=60, **_COMMON)
+settings.register_profile("explore", derandomize=False, max_examples=1000, **_COMMON)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 SCENES = REPO / "scenes"
 
 BASE_SCENE = {

@@ -1,10 +1,10 @@
 """Property-based tests (Hypothesis) of the shading integrals and clipping."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, given
 from hypothesis import strategies as st
 
-from methods.clipping import occluded_intervals, visible_segments_from_pairs
+from methods.clipping import H_EPS, visible_segments_from_pairs
 from methods.scene import Light, Material
 from methods.segments import Segments
 from methods.shading import shade_segments
@@ -13,12 +13,19 @@ from conftest import point_scene, points_gbuffer
 coord = st.floats(-3, 3, allow_nan=False)
 vec3 = st.tuples(coord, coord, coord).map(np.array)
 unit_interval = st.floats(0.0, 1.0)
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+EPS = np.finfo(float).eps
 
 
 def _light(a, b):
     b = b + np.array([0.0, 0.0, 3.5])
     return Light(a, b, np.ones(3)) if np.linalg.norm(b - a) > 1e-3 else None
+
+
+def _line_distance(light, x):
+    """Distance h from x to the light's line, and S, to the farther end."""
+    rel = x - light.end0
+    h = np.linalg.norm(rel - (rel @ light.axis) * light.axis)
+    return h, max(np.linalg.norm(rel), np.linalg.norm(x - light.end1))
 
 
 def _far_from(light, x, tol=1e-3):
@@ -33,7 +40,6 @@ def _shade(light, x, n, view, t0, t1, ks=0.5, phong=30.0):
     return shade_segments(scene, gb, Segments.from_arrays(1, [0], [t0], [t1]))
 
 
-@SETTINGS
 @given(vec3, vec3, vec3, vec3, unit_interval, unit_interval, unit_interval)
 def test_split_additivity_and_swap(a, b, x, n, u, v, w):
     light = _light(a, b)
@@ -48,7 +54,6 @@ def test_split_additivity_and_swap(a, b, x, n, u, v, w):
     assert np.allclose(swapped.radiance, whole.radiance, rtol=1e-9, atol=1e-12)
 
 
-@SETTINGS
 @given(vec3, vec3, vec3, vec3, st.floats(0.0, 1e4))
 def test_bounded_energy(a, b, x, n, phong):
     """Normalized Phong reflects at most what it receives: with cos^n <= 1,
@@ -62,9 +67,20 @@ def test_bounded_energy(a, b, x, n, phong):
     assert np.all(np.isfinite(s.radiance)) and E >= 0
 
 
-@SETTINGS
 @given(vec3, vec3, vec3, st.floats(0, 2 * np.pi), st.floats(0.1, 10.0), vec3)
+# x on the light's end (h = 1e-12): the old code gave 0.503 and, moved, 0
+@example(np.array([0.0, 1e-12, 0.0]), np.zeros(3), np.zeros(3), 0.0, 0.37, np.array([1.0, -1.0, 1.0]))
 def test_clipping_rigid_motion_and_scale(a, b, x, angle, k, shift):
+    """Clipping commutes with rotation, uniform scale and translation, up to
+    the conditioning of the copy: moving rounds every coordinate by about
+    ``eps (k |p| + |shift|)``, i.e. by ``eps Q`` in the original's units with
+    ``Q = max |p| + |shift| / k``, which shifts the visibility by about
+    ``eps Q / h`` for a point at distance h from the light's line (a
+    projection through the strip of width h), times the lever ``S / L``
+    (S: the point's distance to the farther end, L: the light's length).
+    Below the near-line switch (``H_EPS S``, methods/clipping.py) the point
+    gets the on-line limit, conditioned like a ray-triangle intersection:
+    h is replaced by S there."""
     light = _light(a, b)
     if light is None:
         return
@@ -78,10 +94,14 @@ def test_clipping_rigid_motion_and_scale(a, b, x, angle, k, shift):
     seg, _ = visible_segments_from_pairs(light, x[None], tris, pp, pt)
     moved = Light(f(light.end0), f(light.end1), light.intensity)
     seg2, _ = visible_segments_from_pairs(moved, f(x)[None], f(tris), pp, pt)
-    assert abs(seg.visible_fraction()[0] - seg2.visible_fraction()[0]) < 1e-7
+    h, reach = _line_distance(light, x)
+    q = max(np.abs(tris).max(), np.abs(x).max(), np.abs(light.end0).max(), np.abs(light.end1).max())
+    q += np.abs(shift).max() / k
+    cond = h if h >= H_EPS * reach else reach
+    tol = 1e-9 + 64 * EPS * q / cond * reach / light.length
+    assert abs(seg.visible_fraction()[0] - seg2.visible_fraction()[0]) < tol
 
 
-@SETTINGS
 @given(vec3, vec3, st.lists(vec3, min_size=1, max_size=4))
 def test_no_occluder_visibility_is_one(a, b, points):
     light = _light(a, b)
