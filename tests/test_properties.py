@@ -55,15 +55,24 @@ def test_split_additivity_and_swap(a, b, x, n, u, v, w):
 
 
 @given(vec3, vec3, vec3, vec3, st.floats(0.0, 1e4))
+# x on the light's line below it, normal along the axis: E = 0 exactly, computed 7e-16
+@example(np.array([3.0, 0.0, 3.0]), np.array([3.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), 0.0)
 def test_bounded_energy(a, b, x, n, phong):
     """Normalized Phong reflects at most what it receives: with cos^n <= 1,
-    L <= (kd / pi + ks (n + 2) / (2 pi)) E at every point, for every n."""
+    L <= (kd / pi + ks (n + 2) / (2 pi)) E at every point, for every n.
+    Up to rounding, relative to the irradiance's scale ``|I| length / d^2``
+    (d: distance to the light): where E is 0 in exact arithmetic (x on the
+    light's line, seen along the axis, sin(phi) = 0) both E and L are
+    rounding noise (~1e-16 of that scale) and their ratio is anything."""
     light = _light(a, b)
     if light is None or np.linalg.norm(n) < 1e-3 or not _far_from(light, x):
         return
     s = _shade(light, x, n, n, 0.0, 1.0, ks=0.5, phong=phong)
     E = s.irradiance[0, 0]
-    assert s.radiance[0, 0] <= (0.5 / np.pi + 0.5 * (phong + 2) / (2 * np.pi)) * E * (1 + 1e-9) + 1e-300
+    coef = 0.5 / np.pi + 0.5 * (phong + 2) / (2 * np.pi)
+    t = np.clip((x - light.end0) @ light.axis / light.length, 0, 1)
+    scale = light.length / np.linalg.norm(light.point(t) - x) ** 2
+    assert s.radiance[0, 0] <= coef * (E * (1 + 1e-9) + 1e-12 * scale)
     assert np.all(np.isfinite(s.radiance)) and E >= 0
 
 
