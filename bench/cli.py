@@ -204,6 +204,17 @@ def _previous_result(path: Path) -> dict | None:
     return old if isinstance(old, dict) else None
 
 
+def _paper_truth() -> dict:
+    """The paper matrix's truth settings: the defaults of ``reference``."""
+    import tomllib
+
+    try:
+        truth = tomllib.loads((REPO / "bench" / "matrices" / "paper.toml").read_text()).get("truth", {})
+    except (OSError, ValueError):
+        truth = {}
+    return {"spp": int(truth.get("spp", 2048)), "estimator": str(truth.get("estimator", "stratified"))}
+
+
 def cmd_reference(args) -> int:
     from methods.scene_file import load_scene
     from reference.cache import get_truth
@@ -221,11 +232,16 @@ def cmd_reference(args) -> int:
     scene = load_scene(args.scene)
     progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
     truth, key, path, cached = get_truth(scene, args.spp, args.seed, force=args.force,
-                                         progress=lambda f: progress.update(f))
+                                         progress=lambda f: progress.update(f), estimator=args.estimator,
+                                         sampler=args.sampler, lobe_sampling=not args.no_lobe_sampling)
     progress.close()
     origin = "cache" if cached else f"rendered in {truth.seconds:.1f} s"
-    print(f"{scene.name}: truth {args.spp} spp, seed {args.seed} ({origin}); noise floor "
-          f"(mean relative standard error of radiance) {truth.noise_floor():.3%}; stored {path} (key {key})")
+    import numpy as np
+
+    noise_rmse = float(np.sqrt(np.mean(truth.var["radiance"][truth.valid]))) if truth.valid.any() else 0.0
+    print(f"{scene.name}: truth {args.spp} spp, {args.estimator}, seed {args.seed} ({origin}); noise floor "
+          f"(mean relative standard error of radiance) {truth.noise_floor():.3%}, noise RMSE {noise_rmse:.3g}; "
+          f"stored {path} (key {key})")
     if out is not None:
         from methods.run import prepare
 
@@ -233,6 +249,7 @@ def cmd_reference(args) -> int:
         gb = prepared.gbuffer
         arrays = dict(truth.mean)
         arrays.update({f"{k}_var": v for k, v in truth.var.items()})
+        arrays.update({f"{k}_res": v for k, v in truth.resolution.items()})
         arrays["position"] = gb.image(gb.position.astype("float32"))
         arrays["normal"] = gb.image(gb.normal.astype("float32"))
         arrays["valid"] = truth.valid
@@ -365,10 +382,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "line emitter, Phong BSDF), with the variance of each pixel's mean, cached "
                                    "under cache/reference/ (PENUMBRA_CACHE overrides).")
     p.add_argument("scene", help="scene file (TOML)")
-    p.add_argument("--spp", type=int, required=True, help="samples per pixel (a multiple of 32)")
+    paper = _paper_truth()
+    p.add_argument("--spp", type=int, default=paper["spp"],
+                   help=f"samples per pixel, a multiple of 32 (default {paper['spp']}, the paper matrix's)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--estimator", default=paper["estimator"], choices=["stratified", "independent"],
+                   help=f"truth estimator (default {paper['estimator']}; see README, Ground truth)")
+    p.add_argument("--sampler", default="independent", choices=["independent", "stratified"],
+                   help="Mitsuba sampler of the independent estimator (default independent)")
+    p.add_argument("--no-lobe-sampling", action="store_true",
+                   help="stratified estimator: equiangular light sampling only (no Phong-lobe strategy)")
     p.add_argument("--force", action="store_true", help="re-render even when cached")
-    p.add_argument("--out", help="also write DIR/result.npz (+ *_var arrays) and DIR/result.json")
+    p.add_argument("--out", help="also write DIR/result.npz (+ *_var and *_res arrays) and DIR/result.json")
     p.set_defaults(func=cmd_reference)
 
     p = sub.add_parser("run", help="run a benchmark matrix (resumable) into a result store",

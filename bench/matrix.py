@@ -5,6 +5,7 @@ sweeps, with the truth's settings and the number of timing repeats.
     [truth]
     spp = 256                 # 0: no Mitsuba truth (errors against exact only)
     seed = 0
+    estimator = "stratified"  # or "independent" (reference.truth)
     [timing]
     repeats = 3               # warm repeats (median, min, max); one cold run apart
 
@@ -68,6 +69,7 @@ class Matrix:
     repeats: int
     cells: list[Cell] = field(default_factory=list)
     description: str = ""
+    estimator: str = "stratified"  # the truth's (reference.truth.ESTIMATORS)
 
 
 def _is_int(value) -> bool:
@@ -114,8 +116,13 @@ def load_matrix(path: str | Path) -> Matrix:
         if key in data and not isinstance(data[key], str):
             raise MatrixError(src, key, f"expected a string, got {data[key]!r}")
     for k in truth:
-        if k not in ("spp", "seed"):
-            raise MatrixError(src, f"truth.{k}", "unknown key (allowed: seed, spp)")
+        if k not in ("spp", "seed", "estimator"):
+            raise MatrixError(src, f"truth.{k}", "unknown key (allowed: estimator, seed, spp)")
+    from reference.truth import DEFAULT_ESTIMATOR, ESTIMATORS
+
+    estimator = truth.get("estimator", DEFAULT_ESTIMATOR)
+    if estimator not in ESTIMATORS:
+        raise MatrixError(src, "truth.estimator", f"unknown estimator {estimator!r} (known: {', '.join(ESTIMATORS)})")
     for k in timing:
         if k != "repeats":
             raise MatrixError(src, f"timing.{k}", "unknown key (allowed: repeats)")
@@ -131,7 +138,8 @@ def load_matrix(path: str | Path) -> Matrix:
     groups = data.get("group")
     if not isinstance(groups, list) or not groups:
         raise MatrixError(src, "group", "expected at least one [[group]]")
-    m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")))
+    m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")),
+               estimator=estimator)
     seen = set()
     for gi, g in enumerate(groups):
         gk = f"group[{gi}]"

@@ -162,7 +162,8 @@ def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_sett
         scene = load_scene(REPO / scene_path if not Path(scene_path).is_absolute() else scene_path)
         if size:
             scene = scene.with_resolution(size, size)
-        truth_key = make_truth_key(scene, truth_settings(spp, matrix.seed)) if spp else None
+        settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator) if spp else None
+        truth_key = make_truth_key(scene, settings) if spp else None
         if "exact" not in codes:
             codes["exact"] = cell_code("exact")
         # the truth and exact images of this scene, shared by its cells (for the report's image grids)
@@ -196,7 +197,7 @@ def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_sett
                                    f"{scene.camera.height} (every pixel misses the scene): nothing to score")
         truth = noise_floor = None
         if spp:
-            t, truth_key, _, _ = get_truth(scene, spp, matrix.seed)
+            t, truth_key, _, _ = get_truth(scene, spp, matrix.seed, estimator=matrix.estimator)
             truth = {"mean": t.mean, "var": t.var, "valid": t.valid}
             noise_floor = t.noise_floor()
         exact = run_method("exact", prepared).images
@@ -289,4 +290,5 @@ def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, nois
             "method": c.method, "params": c.params, "given_params": dict(c.given), "build_params": dict(c.build_params),
             "render_params": dict(c.render_params), "label": c.label(), "method_source": code[0],
             "code_files": code[1], "truth_key": truth_key, "truth_spp": spp, "truth_noise_floor": noise_floor,
+            "truth_estimator": matrix.estimator if spp else None,
             "failure": None, "created": time.strftime("%Y-%m-%dT%H:%M:%S")}

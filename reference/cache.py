@@ -1,5 +1,6 @@
 """On-disk cache of ground-truth renders, keyed by everything that changes
-them: scene hash, truth settings (spp, seed, sampler, batches, light model),
+them: scene hash, truth settings (spp, seed, estimator, sampler, replicates,
+lobe sampling, light model),
 the Mitsuba and drjit versions and variant, and the hash of every project
 module the truth runs (``methods.code_hash`` of ``reference.cache``: this
 package and the ``methods/`` modules it calls — scene, camera rays, ray
@@ -33,7 +34,7 @@ from methods.code_hash import code_hash
 from methods.mitsuba_backend import versions
 from methods.scene import Scene
 
-from .truth import DEFAULT_BATCHES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
+from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_CACHE = REPO / "cache" / "reference"
@@ -50,10 +51,19 @@ def source_hash() -> tuple[str, list[str]]:
     return code_hash(["reference.cache"])
 
 
-def truth_settings(spp: int, seed: int, sampler: str = DEFAULT_SAMPLER, batches: int = DEFAULT_BATCHES,
-                   light_model: str = "line", tube_radius: float | None = None) -> dict:
-    return {"spp": int(spp), "seed": int(seed), "sampler": sampler, "batches": int(batches),
+def truth_settings(spp: int, seed: int, estimator: str = DEFAULT_ESTIMATOR, sampler: str = DEFAULT_SAMPLER,
+                   batches: int | None = None, light_model: str = "line", tube_radius: float | None = None,
+                   lobe_sampling: bool = True) -> dict:
+    """The canonical settings of a truth render (every one is in its key).
+    ``batches`` is the number of independent replicates (default per
+    estimator); ``sampler`` and ``lobe_sampling`` only mean something for
+    the estimator that uses them, and are fixed otherwise."""
+    stratified = estimator == "stratified"
+    return {"spp": int(spp), "seed": int(seed), "estimator": estimator,
+            "sampler": "independent" if stratified else sampler,
+            "batches": int(batches if batches is not None else DEFAULT_REPLICATES.get(estimator, 16)),
             "light_model": light_model, "tube_radius": tube_radius,
+            "lobe_sampling": bool(lobe_sampling and stratified),
             "light_sampling": "equiangular" if light_model == "line" else "mitsuba area emitter"}
 
 
@@ -84,8 +94,9 @@ def _load(npz: Path, meta_path: Path) -> Truth | None:
         with np.load(io.BytesIO(data)) as z:
             mean = {k: z[f"mean_{k}"] for k in OUTPUTS}
             var = {k: z[f"var_{k}"] for k in OUTPUTS}
+            resolution = {k: z[f"res_{k}"] for k in OUTPUTS}
             valid = z["valid"]
-        return Truth(mean, var, valid, meta["settings"]["spp"], meta["seconds"], meta["settings"])
+        return Truth(mean, var, valid, meta["settings"]["spp"], meta["seconds"], meta["settings"], resolution)
     except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
         _warn(f"cached truth {npz} is unreadable ({exc}); re-rendering")
         return None
@@ -123,11 +134,13 @@ def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progre
             if cached is not None:
                 return cached, key, npz, True
         truth = render_truth(scene, spp, seed, sampler=settings["sampler"], light_model=settings["light_model"],
-                             tube_radius=settings["tube_radius"], batches=settings["batches"], progress=progress)
+                             tube_radius=settings["tube_radius"], batches=settings["batches"], progress=progress,
+                             estimator=settings["estimator"], lobe_sampling=settings["lobe_sampling"])
         if why_not:
             return truth, key, npz, False
         arrays = {f"mean_{k}": v for k, v in truth.mean.items()}
         arrays.update({f"var_{k}": v for k, v in truth.var.items()})
+        arrays.update({f"res_{k}": v for k, v in truth.resolution.items()})
         arrays["valid"] = truth.valid
         data = npz_bytes(arrays)
         code, files = source_hash()

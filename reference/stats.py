@@ -66,25 +66,31 @@ def sidak_alpha(alpha: float, tests: int) -> float:
 
 
 def pixel_test(mean: np.ndarray, var: np.ndarray, ref: np.ndarray, mask: np.ndarray, dof: float, spp: int,
-               alpha: float = 0.01) -> dict:
+               alpha: float = 0.01, resolution: np.ndarray | None = None) -> dict:
     """Per-pixel t-test of ``mean`` (variance of the mean ``var``) against
-    ``ref`` on ``mask``. A pixel whose samples all agreed (zero variance)
-    gets a floor on its standard error of ``max|ref| / spp``: with all N
-    samples equal, the part they missed has measure about 1/N.
-    Returns the fraction passing at the Sidak-corrected level and details."""
+    ``ref`` on ``mask``. Replicates that all agreed (zero spread) do not
+    prove the mean exact, so the standard error has a floor: the truth's
+    per-pixel ``resolution`` when given (``reference.truth``), else
+    ``max|ref| / spp`` (with all N samples equal, the part they missed has
+    measure about 1/N). Returns the fraction passing at the Sidak-corrected
+    level and details (``beyond_4``: the share of pixels with |t| > 4)."""
     m = np.asarray(mean, dtype=np.float64)[mask]
     v = np.asarray(var, dtype=np.float64)[mask]
     r = np.asarray(ref, dtype=np.float64)[mask]
+    if resolution is not None:
+        floor = np.asarray(resolution, dtype=np.float64)[mask]
+    else:
+        floor = np.full(m.shape, (np.abs(r).max() if r.size else 0.0) / spp)
     if m.ndim > 1:  # channels are tested as separate pixels
-        m, v, r = m.reshape(-1), v.reshape(-1), r.reshape(-1)
-    floor = (np.abs(r).max() if r.size else 0.0) / spp
+        m, v, r, floor = m.reshape(-1), v.reshape(-1), r.reshape(-1), floor.reshape(-1)
     se = np.sqrt(v + floor * floor)
     t = np.where(se > 0, np.abs(m - r) / np.where(se > 0, se, 1.0), 0.0)
     p = t_two_sided_p(t, dof)
     a = sidak_alpha(alpha, m.size)
     passed = p > a
     return {"pass_fraction": float(passed.mean()) if m.size else 1.0, "alpha_sidak": a, "tests": int(m.size),
-            "worst_p": float(p.min()) if m.size else 1.0, "mean_t": float(t.mean()) if m.size else 0.0}
+            "worst_p": float(p.min()) if m.size else 1.0, "mean_t": float(t.mean()) if m.size else 0.0,
+            "beyond_4": float((t > 4).mean()) if m.size else 0.0}
 
 
 def welch_test(mean_a, var_a, mean_b, var_b, mask, dof: float, alpha: float = 0.01) -> dict:

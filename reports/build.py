@@ -73,11 +73,11 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
             rows = []
             for i, r in applicable.sort_values("label").iterrows():
                 times = {s["name"]: s["warm_median"] for s in r["stages"]}
-                noise = r.get(f"truth_noise_mse_radiance")
+                noise = _noise_rmse(r)
                 rows.append([r["short"]] + [_fmt(times.get(s)) for s in stages] +
-                            [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])), _fmt(r.get(err)),
-                             _fmt(np.sqrt(noise)) if noise == noise and noise is not None else "",
-                             _fmt(r.get(ERROR_VIS))])
+                            [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])),
+                             _fmt(r.get(err)) + _unresolved_mark(r.get(err), noise, err),
+                             _fmt(noise), _fmt(r.get(ERROR_VIS))])
                 csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
                                  **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
                                  "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS)})
@@ -86,6 +86,105 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
             if warn:
                 md.append(f"\nwarning: {warn[0]}\n")
     return "".join(md), pd.DataFrame(csv_rows)
+
+
+RESOLVE_FACTOR = 3.0  # an error within this factor of the truth's noise RMSE is marked: the truth cannot resolve it
+UNRESOLVED = "†"
+
+
+def _noise_rmse(r) -> float | None:
+    noise = r.get("truth_noise_mse_radiance")
+    return float(np.sqrt(noise)) if isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0 else None
+
+
+def _unresolved_mark(value, noise, column: str) -> str:
+    """The mark on a truth-based error the truth's noise cannot resolve."""
+    if not column.endswith("_truth") or noise is None or not isinstance(value, (int, float)) or value != value:
+        return ""
+    return f" {UNRESOLVED}" if value <= RESOLVE_FACTOR * noise else ""
+
+
+def resolution_table(df: pd.DataFrame, err: str) -> str:
+    """Per scene: what the truth can resolve, against the errors it scores."""
+    rows = []
+    for (scene, size), g in df.groupby(["scene", "size"], sort=True):
+        ok = g[g["reason"].isna()]
+        noise = [n for n in (_noise_rmse(r) for _, r in ok.iterrows()) if n is not None]
+        if not noise:
+            continue
+        # the rivals: results that differ from exact clipping (analytic methods reproduce it to rounding)
+        approx = ok["rmse_visibility_exact"] > 1e-9 if "rmse_visibility_exact" in ok else ok["method"] != "exact"
+        rivals = ok[approx & ok[err].notna()] if err in ok else ok.iloc[0:0]
+        best = rivals.loc[rivals[err].idxmin()] if not rivals.empty else None
+        est = ok["truth_estimator"].dropna().iloc[0] if "truth_estimator" in ok and ok["truth_estimator"].notna().any() \
+            else "independent"
+        spp = ok["truth_spp"].dropna().iloc[0] if "truth_spp" in ok else ""
+        ratio = noise[0] / best[err] if best is not None else None
+        rows.append([scene, size, f"{est}, {int(spp)} spp", _fmt(noise[0]),
+                     _fmt(ok["truth_noise_floor"].dropna().iloc[0]) if "truth_noise_floor" in ok else "",
+                     f"{best['method']} ({best['short']}): {_fmt(best[err])}" if best is not None else "",
+                     f"{ratio:.2g}" if ratio is not None else "",
+                     ("yes" if ratio <= 0.1 else "no") if ratio is not None else ""])
+    if not rows:
+        return ""
+    return ("\n## What the truth can resolve\n\nPer scene, the truth's noise RMSE (radiance) against the smallest "
+            f"error it scores (`{err}`) among results that differ from exact clipping. Errors within {RESOLVE_FACTOR:g}x of the noise are marked "
+            f"{UNRESOLVED} in the tables below: there the number is mostly the truth's noise.\n\n" +
+            _md_table(["scene", "size", "truth", "noise rmse", "noise floor (rel. SE)", "smallest method error",
+                       "noise / error", "noise <= 1/10 of it"], rows))
+
+
+SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error
+SPEEDUP_BASE = "path_traced"
+
+
+def speedup_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
+    """How much faster each method reaches its own error than path tracing
+    does: the path tracer's time at that error, interpolated log-log on its
+    (total time, error) curve, over the method's total time. Beyond the
+    curve's ends the last segment's slope is extended (marked ~)."""
+    md_rows, csv_rows = [], []
+    for (scene, size), g in df.groupby(["scene", "size"], sort=True):
+        ok = g[g["reason"].isna() & g[SPEEDUP_ERROR].notna()] if SPEEDUP_ERROR in g else g.iloc[0:0]
+        base = ok[ok["method"] == SPEEDUP_BASE].sort_values("total_seconds")
+        if len(base) < 2:
+            continue
+        lt, le = np.log(base["total_seconds"].to_numpy(float)), np.log(base[SPEEDUP_ERROR].clip(lower=FLOOR)
+                                                                        .to_numpy(float))
+        order = np.argsort(-le)  # error falls as time grows: interpolate time as a function of error
+        le, lt = le[order], lt[order]
+        for method, gm in ok[ok["method"] != SPEEDUP_BASE].groupby("method", sort=True):
+            r = gm.loc[gm[SPEEDUP_ERROR].idxmin()]
+            e = float(r[SPEEDUP_ERROR])
+            if e <= FLOOR:
+                md_rows.append([scene, size, method, r["short"], _fmt(e), _fmt(r["total_seconds"]),
+                                "exact: no path-tracing time reaches 0", ""])
+                continue
+            x = np.log(e)
+            inside = le.min() <= x <= le.max()
+            if inside:
+                t_pt = float(np.exp(np.interp(-x, -le, lt)))
+            else:
+                i0, i1 = (0, 1) if x > le.max() else (len(le) - 2, len(le) - 1)
+                slope = (lt[i1] - lt[i0]) / (le[i1] - le[i0]) if le[i1] != le[i0] else 0.0
+                t_pt = float(np.exp(lt[i1] + slope * (x - le[i1])))
+            speed = t_pt / max(float(r["total_seconds"]), 1e-9)
+            md_rows.append([scene, size, method, r["short"], _fmt(e), _fmt(r["total_seconds"]), _fmt(t_pt),
+                            ("" if inside else "~") + f"{speed:.3g}x"])
+            csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
+                             SPEEDUP_ERROR: e, "method seconds": r["total_seconds"], "path tracing seconds": t_pt,
+                             "speed-up": speed, "extrapolated": not inside})
+    if not md_rows:
+        return "", pd.DataFrame(csv_rows)
+    speeds = pd.DataFrame(csv_rows)
+    medians = "; ".join(f"{m} {v:.3g}x" for m, v in speeds.groupby("method")["speed-up"].median().items()) \
+        if not speeds.empty else ""
+    return ("\n## Faster than path tracing at equal error?\n\nEach method at its most accurate setting "
+            f"(`{SPEEDUP_ERROR}`, noise-free), against `{SPEEDUP_BASE}`'s error-against-time curve (total "
+            "seconds, log-log interpolation; ~ marks an extrapolation beyond the curve). Median speed-up over "
+            f"scenes: {medians}.\n\n" +
+            _md_table(["scene", "size", "method", "setting", SPEEDUP_ERROR, "method (s)", "path tracing (s)",
+                       "speed-up"], md_rows)), speeds
 
 
 def size_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
@@ -394,6 +493,9 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     err = _error_column(df)
     t1_md, t1 = stage_tables(df, err)
     t2_md, t2 = size_table(df)
+    speed_md, speeds = speedup_table(df)
+    resolve_md = resolution_table(df, err)
+    write_bytes(out / "speedup_vs_path_tracing.csv", speeds.to_csv(index=False).encode())
     write_bytes(out / "table1_stages.csv", t1.to_csv(index=False).encode())
     write_bytes(out / "table2_sizes.csv", t2.to_csv(index=False).encode())
     plots = error_time_plots(df, err, out)
@@ -416,10 +518,11 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
           "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
           + (f"Truth noise floor (mean relative standard error of radiance): "
              f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}.\n" if len(noise) else "No truth.\n"),
-          failures_md,
-          "\n", claims(df, err),
+          failures_md, resolve_md,
+          "\n", claims(df, err), speed_md,
           "\n## Tables\n\n- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
-          "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n",
+          "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n"
+          "- [speed-up against path tracing at equal error (CSV)](speedup_vs_path_tracing.csv)\n",
           t2_md, t1_md,
           "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for f in plots + conv + grids + ([summary] if summary else []))]
     write_bytes(out / "index.md", "".join(md).encode())

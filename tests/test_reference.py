@@ -16,11 +16,11 @@ from methods.scene_file import load_scene, scene_from_dict
 from reference.cache import get_truth
 from reference.plugins import register
 from reference.stats import pixel_test, welch_test
-from reference.truth import DEFAULT_BATCHES, render_truth
+from reference.truth import render_truth
 from conftest import SCENES
 
 PASS_RULE = 0.9975
-DOF = DEFAULT_BATCHES - 1
+BEYOND_4 = 1e-3  # at most 0.1% of pixels with |t| > 4 (about 0.12% expected for 15 dof, 0.02% for 31)
 
 
 @pytest.fixture(autouse=True)
@@ -88,11 +88,17 @@ def test_line_emitter_sample_is_delta_with_equiangular_weight():
     assert np.allclose(np.asarray(w)[0], 2 * span / np.linalg.norm(p, axis=1), rtol=1e-5)
 
 
-def _truth_vs(prepared, ref, spp, seed=0, keys=("radiance", "irradiance", "visibility")):
-    truth = render_truth(prepared.scene, spp, seed)
+def _truth_vs(prepared, ref, spp, seed=0, keys=("radiance", "irradiance", "visibility"), **kw):
+    truth = render_truth(prepared.scene, spp, seed, **kw)
     mask = truth.valid & ref["valid"]
-    results = {k: pixel_test(truth.mean[k], truth.var[k], ref[k], mask, DOF, spp) for k in keys}
+    results = {k: pixel_test(truth.mean[k], truth.var[k], ref[k], mask, truth.dof, spp,
+                             resolution=truth.resolution[k]) for k in keys}
     return truth, results
+
+
+def _passes(results, where):
+    for k, r in results.items():
+        assert r["pass_fraction"] >= PASS_RULE and r["beyond_4"] <= BEYOND_4, (where, k, r)
 
 
 def test_unoccluded_truth_matches_closed_form(base_scene_dict):
@@ -101,18 +107,65 @@ def test_unoccluded_truth_matches_closed_form(base_scene_dict):
     d["materials"]["floor"] = {"kd": [0.5, 0.5, 0.5], "ks": [0.3, 0.3, 0.3], "n": 8.0}
     prepared = prepare(scene_from_dict(d))
     exact = run_method("exact", prepared).images  # no blocker: the closed-form shading alone
-    _, results = _truth_vs(prepared, exact, 1024)
-    for k, r in results.items():
-        assert r["pass_fraction"] >= PASS_RULE, (k, r)
+    for estimator in ("stratified", "independent"):
+        _, results = _truth_vs(prepared, exact, 1024, estimator=estimator)
+        _passes(results, estimator)
 
 
-@pytest.mark.parametrize("name", ["fig15", "fig18b", "fig21"])
+@pytest.mark.parametrize("name", ["fig15", "fig18b", "fig21", "fig19d"])
 def test_occluded_scenes_match_exact_clipping(name):
+    """fig19d: a glossy floor (n = 200) with a shadow edge across its
+    highlight, where the lobe strategy and its MIS weights do the work."""
     prepared = prepare(load_scene(SCENES / f"{name}.toml").with_resolution(40, 40))
     exact = run_method("exact", prepared).images
-    _, results = _truth_vs(prepared, exact, 1024)
-    for k, r in results.items():
-        assert r["pass_fraction"] >= PASS_RULE, (name, k, r)
+    truth, results = _truth_vs(prepared, exact, 2048)
+    _passes(results, name)
+    if name == "fig19d":
+        assert truth.settings["lobe_sampling"]
+
+
+def test_the_variance_is_honest_across_seeds():
+    """The spread of 8 independent renders' means against the variance each
+    claims, averaged over the penumbra pixels (where the integrand jumps).
+    Per pixel the 8-seed variance has a relative sd of sqrt(2/7) = 0.53 and
+    the claimed one sqrt(2/15) = 0.37; over ~300 pixels the ratio of their
+    means has an sd near 0.04, so [0.75, 1.33] is a 6-sigma band."""
+    scene = load_scene(SCENES / "fig18b.toml").with_resolution(32, 32)
+    exact = run_method("exact", prepare(scene)).images
+    renders = [render_truth(scene, 512, seed) for seed in range(8)]
+    means = np.array([r.mean["visibility"] for r in renders], dtype=np.float64)
+    claimed = np.array([r.var["visibility"] for r in renders], dtype=np.float64).mean(axis=0)
+    vis = exact["visibility"]
+    pen = renders[0].valid & (vis > 1e-6) & (vis < 1 - 1e-6)
+    assert pen.sum() > 200
+    ratio = means.var(axis=0, ddof=1)[pen].mean() / claimed[pen].mean()
+    assert 0.75 <= ratio <= 1.33, ratio
+
+
+def test_estimators_and_lobe_sampling_agree():
+    """The stratified estimator with and without the lobe strategy, and the
+    independent one, estimate the same thing (Welch, per pixel)."""
+    scene = load_scene(SCENES / "fig19d.toml").with_resolution(32, 32)
+    a = render_truth(scene, 1024, 1)
+    b = render_truth(scene, 1024, 2, lobe_sampling=False)
+    c = render_truth(scene, 1024, 3, estimator="independent")
+    assert a.settings["lobe_sampling"] and not b.settings["lobe_sampling"]
+    for other in (b, c):
+        for k in ("radiance", "irradiance", "visibility"):
+            r = welch_test(a.mean[k], a.var[k] + a.resolution[k] ** 2, other.mean[k],
+                           other.var[k] + other.resolution[k] ** 2, a.valid & other.valid, min(a.dof, other.dof))
+            assert r["pass_fraction"] >= PASS_RULE, (other.settings["estimator"], k, r)
+
+
+def test_stratified_truth_is_far_less_noisy_at_equal_spp():
+    """The reason for the estimator: on fig15 its noise RMSE at equal spp is
+    an order of magnitude below the independent estimator's (measured 13x
+    at 64x64, 2048 spp); asserted with margin at a small size."""
+    scene = load_scene(SCENES / "fig15.toml").with_resolution(32, 32)
+    s = render_truth(scene, 1024, 0)
+    i = render_truth(scene, 1024, 0, estimator="independent")
+    noise = lambda t: np.sqrt(np.mean(t.var["radiance"][t.valid]))  # noqa: E731
+    assert noise(s) * 5 < noise(i), (noise(s), noise(i))
 
 
 def test_native_cylinder_agrees_within_tube_bias(base_scene_dict):
@@ -127,7 +180,7 @@ def test_native_cylinder_agrees_within_tube_bias(base_scene_dict):
     r = 1e-3 * h
     spp = 2048
     line = render_truth(scene, spp, 1)
-    tube = render_truth(scene, spp, 2, light_model="cylinder", tube_radius=r)
+    tube = render_truth(scene, spp, 2, light_model="cylinder", tube_radius=r, estimator="independent")
     mask = line.valid & tube.valid
     for k in ("irradiance", "radiance"):
         a, b = line.mean[k][mask][:, 0], tube.mean[k][mask][:, 0]
@@ -143,7 +196,8 @@ def test_two_seeds_agree():
     b = render_truth(scene, 512, 2)
     assert not np.array_equal(a.mean["radiance"], b.mean["radiance"])
     for k in ("radiance", "irradiance", "visibility"):
-        r = welch_test(a.mean[k], a.var[k], b.mean[k], b.var[k], a.valid & b.valid, DOF)
+        r = welch_test(a.mean[k], a.var[k] + a.resolution[k] ** 2, b.mean[k], b.var[k] + b.resolution[k] ** 2,
+                       a.valid & b.valid, a.dof)
         assert r["pass_fraction"] >= PASS_RULE, (k, r)
 
 
@@ -172,5 +226,4 @@ def test_slow_report_scenes_match_exact(name):
     prepared = prepare(load_scene(SCENES / f"{name}.toml").with_resolution(128, 128))
     exact = run_method("exact", prepared).images
     _, results = _truth_vs(prepared, exact, 4096)
-    for k, r in results.items():
-        assert r["pass_fraction"] >= PASS_RULE, (name, k, r)
+    _passes(results, name)

@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     print("| sampler | pixels with |t| > 4 | confident penumbra pixels | their largest |rel. difference| |")
     print("|---|---|---|---|")
     for sampler in ("independent", "multijitter"):
-        truth = render_truth(scene, args.spp, sampler=sampler)
+        truth = render_truth(scene, args.spp, sampler=sampler, estimator="independent", unvalidated_sampler=True)
         valid = truth.valid & exact["valid"]
         m = truth.mean["radiance"][..., 0][valid].astype(np.float64)
         e = exact["radiance"][..., 0][valid].astype(np.float64)
