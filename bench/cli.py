@@ -160,7 +160,8 @@ def cmd_render_scenes(args) -> int:
 
     files = _scene_files(args.scenes or [str(DEFAULT_SCENES)])
     params = _parse_sets(args.set)
-    get_method(args.method).resolve_params(params)  # fail before any work
+    build, render = get_method(args.method).resolve_params(params)  # fail before any work
+    resolved = json.loads(json.dumps({**build, **render}, sort_keys=True))  # as result.json stores them
     out = _writable_folder(args.out)
     scenes = [load_scene(f) for f in files]  # every file validated up front
     # a scene's name becomes one folder under --out, never a path out of it
@@ -181,8 +182,7 @@ def cmd_render_scenes(args) -> int:
         if old is not None and not args.force:
             if old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
                     and old.get("code") == render_code(args.method) \
-                    and isinstance(old.get("params"), dict) \
-                    and all(str(old["params"].get(k)) == str(v) for k, v in params.items()):
+                    and old.get("params") == resolved:
                 rows.append((old, target))
                 continue
         prepared = prepare(scene)
@@ -241,7 +241,8 @@ def cmd_reference(args) -> int:
     noise_rmse = float(np.sqrt(np.mean(truth.var["radiance"][truth.valid]))) if truth.valid.any() else 0.0
     print(f"{scene.name}: truth {args.spp} spp, {args.estimator}, seed {args.seed} ({origin}); noise floor "
           f"(mean relative standard error of radiance) {truth.noise_floor():.3%}, noise RMSE {noise_rmse:.3g}; "
-          f"stored {path} (key {key})")
+          + (f"stored {path} (key {key})" if path.is_file()
+             else f"not stored: the cache cannot be written (key {key})"))
     if out is not None:
         from methods.run import prepare
 

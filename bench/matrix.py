@@ -29,6 +29,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 MATRICES = REPO / "bench" / "matrices"
+MAX_REPEATS = 1000  # a median of more warm runs says nothing new; a typo should not run for days
 
 
 class MatrixError(ValueError):
@@ -133,8 +134,8 @@ def load_matrix(path: str | Path) -> Matrix:
     if not _is_int(seed) or not 0 <= seed <= 2 ** 32 - 1:  # Mitsuba's seed is 32-bit: larger ones repeat
         raise MatrixError(src, "truth.seed", f"must be an integer in [0, 2^32 - 1], got {seed!r}")
     repeats = timing.get("repeats", 3)
-    if not _is_int(repeats) or repeats < 1:
-        raise MatrixError(src, "timing.repeats", f"must be a positive integer, got {repeats!r}")
+    if not _is_int(repeats) or not 1 <= repeats <= MAX_REPEATS:
+        raise MatrixError(src, "timing.repeats", f"must be an integer in [1, {MAX_REPEATS}], got {repeats!r}")
     groups = data.get("group")
     if not isinstance(groups, list) or not groups:
         raise MatrixError(src, "group", "expected at least one [[group]]")
@@ -186,7 +187,8 @@ def load_matrix(path: str | Path) -> Matrix:
                     for size in sizes:
                         cell = Cell(str(g.get("name", gk)), scene_path, size, mname, tuple(sorted(b.items())),
                                     tuple(sorted(r.items())), g_spp, tuple(sorted(given.items())))
-                        ident = (cell.scene_path, cell.image_size, cell.method, cell.build_params, cell.render_params)
+                        ident = (cell.scene_path, cell.image_size, cell.method, cell.build_params, cell.render_params,
+                                 cell.spp_or(spp))
                         if ident not in seen:  # a cell listed by two groups runs once
                             seen.add(ident)
                             m.cells.append(cell)

@@ -37,7 +37,9 @@ def cell_id(r) -> str:
     size = r["image_size"]
     given = r.get("given_params")
     params = given if isinstance(given, dict) else r["params"]
-    return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(params, sort_keys=True)}"
+    spp = r.get("truth_spp") or 0
+    truth = f" truth={r.get('truth_estimator') or 'independent'}:{int(spp)}" if spp else ""
+    return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(params, sort_keys=True)}{truth}"
 
 
 def _finite(v) -> bool:
@@ -90,6 +92,19 @@ def _read_baseline(path: Path) -> dict:
         raise StoreError(f"{path}: not a baseline file ({exc})") from None
     if not isinstance(baseline, dict) or not isinstance(baseline.get("cells"), dict):
         raise StoreError(f"{path}: cells: missing (not a baseline written by `penumbra baseline`)")
+    for field in ("rel_tol", "noise_sigmas"):
+        if field in baseline and not (_finite(baseline[field]) and baseline[field] >= 0):
+            raise StoreError(f"{path}: {field}: {baseline[field]!r} is not a finite number >= 0")
+    for cid, cell in baseline["cells"].items():
+        where = f"{path}: cells.{cid}"
+        if not isinstance(cell, dict):
+            raise StoreError(f"{where}: expected an object, got {type(cell).__name__}")
+        for field in ("errors", "times"):
+            if not isinstance(cell.get(field, {}), dict):
+                raise StoreError(f"{where}.{field}: expected an object")
+        noise = cell.get("truth_noise_rmse_radiance", 0.0)
+        if not (_finite(noise) and noise >= 0):
+            raise StoreError(f"{where}.truth_noise_rmse_radiance: {noise!r} is not a finite number >= 0")
     return baseline
 
 

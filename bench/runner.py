@@ -41,14 +41,18 @@ from .provenance import provenance
 
 # What runs to make a cell's numbers besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound), exact clipping (the
-# reference every error is also taken against) and the metrics.
+# reference every error is also taken against) and the metrics, with all they
+# import; and the harness that scores and stores a cell (this module and the
+# store: their own files, not their imports, or a progress-bar change would
+# recompute every store).
 CELL_CODE = ("methods.run", "methods.algorithms.exact", "bench.metrics")
+HARNESS_CODE = ("bench.runner", "bench.store")
 
 
 def cell_code(name: str) -> tuple[str, list[str]]:
     """Hash and files of every project module a cell of method ``name``
-    imports, transitively (``methods.code_hash``)."""
-    return code_hash([get_method(name).__module__, *CELL_CODE])
+    imports, transitively (``methods.code_hash``), and of the harness."""
+    return code_hash([get_method(name).__module__, *CELL_CODE], also=HARNESS_CODE)
 
 
 def cell_key(scene_hash: str, cell: Cell, code: str, truth_key: str | None) -> str:
@@ -57,8 +61,10 @@ def cell_key(scene_hash: str, cell: Cell, code: str, truth_key: str | None) -> s
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
 
-def cell_identity(cell: Cell) -> str:
-    return store.identity(cell.scene_path, cell.image_size, cell.method, cell.params)
+def cell_identity(cell: Cell, matrix: Matrix) -> str:
+    spp = cell.spp_or(matrix.spp)
+    truth = {"spp": spp, "seed": matrix.seed, "estimator": matrix.estimator} if spp else None
+    return store.identity(cell.scene_path, cell.image_size, cell.method, cell.params, truth)
 
 
 def _say(message: str) -> None:
@@ -97,9 +103,14 @@ def _remove_old_formats(out: Path) -> None:
     old = []
     for p in sorted((out / "records").glob("*.json")):
         try:
+            if not p.is_file() or p.stat().st_size > store.MAX_RECORD_BYTES:
+                continue
             fmt = json.loads(p.read_bytes().decode("utf-8")).get("format", 1)
         except (OSError, ValueError, AttributeError):
             continue  # corrupt: named and replaced when its cell runs
+        if isinstance(fmt, int) and fmt > store.RECORD_FORMAT:
+            raise store.StoreError(f"{p}: written by a newer penumbra (record format {fmt}; this one writes "
+                                   f"{store.RECORD_FORMAT}): use that version, or another --out")
         if fmt != store.RECORD_FORMAT:
             old.append(p)
     for p in old:
@@ -146,7 +157,7 @@ def run_matrix(matrix: Matrix, out: Path, force: bool = False) -> dict:
         write_json(out / "runs" / f"run-{run_id}.json", {"matrix": matrix.name, "matrix_file": matrix.source,
                                                          "provenance": provenance(), "cells": len(matrix.cells)})
         write_json(out / "metrics.json", metric_registry.registry())
-        store.plan(out, matrix.name, matrix.source, [cell_identity(c) for c in matrix.cells])
+        store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
         summary = _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_settings)
         table = store.write_table(out)
     return {**summary, "table": str(table), "run_id": run_id}
@@ -174,12 +185,12 @@ def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_sett
             if c.method not in codes:
                 codes[c.method] = cell_code(c.method)
             keys[c] = cell_key(scene.content_hash(), c, codes[c.method][0], truth_key)
-            record, why = store.valid_record(out, cell_identity(c), keys[c])
+            record, why = store.valid_record(out, cell_identity(c, matrix), keys[c])
             if record is not None and not force:
                 kept.append(record)
                 continue
             if why and why != "stale":
-                _say(f"{store.record_path(out, cell_identity(c))}: {why}; recomputing")
+                _say(f"{store.record_path(out, cell_identity(c, matrix))}: {why}; recomputing")
             todo.append(c)
         skipped += len(scene_cells) - len(todo)
         kept_reference = next((r["reference_arrays"] for r in kept if r.get("reference_arrays")), None)
@@ -283,7 +294,7 @@ def _run_cell(record, method, method_obj, prepared, builds, c, repeats, exact, t
 
 
 def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, noise_floor) -> dict:
-    return {"identity": cell_identity(c), "key": key, "run_id": run_id, "matrix": matrix.name, "group": c.group,
+    return {"identity": cell_identity(c, matrix), "key": key, "run_id": run_id, "matrix": matrix.name, "group": c.group,
             "scene": scene.name, "scene_path": c.scene_path, "scene_hash": scene.content_hash(),
             "image_size": [scene.camera.width, scene.camera.height], "pixels_total": scene.camera.width *
             scene.camera.height, "triangles": scene.triangle_count, "curved": scene.has_curved_surfaces,

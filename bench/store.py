@@ -41,8 +41,10 @@ class StoreError(ValueError):
     be stored or compared (a failed cell in a baseline, a non-finite error)."""
 
 
-def identity(scene_path: str, image_size, method: str, params: dict) -> str:
-    ident = {"scene": str(scene_path), "size": image_size, "method": method, "params": params}
+def identity(scene_path: str, image_size, method: str, params: dict, truth: dict | None = None) -> str:
+    """What a matrix asks for: scene file, size, method, every parameter and
+    the truth's settings (spp, seed, estimator; None without truth)."""
+    ident = {"scene": str(scene_path), "size": image_size, "method": method, "params": params, "truth": truth}
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
 
@@ -100,10 +102,20 @@ class _FileChecks:
         return None
 
 
+MAX_RECORD_BYTES = 16 << 20  # a record is a few kB; anything this large is not one
+# what every reader relies on, with its type
+REQUIRED = {"identity": str, "key": str, "scene": str, "method": str, "params": dict, "image_size": list,
+            "stages": list, "warnings": list, "info": dict, "scene_hash": str}
+
+
 def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tuple[dict | None, str | None]:
     """``(record, None)`` for a valid record file, else ``(None, why)``."""
     files = files or _FileChecks(out)
     try:
+        if not path.is_file():
+            return None, "not a regular file"
+        if path.stat().st_size > MAX_RECORD_BYTES:
+            return None, f"larger than {MAX_RECORD_BYTES >> 20} MiB: not a record"
         record = json.loads(path.read_bytes().decode("utf-8"))
     except UnicodeDecodeError as exc:
         return None, f"not valid UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
@@ -118,8 +130,13 @@ def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tup
         return None, f"written in record format {fmt} (this penumbra reads {RECORD_FORMAT}): rerun `penumbra run`"
     if record.get("checksum") != _body_checksum(record):
         return None, "fails its checksum (edited or corrupt)"
+    for field, kind in REQUIRED.items():
+        if not isinstance(record.get(field), kind):
+            return None, f"field {field!r} missing or not a {kind.__name__}"
     if record.get("identity") != path.stem:
         return None, f"names identity {record.get('identity')!r}, not its file name"
+    if not record.get("reason") and not record.get("failure") and not isinstance(record.get("arrays"), dict):
+        return None, "a scored record without its arrays"
     why = files.problem(record.get("arrays"))
     if why:
         return None, why
@@ -176,12 +193,18 @@ class StoreView:
 
 def read_meta(out: Path) -> dict:
     path = Path(out) / "store.json"
-    if not path.is_file():
+    if not path.exists():
         return {"format": STORE_FORMAT, "matrices": {}}
     try:
         meta = json.loads(path.read_bytes().decode("utf-8"))
         if not isinstance(meta, dict) or not isinstance(meta.get("matrices"), dict):
             raise ValueError("not a store description")
+        if meta.get("format", STORE_FORMAT) != STORE_FORMAT:
+            raise ValueError(f"store format {meta.get('format')!r}; this penumbra reads {STORE_FORMAT}")
+        for name, m in meta["matrices"].items():
+            if not isinstance(m, dict) or not isinstance(m.get("cells"), list) \
+                    or not all(isinstance(c, str) for c in m["cells"]):
+                raise ValueError(f"matrices.{name}.cells: expected a list of identities")
     except (OSError, ValueError) as exc:
         raise StoreError(f"{path}: unreadable ({exc}); move it away and rerun `penumbra run` to rebuild it") \
             from None

@@ -96,10 +96,11 @@ def module_closure(entry: list[str] | tuple[str, ...]) -> list[Path]:
     return sorted({_module_file(m) for m in seen})
 
 
-def code_hash(entry: list[str] | tuple[str, ...]) -> tuple[str, list[str]]:
+def code_hash(entry: list[str] | tuple[str, ...], also: tuple[str, ...] = ()) -> tuple[str, list[str]]:
     """SHA-256 (16 hex digits) over the relative paths and bytes of
-    ``module_closure(entry)``; returns it with the relative paths."""
-    files = module_closure(entry)
+    ``module_closure(entry)`` and of the modules ``also`` (their own files,
+    not what they import); returns it with the relative paths."""
+    files = sorted(set(module_closure(entry)) | {_module_file(m) for m in also if _module_file(m) is not None})
     h = hashlib.sha256()
     rel = []
     for f in files:

@@ -91,9 +91,10 @@ def _fan(vertices: np.ndarray, polygons: list[list[int]]) -> np.ndarray:
     tris = [(poly[0], poly[i], poly[i + 1]) for poly in polygons for i in range(1, len(poly) - 1)]
     if not tris:
         raise MeshFormatError("no faces")
-    idx = np.array(tris, dtype=np.int64)
-    if idx.min() < 0 or idx.max() >= len(vertices):
+    flat = [i for t in tris for i in t]
+    if min(flat) < 0 or max(flat) >= len(vertices):  # Python ints: no overflow before the check
         raise MeshFormatError(f"face index out of range (mesh has {len(vertices)} vertices)")
+    idx = np.array(tris, dtype=np.int64)
     return vertices[idx]
 
 

@@ -206,8 +206,10 @@ def _light(r: _Reader, data) -> Light:
     r.table(data, "light", _LIGHT_KEYS, _LIGHT_KEYS)
     end0 = r.position(data["end0"], "light.end0")
     end1 = r.position(data["end1"], "light.end1")
-    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0, hi=MAX_INTENSITY,
-                         why="float32 radiance would overflow")
+    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0)
+    for i, x in enumerate(intensity):
+        if x > MAX_INTENSITY:
+            r.fail(f"light.intensity[{i}]", f"must be <= {MAX_INTENSITY:g} (float32 radiance would overflow), got {x:g}")
     length = np.linalg.norm(end1 - end0)
     if np.array_equal(end0, end1):
         r.fail("light.end1", "zero-length light: end1 equals end0")

@@ -43,7 +43,7 @@ STALE_TEMP_SECONDS = 3600.0
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("PENUMBRA_CACHE", DEFAULT_CACHE))
+    return Path(os.environ.get("PENUMBRA_CACHE") or DEFAULT_CACHE)  # empty means unset, not the current folder
 
 
 def source_hash() -> tuple[str, list[str]]:

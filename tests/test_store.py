@@ -404,3 +404,124 @@ def test_a_run_killed_mid_way_loses_nothing_finished(small, tmp_path):
     assert view.complete and not view.skipped
     for name, mtime in finished.items():
         assert (out / "records" / name).stat().st_mtime_ns == mtime
+
+
+# --- found by an adversarial pass -------------------------------------------------------------
+
+def test_the_harness_is_in_every_cell_key():
+    files = set(runner.cell_code("exact")[1])
+    assert {"bench/runner.py", "bench/store.py"} <= files
+    assert "bench/progress.py" not in files  # the harness's own files, not all it imports
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda b: b.update(rel_tol=float("nan")), "rel_tol"),
+    (lambda b: b.update(noise_sigmas=float("inf")), "noise_sigmas"),
+    (lambda b: b.update(rel_tol="abc"), "rel_tol"),
+    (lambda b: b["cells"].update({next(iter(b["cells"])): 5}), "expected an object"),
+    (lambda b: next(iter(b["cells"].values())).update(errors=[1, 2]), "errors: expected an object"),
+    (lambda b: next(iter(b["cells"].values())).update(truth_noise_rmse_radiance=float("nan")),
+     "truth_noise_rmse_radiance"),
+])
+def test_a_malformed_baseline_is_a_clean_error(small, tmp_path, capsys, edit, field):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    base = tmp_path / "base.json"
+    make_baseline(out, base)
+    data = json.loads(base.read_text())
+    edit(data)
+    base.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["check", str(out), "--baseline", str(base)]) == 2
+    err = capsys.readouterr().err
+    assert str(base) in err and field in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("meta", ['{"matrices": {"m": {"cells": 5}}}', '{"matrices": {"m": "x"}}',
+                                  '{"format": 9, "matrices": {}}'])
+def test_a_malformed_store_description_is_a_clean_error(small, tmp_path, capsys, meta):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    (out / "store.json").write_text(meta)
+    for command in (["report", str(out)], ["run", str(tmp_path / "small.toml"), "--out", str(out)]):
+        capsys.readouterr()
+        assert main(command) == 2, command
+        err = capsys.readouterr().err
+        assert "store.json" in err and "Traceback" not in err
+
+
+def test_a_resealed_record_missing_a_field_is_not_valid(small, tmp_path):
+    from bench.store import write_record
+
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    record = read_store(out).records[0]
+    del record["stages"]
+    write_record(out, record)  # a valid checksum over a record that lacks what readers need
+    view = read_store(out)
+    assert any("'stages' missing" in why for _, why in view.skipped)
+    assert main(["report", str(out)]) == 0
+
+
+def test_a_record_that_is_not_a_regular_file_is_skipped(small, tmp_path):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    victim = record_path(out, read_store(out).records[0]["identity"])
+    victim.unlink()
+    victim.symlink_to("/dev/zero")
+    view = read_store(out)
+    assert any("not a regular file" in why for _, why in view.skipped)
+
+
+def test_a_newer_store_format_is_refused_not_deleted(small, tmp_path):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    newer = out / "records" / "future.json"
+    newer.write_text(json.dumps({"format": RECORD_FORMAT + 1}))
+    with pytest.raises(StoreError, match="newer penumbra"):
+        runner.run_matrix(small, out)
+    assert newer.exists()
+
+
+def test_matrices_that_differ_in_their_truth_keep_both_generations(tmp_path, monkeypatch):
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "res"
+    for spp in (32, 64):
+        path = tmp_path / f"m{spp}.toml"
+        path.write_text(SMALL.replace('name = "small"', f'name = "m{spp}"').replace("spp = 0", f"spp = {spp}"))
+        runner.run_matrix(load_matrix(path), out)
+    view = read_store(out)
+    assert view.complete and len(view.records) == 6
+    assert sorted({r["truth_spp"] for r in view.records}) == [32, 64]
+    assert runner.run_matrix(load_matrix(tmp_path / "m32.toml"), out)["skipped"] == 3
+
+
+def test_timing_repeats_are_bounded(tmp_path):
+    from bench.matrix import MatrixError
+
+    path = tmp_path / "m.toml"
+    path.write_text(SMALL.replace("repeats = 1", "repeats = 99999999999999999"))
+    with pytest.raises(MatrixError, match="timing.repeats"):
+        load_matrix(path)
+
+
+def test_render_scenes_redoes_a_result_made_with_other_parameters(tmp_path, capsys):
+    scene = tmp_path / "s.toml"
+    scene.write_text((REPO / "scenes" / "fig15.toml").read_text().replace("[256, 256]", "[16, 16]"))
+    out = tmp_path / "o"
+    assert main(["render-scenes", str(scene), "--method", "point_sampling", "--set", "points=2", "--out",
+                 str(out)]) == 0
+    assert main(["render-scenes", str(scene), "--method", "point_sampling", "--out", str(out)]) == 0
+    stored = json.loads((out / "fig15" / "result.json").read_text())
+    assert stored["params"]["points"] == 16  # the default, not the earlier run's 2
+
+
+def test_a_face_index_beyond_int64_is_a_clean_error(tmp_path, capsys):
+    mesh = tmp_path / "big.obj"
+    mesh.write_text("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 99999999999999999999\n")
+    scene = tmp_path / "s.toml"
+    scene.write_text((REPO / "scenes" / "fig15.toml").read_text()
+                     + '\n[[objects]]\ntype = "mesh"\npath = "big.obj"\nmaterial = "floor"\n')
+    assert main(["check-scene", str(scene)]) == 2
+    err = capsys.readouterr().err
+    assert "big.obj" in err and "out of range" in err and "Traceback" not in err
