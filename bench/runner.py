@@ -157,7 +157,9 @@ def run_matrix(matrix: Matrix, out: Path, force: bool = False) -> dict:
         write_json(out / "runs" / f"run-{run_id}.json", {"matrix": matrix.name, "matrix_file": matrix.source,
                                                          "provenance": provenance(), "cells": len(matrix.cells)})
         write_json(out / "metrics.json", metric_registry.registry())
-        store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
+        dropped = store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
+        if dropped:
+            _say(f"{out}: removed {dropped} record(s) of cells matrix {matrix.name} no longer has")
         summary = _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_settings)
         table = store.write_table(out)
     return {**summary, "table": str(table), "run_id": run_id}

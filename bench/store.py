@@ -211,13 +211,26 @@ def read_meta(out: Path) -> dict:
     return meta
 
 
-def plan(out: Path, matrix_name: str, matrix_file: str, identities: list[str]) -> None:
+def plan(out: Path, matrix_name: str, matrix_file: str, identities: list[str]) -> int:
     """Note in ``store.json`` the cells a matrix run asks for (the caller
-    holds the store's lock)."""
-    meta = read_meta(out) if (Path(out) / "store.json").is_file() else {"format": STORE_FORMAT, "matrices": {}}
+    holds the store's lock). Cells the matrix asked for before and no longer
+    does (its file changed), and that no other matrix asks for, are removed
+    with their arrays, so tables never mix a matrix's old and new cells.
+    Returns how many were removed."""
+    out = Path(out)
+    meta = read_meta(out)
     meta["format"] = STORE_FORMAT
+    before = set(meta["matrices"].get(matrix_name, {}).get("cells", []))
     meta["matrices"][matrix_name] = {"file": matrix_file, "cells": sorted(identities)}
-    write_json(Path(out) / "store.json", meta)
+    wanted = {c for m in meta["matrices"].values() for c in m["cells"]}
+    write_json(out / "store.json", meta)
+    removed = 0
+    for ident in sorted(before - wanted):
+        for path in (record_path(out, ident), array_path(out, ident)):
+            if path.is_file():
+                path.unlink()
+                removed += path.suffix == ".json"
+    return removed
 
 
 def read_store(out: Path) -> StoreView:

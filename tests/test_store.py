@@ -525,3 +525,14 @@ def test_a_face_index_beyond_int64_is_a_clean_error(tmp_path, capsys):
     assert main(["check-scene", str(scene)]) == 2
     err = capsys.readouterr().err
     assert "big.obj" in err and "out of range" in err and "Traceback" not in err
+
+
+def test_cells_a_matrix_no_longer_has_are_removed(small, tmp_path, capsys):
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL.replace("points = [2, 4]", "points = [2]"))
+    runner.run_matrix(load_matrix(path), out)
+    assert "removed 1 record(s)" in capsys.readouterr().err
+    view = read_store(out)
+    assert view.complete and len(view.records) == 2 and len(list((out / "arrays").glob("*.npz"))) == 3
