@@ -88,6 +88,8 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
     return "".join(md), pd.DataFrame(csv_rows)
 
 
+SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error
+SPEEDUP_BASE = "path_traced"
 RESOLVE_FACTOR = 3.0  # an error within this factor of the truth's noise RMSE is marked: the truth cannot resolve it
 UNRESOLVED = "†"
 
@@ -112,9 +114,11 @@ def resolution_table(df: pd.DataFrame, err: str) -> str:
         noise = [n for n in (_noise_rmse(r) for _, r in ok.iterrows()) if n is not None]
         if not noise:
             continue
-        # the rivals: results that differ from exact clipping (analytic methods reproduce it to rounding)
+        # the rivals: shadow algorithms whose results differ from exact clipping (analytic methods
+        # reproduce it to rounding); not the truth's own estimator at low spp (SPEEDUP_BASE), which
+        # no truth of the same kind can resolve at comparable spp
         approx = ok["rmse_visibility_exact"] > 1e-9 if "rmse_visibility_exact" in ok else ok["method"] != "exact"
-        rivals = ok[approx & ok[err].notna()] if err in ok else ok.iloc[0:0]
+        rivals = ok[approx & ok[err].notna() & (ok["method"] != SPEEDUP_BASE)] if err in ok else ok.iloc[0:0]
         best = rivals.loc[rivals[err].idxmin()] if not rivals.empty else None
         est = ok["truth_estimator"].dropna().iloc[0] if "truth_estimator" in ok and ok["truth_estimator"].notna().any() \
             else "independent"
@@ -128,14 +132,13 @@ def resolution_table(df: pd.DataFrame, err: str) -> str:
     if not rows:
         return ""
     return ("\n## What the truth can resolve\n\nPer scene, the truth's noise RMSE (radiance) against the smallest "
-            f"error it scores (`{err}`) among results that differ from exact clipping. Errors within {RESOLVE_FACTOR:g}x of the noise are marked "
+            f"error it scores (`{err}`) among the shadow algorithms whose results differ from exact clipping "
+            f"(`{SPEEDUP_BASE}` left out: it is the truth's own estimator at fewer samples). Errors within {RESOLVE_FACTOR:g}x of the noise are marked "
             f"{UNRESOLVED} in the tables below: there the number is mostly the truth's noise.\n\n" +
             _md_table(["scene", "size", "truth", "noise rmse", "noise floor (rel. SE)", "smallest method error",
                        "noise / error", "noise <= 1/10 of it"], rows))
 
 
-SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error
-SPEEDUP_BASE = "path_traced"
 
 
 def speedup_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
