@@ -271,13 +271,21 @@ def cmd_run(args) -> int:
 
     from methods.scene_file import safe_name
 
+    from .executors import make_executor
+
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers {args.workers}: must be at least 1")
     matrix = load_matrix(args.matrix)
     out = _writable_folder(args.out or Path("out") / safe_name(matrix.name, Path(matrix.source).stem))
     start = time.perf_counter()
-    summary = run_matrix(matrix, out, force=args.force)
+    executor = make_executor(args.workers, args.scheduler)
+    try:
+        summary = run_matrix(matrix, out, force=args.force, executor=executor)
+    finally:
+        executor.close()
     failed = f", {summary['failed']} FAILED (non-finite output; see the records)" if summary["failed"] else ""
     print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done{failed}) in "
-          f"{time.perf_counter() - start:.1f} s -> {summary['table']}")
+          f"{time.perf_counter() - start:.1f} s on {summary['executor']} -> {summary['table']}")
     return 1 if summary["failed"] else 0
 
 
@@ -405,6 +413,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("matrix", help="matrix TOML file or name (smoke, paper)")
     p.add_argument("--out", help="result folder (default: out/<matrix name>)")
     p.add_argument("--force", action="store_true", help="redo cells that already have a record")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="run the tasks on a local Dask cluster of N worker processes (one thread each)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run the tasks on an existing Dask cluster (workers started with "
+                            "`dask worker ADDRESS --nthreads 1 --resources timing=1`)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("report", help="tables and figures from a result folder (never re-runs a method)")
@@ -447,6 +461,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from methods.atomic import LockedError
 
+    from .executors import ExecutorError
     from .matrix import MatrixError
     from .store import StoreError
 
@@ -456,7 +471,7 @@ def main(argv: list[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     try:
         return args.func(args)
-    except (CliError, SceneError, ParameterError, MatrixError, StoreError) as exc:
+    except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
     except LockedError as exc:

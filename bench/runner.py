@@ -18,19 +18,15 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import resource
 import secrets
 import sys
 import time
 from itertools import groupby
 from pathlib import Path
 
-import numpy as np
-
 from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from methods.code_hash import code_hash
 from methods.registry import get_method
-from methods.run import build_method, prepare, render_method, result_from, run_method
 from methods.scene_file import load_scene
 
 from . import metrics as metric_registry
@@ -38,6 +34,7 @@ from . import store
 from .matrix import REPO, Cell, Matrix
 from .progress import Progress
 from .provenance import provenance
+from .tasks import nonfinite_counts  # noqa: F401  (the CLI takes it from here)
 
 # What runs to make a cell's numbers besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound), exact clipping (the
@@ -46,7 +43,7 @@ from .provenance import provenance
 # store: their own files, not their imports, or a progress-bar change would
 # recompute every store).
 CELL_CODE = ("methods.run", "methods.algorithms.exact", "bench.metrics")
-HARNESS_CODE = ("bench.runner", "bench.store")
+HARNESS_CODE = ("bench.runner", "bench.store", "bench.tasks")
 
 
 def cell_code(name: str) -> tuple[str, list[str]]:
@@ -69,32 +66,6 @@ def cell_identity(cell: Cell, matrix: Matrix) -> str:
 
 def _say(message: str) -> None:
     print(f"penumbra: {message}", file=sys.stderr)
-
-
-def _timing(runs: list[list]) -> list[dict]:
-    """Stage records of a cold run followed by warm runs -> per-stage summary."""
-    cold, warm = runs[0], runs[1:]
-    out = []
-    for i, st in enumerate(cold):
-        w = np.array([r[i].seconds for r in warm]) if warm else np.array([st.seconds])
-        out.append({"name": st.name, "cold": st.seconds, "warm_median": float(np.median(w)),
-                    "warm_min": float(w.min()), "warm_max": float(w.max()), "bytes": int(warm[-1][i].bytes if warm
-                                                                                          else st.bytes),
-                    "detail": (warm[-1][i] if warm else st).detail})
-    return out
-
-
-def nonfinite_counts(images: dict) -> dict[str, int]:
-    """Non-finite values per output array (pixels with at least one)."""
-    out = {}
-    for name in ("radiance", "irradiance", "visibility"):
-        if name in images:
-            a = np.asarray(images[name])
-            bad = ~np.isfinite(a)
-            n = int((bad.any(axis=-1) if a.ndim == 3 else bad).sum())
-            if n:
-                out[name] = n
-    return out
 
 
 def _remove_old_formats(out: Path) -> None:
@@ -140,35 +111,63 @@ def _reference_arrays(out: Path, ref_key: str, exact: dict, truth: dict | None) 
     return {"file": path.relative_to(out).as_posix(), "sha256": digest}
 
 
-def run_matrix(matrix: Matrix, out: Path, force: bool = False) -> dict:
+def run_matrix(matrix: Matrix, out: Path, force: bool = False, executor=None) -> dict:
     """Run every cell of ``matrix`` not validly recorded in ``out`` (all of
-    them with ``force``). Holds the store's lock throughout: a second run on
-    the same store is refused (``LockedError``) instead of repeating work."""
-    from reference.cache import get_truth, truth_key as make_truth_key, truth_settings
+    them with ``force``) on ``executor`` (``bench.executors``; default: this
+    process). Holds the store's lock throughout: a second run on the same
+    store is refused (``LockedError``) instead of repeating work. Only this
+    process writes the store, whatever runs the tasks."""
+    from .executors import InProcess
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise store.StoreError(f"{out}: is a file, not a result folder")
     out.mkdir(parents=True, exist_ok=True)
+    executor = executor or InProcess()
     with file_lock(out / ".lock", wait=False, what=f"result store {out}"):
         remove_stale_temps(out)  # the lock is ours: any temp file is a killed writer's
         _remove_old_formats(out)
         run_id = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{secrets.token_hex(2)}"
         write_json(out / "runs" / f"run-{run_id}.json", {"matrix": matrix.name, "matrix_file": matrix.source,
-                                                         "provenance": provenance(), "cells": len(matrix.cells)})
+                                                         "provenance": provenance(), "cells": len(matrix.cells),
+                                                         "executor": executor.describe()})
         write_json(out / "metrics.json", metric_registry.registry())
         dropped = store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
         if dropped:
             _say(f"{out}: removed {dropped} record(s) of cells matrix {matrix.name} no longer has")
-        summary = _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_settings)
+        start = time.perf_counter()
+        summary = _run_cells(matrix, out, force, run_id, executor)
+        summary["wall_seconds"] = time.perf_counter() - start
         table = store.write_table(out)
     return {**summary, "table": str(table), "run_id": run_id}
 
 
-def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_settings) -> dict:
+class _ScenePlan:
+    """One (scene, size, truth) group of a run: its cells' keys, the records
+    kept, and the futures of its truth and exact images."""
+
+    def __init__(self, scene, spp, settings, truth_key, ref_key, keys, kept):
+        self.scene, self.spp, self.settings, self.truth_key, self.ref_key = scene, spp, settings, truth_key, ref_key
+        self.keys, self.kept = keys, kept
+        self.truth = self.exact = None  # futures, or values
+        self.truth_cached = False
+        self.ready = None  # (truth, noise floor, exact images, reference) once collected
+
+
+def _value(x):
+    return x.result() if hasattr(x, "result") and callable(x.result) else x
+
+
+def _run_cells(matrix, out, force, run_id, executor) -> dict:
+    from reference.cache import cached_truth, truth_key as make_truth_key, truth_settings
+
+    from . import tasks
+
     progress = Progress(len(matrix.cells), label=f"run {matrix.name}")
     done = skipped = failed = 0
-    codes: dict[str, tuple[str, list[str]]] = {}
+    codes: dict[str, tuple[str, list[str]]] = {"exact": cell_code("exact")}
+    variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
+    plans, jobs = [], []
     by_scene = groupby(matrix.cells, key=lambda c: (c.scene_path, c.image_size, c.spp_or(matrix.spp)))
     for (scene_path, size, spp), scene_cells in by_scene:
         scene_cells = list(scene_cells)
@@ -177,8 +176,6 @@ def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_sett
             scene = scene.with_resolution(size, size)
         settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator) if spp else None
         truth_key = make_truth_key(scene, settings) if spp else None
-        if "exact" not in codes:
-            codes["exact"] = cell_code("exact")
         # the truth and exact images of this scene, shared by its cells (for the report's image grids)
         ref_key = hashlib.sha256(json.dumps([scene.content_hash(), truth_key, codes["exact"][0]]).encode()) \
             .hexdigest()[:24]
@@ -195,104 +192,76 @@ def _run_cells(matrix, out, force, run_id, get_truth, make_truth_key, truth_sett
                 _say(f"{store.record_path(out, cell_identity(c, matrix))}: {why}; recomputing")
             todo.append(c)
         skipped += len(scene_cells) - len(todo)
+        plan = _ScenePlan(scene, spp, settings, truth_key, ref_key, keys, kept)
         kept_reference = next((r["reference_arrays"] for r in kept if r.get("reference_arrays")), None)
-        reference_problem = store.file_problem(out, kept_reference) if kept_reference else None
-        if reference_problem:
-            _say(f"{scene.name} {scene.camera.width}x{scene.camera.height}: {reference_problem}; rewriting it")
-        if not todo and not reference_problem:
+        plan.kept_reference = kept_reference
+        plan.reference_problem = store.file_problem(out, kept_reference) if kept_reference else None
+        if plan.reference_problem:
+            _say(f"{scene.name} {scene.camera.width}x{scene.camera.height}: {plan.reference_problem}; rewriting it")
+        if not todo and not plan.reference_problem:
             done += len(scene_cells)
             progress.update(done, item=f"{scene.name} (done before)")
             continue
-        progress.update(done, item=f"{scene.name}: preparing, truth {spp} spp")
-        prepared = prepare(scene)
-        if not prepared.gbuffer.count:
-            raise store.StoreError(f"{scene.source}: camera: sees no surface at {scene.camera.width}x"
-                                   f"{scene.camera.height} (every pixel misses the scene): nothing to score")
-        truth = noise_floor = None
         if spp:
-            t, truth_key, _, _ = get_truth(scene, spp, matrix.seed, estimator=matrix.estimator)
-            truth = {"mean": t.mean, "var": t.var, "valid": t.valid}
-            noise_floor = t.noise_floor()
-        exact = run_method("exact", prepared).images
-        if kept_reference and not reference_problem:
-            reference = kept_reference  # intact: the kept records' checksum of it stays right
+            cached, _, _ = cached_truth(scene, settings)
+            plan.truth_cached = cached is not None
+            plan.truth = cached if cached is not None else executor.submit(tasks.truth, scene, settings, variant)
+        plan.exact = executor.submit(tasks.exact, scene, variant)
+        plans.append(plan)
+        for (method, build_params), cells in groupby(todo, key=lambda c: (c.method, c.build_params)):
+            cells = list(cells)
+            future = executor.submit(tasks.cells, scene, method, build_params, [c.render_params for c in cells],
+                                     matrix.repeats, plan.exact, plan.truth, variant, timing=True)
+            jobs.append((future, plan, method, cells))
+    progress.update(done, item=f"{len(jobs)} task(s) on {executor.name}")
+    by_future = {id(f): (plan, method, cells) for f, plan, method, cells in jobs}
+    for future in executor.as_completed([f for f, *_ in jobs]):
+        plan, method, cells = by_future[id(future)]
+        truth, noise_floor, reference = _scene_ready(plan, out)
+        for c, result in zip(cells, future.result()):
+            record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
+                                  plan.spp, noise_floor)
+            record.update(result["fields"])
+            if result["arrays"] is not None:
+                data = npz_bytes(result["arrays"])
+                path = store.array_path(out, record["identity"])
+                write_bytes(path, data)
+                record["arrays"] = {"file": path.relative_to(out).as_posix(), "sha256": sha256(data)}
+                record["reference_arrays"] = reference
+            if record.get("failure"):
+                failed += 1
+                _say(f"{c.label()}: FAILED: {record['failure']}")
+            store.write_record(out, record)
+            done += 1
+            progress.update(done, item=c.label())
+    for plan in plans:  # groups whose cells were all kept but whose reference images must be rewritten
+        _scene_ready(plan, out)
+    progress.close()
+    return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name}
+
+
+def _scene_ready(plan: _ScenePlan, out: Path):
+    """The scene's truth (stored in the cache if it was rendered here or on
+    a worker), noise floor and reference images, once per plan."""
+    from reference.cache import store_truth
+
+    if plan.ready is None:
+        truth = _value(plan.truth) if plan.spp else None
+        if truth is not None and not plan.truth_cached:
+            store_truth(plan.scene, plan.settings, truth)
+            plan.truth_cached = True
+        exact = _value(plan.exact)
+        truth_images = None if truth is None else {"mean": truth.mean, "var": truth.var, "valid": truth.valid}
+        if plan.kept_reference and not plan.reference_problem:
+            reference = plan.kept_reference  # intact: the kept records' checksum of it stays right
         else:
-            reference = _reference_arrays(out, ref_key, exact, truth)
-            for r in kept:  # their numbers stand; only the shared image file was rewritten
+            reference = _reference_arrays(out, plan.ref_key, exact, truth_images)
+            for r in plan.kept:  # their numbers stand; only the shared image file was rewritten
                 if r.get("reference_arrays") and r["reference_arrays"] != reference:
                     r["reference_arrays"] = reference
                     store.write_record(out, r)
-        for (method, build_params), cells in groupby(todo, key=lambda c: (c.method, c.build_params)):
-            cells = list(cells)
-            progress.update(done, item=cells[0].label())
-            builds = []
-            method_obj, reason = None, None
-            for _ in range(1 + matrix.repeats):
-                method_obj, render_defaults, records, reason = build_method(method, prepared, dict(build_params))
-                if method_obj is None:
-                    break
-                builds.append(records)
-            for c in cells:
-                progress.update(done, item=c.label())
-                record = _base_record(run_id, matrix, c, scene, keys[c], codes[method], truth_key, spp, noise_floor)
-                if method_obj is None:
-                    record.update({"reason": reason, "stages": [], "warnings": [], "info": {}})
-                else:
-                    failure = _run_cell(record, method, method_obj, prepared, builds, c, matrix.repeats, exact,
-                                        truth, out, reference)
-                    failed += failure is not None
-                    if failure:
-                        _say(f"{c.label()}: FAILED: {failure}")
-                store.write_record(out, record)
-                done += 1
-                progress.update(done, item=c.label())
-    progress.close()
-    return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed}
-
-
-def _run_cell(record, method, method_obj, prepared, builds, c, repeats, exact, truth, out, reference) -> str | None:
-    """Render, time and score one cell into ``record``; returns the failure
-    (non-finite output or metric) or None."""
-    renders = []
-    shading = None
-    for _ in range(1 + repeats):
-        shading, records = render_method(method_obj, prepared, dict(c.render_params))
-        renders.append(records)
-    result = result_from(method, method_obj, prepared, shading, builds[-1] + renders[-1])
-    build_t = _timing(builds) if builds[0] else []
-    render_t = _timing(renders)
-    for st in build_t:
-        st["kind"] = "build"
-    for st in render_t:
-        st["kind"] = "render"
-    stages = build_t + render_t
-    record.update({
-        "reason": None, "stages": stages, "warnings": result.warnings, "info": result.info,
-        "build_seconds": sum(s["warm_median"] for s in build_t),
-        "render_seconds": sum(s["warm_median"] for s in render_t),
-        "cold_seconds": sum(s["cold"] for s in stages),
-        "bytes_total": sum(s["bytes"] for s in stages),
-        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-    })
-    record["total_seconds"] = record["build_seconds"] + record["render_seconds"]
-    bad = nonfinite_counts(result.images)
-    if bad:
-        record["failure"] = "non-finite output: " + ", ".join(f"{k} in {n} pixel(s)" for k, n in bad.items())
-        return record["failure"]
-    scores = metric_registry.compute(result.images, exact, truth)
-    bad_scores = sorted(k for k, v in scores.items() if not np.isfinite(v))
-    if bad_scores:
-        record["failure"] = f"non-finite metric(s): {', '.join(bad_scores[:4])}"
-        return record["failure"]
-    record.update(scores)
-    arrays = {"radiance": result.images["radiance"], "visibility": result.images["visibility"],
-              "valid": result.images["valid"]}
-    data = npz_bytes(arrays)
-    path = store.array_path(out, record["identity"])
-    write_bytes(path, data)
-    record["arrays"] = {"file": path.relative_to(out).as_posix(), "sha256": sha256(data)}
-    record["reference_arrays"] = reference
-    return None
+        plan.ready = (truth, truth.noise_floor() if truth is not None else None, reference)
+    return plan.ready
 
 
 def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, noise_floor) -> dict:

@@ -114,6 +114,58 @@ def _writable(directory: Path) -> str | None:
         return exc.strerror or str(exc)
 
 
+def render_with(scene: Scene, settings: dict, progress=None, prebuilt=None) -> Truth:
+    """Render the truth of ``settings`` (``truth_settings``): what a cache
+    miss runs, here or on a worker of a distributed run."""
+    return render_truth(scene, settings["spp"], settings["seed"], sampler=settings["sampler"],
+                        light_model=settings["light_model"], tube_radius=settings["tube_radius"],
+                        batches=settings["batches"], progress=progress, estimator=settings["estimator"],
+                        lobe_sampling=settings["lobe_sampling"], prebuilt=prebuilt)
+
+
+def cached_truth(scene: Scene, settings: dict, directory: Path | None = None) -> tuple[Truth | None, str, Path]:
+    """The cached truth of ``settings`` if a valid entry exists (no render)."""
+    directory = Path(directory) if directory else cache_dir()
+    key = truth_key(scene, settings)
+    npz = directory / f"{key}.npz"
+    return _load(npz, directory / f"{key}.json"), key, npz
+
+
+def store_truth(scene: Scene, settings: dict, truth: Truth, directory: Path | None = None) -> bool:
+    """Write a truth rendered elsewhere (a worker) into the cache; False,
+    with a warning, where the cache cannot be written."""
+    directory = Path(directory) if directory else cache_dir()
+    why_not = _writable(directory)
+    if why_not:
+        _warn(f"truth cache {directory} cannot be written ({why_not}): the truth is kept in memory only")
+        return False
+    key = truth_key(scene, settings)
+    with file_lock(directory / ".locks" / f"{key}.lock", wait=True, what=f"truth {key}"):
+        stored = _store(directory, key, scene, settings, truth)
+    if stored:
+        _write_manifest(directory)
+    return stored
+
+
+def _store(directory: Path, key: str, scene: Scene, settings: dict, truth: Truth) -> bool:
+    arrays = {f"mean_{k}": v for k, v in truth.mean.items()}
+    arrays.update({f"var_{k}": v for k, v in truth.var.items()})
+    arrays.update({f"res_{k}": v for k, v in truth.resolution.items()})
+    arrays["valid"] = truth.valid
+    data = npz_bytes(arrays)
+    code, files = source_hash()
+    meta = {"key": key, "scene": scene.name, "scene_hash": scene.content_hash(), "settings": settings,
+            "seconds": truth.seconds, "noise_floor": truth.noise_floor(), "sha256": sha256(data),
+            "versions": versions(), "code": code, "code_files": files}
+    try:
+        write_bytes(directory / f"{key}.npz", data)
+        write_json(directory / f"{key}.json", meta)
+    except OSError as exc:
+        _warn(f"truth cache {directory}: cannot store {key} ({exc.strerror or exc}); kept in memory only")
+        return False
+    return True
+
+
 def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progress=None,
               directory: Path | None = None, **settings_kw) -> tuple[Truth, str, Path, bool]:
     """The truth for ``scene``: from the cache when a valid entry exists,
@@ -133,25 +185,8 @@ def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progre
             cached = _load(npz, meta_path)
             if cached is not None:
                 return cached, key, npz, True
-        truth = render_truth(scene, spp, seed, sampler=settings["sampler"], light_model=settings["light_model"],
-                             tube_radius=settings["tube_radius"], batches=settings["batches"], progress=progress,
-                             estimator=settings["estimator"], lobe_sampling=settings["lobe_sampling"])
-        if why_not:
-            return truth, key, npz, False
-        arrays = {f"mean_{k}": v for k, v in truth.mean.items()}
-        arrays.update({f"var_{k}": v for k, v in truth.var.items()})
-        arrays.update({f"res_{k}": v for k, v in truth.resolution.items()})
-        arrays["valid"] = truth.valid
-        data = npz_bytes(arrays)
-        code, files = source_hash()
-        meta = {"key": key, "scene": scene.name, "scene_hash": scene.content_hash(), "settings": settings,
-                "seconds": truth.seconds, "noise_floor": truth.noise_floor(), "sha256": sha256(data),
-                "versions": versions(), "code": code, "code_files": files}
-        try:
-            write_bytes(npz, data)
-            write_json(meta_path, meta)
-        except OSError as exc:
-            _warn(f"truth cache {directory}: cannot store {key} ({exc.strerror or exc}); kept in memory only")
+        truth = render_with(scene, settings, progress)
+        if why_not or not _store(directory, key, scene, settings, truth):
             return truth, key, npz, False
     _write_manifest(directory)
     return truth, key, npz, False

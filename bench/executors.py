@@ -1,0 +1,118 @@
+"""Where a matrix run's tasks (``bench.tasks``) execute: in this process
+(the default, no cluster), on a local Dask cluster (``--workers N``:
+processes, one thread each), or on an existing Dask scheduler
+(``--scheduler tcp://HOST:PORT``). The runner sees one interface:
+``submit(fn, *args, timing=...)`` returns a future, ``as_completed(futures)``
+yields them as they finish; futures may be passed as arguments.
+
+Timed tasks ask for one unit of the worker resource ``timing``: a worker
+started with ``--resources timing=1`` runs one of them at a time, so a
+cell's cold and warm timings are never shared with another timed task on
+that worker. A cluster with no such worker is refused before any work."""
+
+from __future__ import annotations
+
+import logging
+
+TIMING_RESOURCE = "timing"
+
+
+class ExecutorError(RuntimeError):
+    """The cluster cannot be reached or cannot run the tasks as asked."""
+
+
+class _Lazy:
+    """An in-process future: computed on first ``result()``, its future
+    arguments first. Lazy, so that the runner writes each cell as soon as it
+    is done and an interrupted run loses at most the cell in progress."""
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
+        self._done, self._value = False, None
+
+    def result(self):
+        if not self._done:
+            args = [a.result() if isinstance(a, _Lazy) else a for a in self.args]
+            self._value, self._done = self.fn(*args), True
+            self.args = ()
+        return self._value
+
+
+class InProcess:
+    name = "in-process"
+    workers = 1
+
+    def submit(self, fn, *args, timing: bool = False, key: str | None = None):
+        return _Lazy(fn, args)
+
+    def as_completed(self, futures):
+        for f in futures:
+            f.result()
+            yield f
+
+    def describe(self) -> dict:
+        return {"executor": self.name}
+
+    def close(self) -> None:
+        pass
+
+
+class DaskExecutor:
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout_s: float = 30.0):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - a dependency of the package
+            raise ExecutorError(f"Dask distributed is not installed ({exc}); `pip install distributed`") from None
+        self.cluster = None
+        try:
+            if scheduler:
+                self.client = Client(scheduler, timeout=timeout_s)
+            else:
+                self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                            resources={TIMING_RESOURCE: 1}, dashboard_address=None,
+                                            silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError) as exc:
+            self.close()
+            raise ExecutorError(f"cannot reach the Dask scheduler {scheduler or '(local)'}: {exc}") from None
+        info = self.client.scheduler_info().get("workers", {})
+        timed = [w for w in info.values() if w.get("resources", {}).get(TIMING_RESOURCE, 0) >= 1]
+        if not timed:
+            where = scheduler or "the local cluster"
+            self.close()
+            raise ExecutorError(f"no worker of {where} offers the '{TIMING_RESOURCE}' resource: start workers with "
+                                f"`dask worker {scheduler or 'ADDRESS'} --nthreads 1 --resources {TIMING_RESOURCE}=1`")
+        self.workers = len(info)
+        self.name = f"dask ({'local, ' if self.cluster else ''}{self.workers} workers)"
+
+    def submit(self, fn, *args, timing: bool = False, key: str | None = None):
+        return self.client.submit(fn, *args, resources={TIMING_RESOURCE: 1} if timing else None, pure=False,
+                                  key=key)
+
+    def as_completed(self, futures):
+        from distributed import as_completed
+
+        yield from as_completed(futures)
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "scheduler": self.client.scheduler.address, "workers": self.workers}
+
+    def close(self) -> None:
+        for thing in (getattr(self, "client", None), self.cluster):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception:  # closing a half-started cluster: nothing more to do
+                    pass
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None):
+    if workers and scheduler:
+        raise ExecutorError("--workers and --scheduler exclude each other")
+    if scheduler:
+        return DaskExecutor(scheduler=scheduler)
+    if workers:
+        if workers < 1:
+            raise ExecutorError(f"--workers {workers}: must be at least 1")
+        return DaskExecutor(workers=workers)
+    return InProcess()

@@ -1,0 +1,135 @@
+"""The matrix on Dask distributed: the same cells and bit-identical errors
+in-process, on a local cluster and on an external scheduler with workers
+started here on 127.0.0.1; a worker killed mid-run loses nothing; a
+cluster without the timing resource is refused."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bench import runner
+from bench.executors import DaskExecutor, ExecutorError
+from bench.matrix import load_matrix
+from bench.store import read_store
+
+METRIC_PREFIXES = ("rmse_", "mse_", "mae_", "max_", "p99_", "relmse_", "bias_corrected_", "truth_noise_")
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _scores(out):
+    view = read_store(out)
+    assert view.complete and not view.skipped
+    return {r["identity"]: {k: v for k, v in r.items() if k.startswith(METRIC_PREFIXES)} for r in view.records}
+
+
+def _run(out, cache, monkeypatch, executor=None):
+    monkeypatch.setenv("PENUMBRA_CACHE", str(cache))  # a cache of its own: the truth is rendered where the run is
+    try:
+        return runner.run_matrix(load_matrix("smoke"), out, executor=executor)
+    finally:
+        if executor is not None:
+            executor.close()
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("inproc")
+    mp = pytest.MonkeyPatch()
+    try:
+        _run(out / "store", out / "cache", mp)
+    finally:
+        mp.undo()
+    return _scores(out / "store")
+
+
+def test_local_cluster_gives_the_same_cells_and_identical_errors(in_process, tmp_path, monkeypatch):
+    summary = _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(workers=2))
+    assert summary["executor"].startswith("dask")
+    assert _scores(tmp_path / "store") == in_process
+    workers = {r["ran_on"]["worker"] for r in read_store(tmp_path / "store").records}
+    assert None not in workers and len(workers) >= 1
+    assert (tmp_path / "cache" / "manifest.json").is_file()  # the client stored the worker's truth
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_external_scheduler_and_workers_give_identical_errors(in_process, tmp_path, monkeypatch):
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ)
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1", "--resources",
+                                           "timing=1", "--no-dashboard", "--host", "127.0.0.1"], env=env,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(address, timeout=5) as c:
+                    c.wait_for_workers(2, timeout=60)
+                break
+            except OSError:
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.5)
+        _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(scheduler=address))
+        assert _scores(tmp_path / "store") == in_process
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_a_worker_killed_mid_run_loses_nothing(in_process, tmp_path, monkeypatch):
+    executor = DaskExecutor(workers=2)
+    out = tmp_path / "store"
+    pids = executor.client.run(os.getpid)  # worker address -> pid (nannies restart killed workers)
+    result = {}
+
+    def go():
+        try:
+            result["summary"] = _run(out, tmp_path / "cache", monkeypatch, executor)
+        except BaseException as exc:  # reported below
+            result["error"] = exc
+
+    thread = threading.Thread(target=go)
+    thread.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "records").glob("*.json")) and thread.is_alive():
+        time.sleep(0.05)
+    alive_at_kill = thread.is_alive()
+    victim = sorted(pids.values())[0]
+    os.kill(victim, signal.SIGKILL)
+    thread.join(300)
+    assert not thread.is_alive() and "error" not in result, result
+    assert alive_at_kill, "the run ended before the kill (the matrix is too small to test this)"
+    assert _scores(out) == in_process  # complete, one record per cell, identical errors
+    assert len(list((out / "records").glob("*.json"))) == len(in_process)
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_a_cluster_without_the_timing_resource_is_refused():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with pytest.raises(ExecutorError, match="timing"):
+            DaskExecutor(scheduler=cluster.scheduler_address)
