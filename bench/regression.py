@@ -42,6 +42,11 @@ def cell_id(r) -> str:
     return f"{r['scene']}@{size[0]}x{size[1]} {r['method']} {json.dumps(params, sort_keys=True)}{truth}"
 
 
+def _host(r) -> str | None:
+    ran_on = r.get("ran_on")
+    return ran_on.get("host") if isinstance(ran_on, dict) else None
+
+
 def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
 
@@ -75,6 +80,7 @@ def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) ->
         for t in ("build_seconds", "render_seconds"):
             if _finite(r.get(t)):
                 entry["times"][t] = float(r[t])
+        entry["host"] = _host(r)
         if cid in cells:
             raise StoreError(f"{results}: two records of one baseline cell {cid}")
         cells[cid] = entry
@@ -120,6 +126,7 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
     worse = {name: info["worse"] for name, info in metric_registry().items()}  # which way is a regression
     failures = [f"not a valid record: {p}" for p in view.problems()]
     warnings = []
+    other_hosts = set()
     for cid, base in baseline["cells"].items():
         r = run.get(cid)
         if r is None:
@@ -149,8 +156,13 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
                 allowed = old * (1 - rel) - sig * noise - 1e-12
                 if new < allowed:
                     failures.append(f"{cid}: {m} fell from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
+        if base.get("host") and _host(r) and base["host"] != _host(r):
+            other_hosts.add((base["host"], _host(r)))
         for t, old in base.get("times", {}).items():
             new = r.get(t)
             if _finite(new) and _finite(old) and old > 0 and new / old > TIME_WARN_RATIO:
                 warnings.append(f"{cid}: {t} {new:.3g} s is {new / old:.2f}x the baseline's {old:.3g} s")
+    for old_host, new_host in sorted(other_hosts):
+        warnings.insert(0, f"times compared across hosts: the baseline's from {old_host}, this run's from {new_host} "
+                           "(errors are compared as usual; time ratios across machines mean little)")
     return failures, warnings

@@ -133,3 +133,25 @@ def test_a_cluster_without_the_timing_resource_is_refused():
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with pytest.raises(ExecutorError, match="timing"):
             DaskExecutor(scheduler=cluster.scheduler_address)
+
+
+def test_check_warns_when_times_come_from_another_host(tmp_path, monkeypatch):
+    import json
+
+    from bench.regression import check, make_baseline
+
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "m.toml"
+    path.write_text('[truth]\nspp = 0\n[timing]\nrepeats = 1\n[[group]]\nscenes = ["fig15"]\nimage_sizes = [16]\n'
+                    '[group.methods.exact]\n')
+    out = tmp_path / "res"
+    runner.run_matrix(load_matrix(path), out)
+    base = tmp_path / "base.json"
+    make_baseline(out, base)
+    assert check(out, base) == ([], [])
+    data = json.loads(base.read_text())
+    for cell in data["cells"].values():
+        cell["host"] = "some-other-node"
+    base.write_text(json.dumps(data))
+    failures, warnings = check(out, base)
+    assert failures == [] and any("across hosts" in w and "some-other-node" in w for w in warnings)
