@@ -272,5 +272,5 @@ def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, nois
             "method": c.method, "params": c.params, "given_params": dict(c.given), "build_params": dict(c.build_params),
             "render_params": dict(c.render_params), "label": c.label(), "method_source": code[0],
             "code_files": code[1], "truth_key": truth_key, "truth_spp": spp, "truth_noise_floor": noise_floor,
-            "truth_estimator": matrix.estimator if spp else None,
+            "truth_estimator": matrix.estimator if spp else None, "timing_repeats": matrix.repeats,
             "failure": None, "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
