@@ -58,7 +58,7 @@ class InProcess:
 
 
 class DaskExecutor:
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout_s: float = 30.0):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout_s: float = 10.0):
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - a dependency of the package

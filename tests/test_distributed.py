@@ -155,3 +155,14 @@ def test_check_warns_when_times_come_from_another_host(tmp_path, monkeypatch):
     base.write_text(json.dumps(data))
     failures, warnings = check(out, base)
     assert failures == [] and any("across hosts" in w and "some-other-node" in w for w in warnings)
+
+
+def test_bad_cluster_options_are_clean_errors(capsys):
+    from bench.cli import main
+
+    assert main(["run", "smoke", "--workers", "0"]) == 2
+    assert "--workers 0" in capsys.readouterr().err
+    assert main(["run", "smoke", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "not allowed with" in capsys.readouterr().err
+    with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
+        DaskExecutor(scheduler=f"tcp://127.0.0.1:{_free_port()}", timeout_s=1.0)
