@@ -459,8 +459,6 @@ def main(argv: list[str] | None = None) -> int:
     from methods.mitsuba_backend import BackendError
     from methods.scene import SceneError
 
-    from methods.atomic import LockedError
-
     from .executors import ExecutorError
     from .matrix import MatrixError
     from .store import StoreError
@@ -473,9 +471,6 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
-        return 2
-    except LockedError as exc:
-        print(f"penumbra: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 2
     except MethodFailure as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)

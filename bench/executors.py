@@ -50,6 +50,10 @@ class InProcess:
             f.result()
             yield f
 
+    @staticmethod
+    def result(future):
+        return future.result()
+
     def describe(self) -> dict:
         return {"executor": self.name}
 
@@ -69,7 +73,7 @@ class DaskExecutor:
                 self.client = Client(scheduler, timeout=timeout_s)
             else:
                 self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                            resources={TIMING_RESOURCE: 1}, dashboard_address=None,
+                                            resources={TIMING_RESOURCE: 1}, dashboard_address=":0",
                                             silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
@@ -93,6 +97,18 @@ class DaskExecutor:
         from distributed import as_completed
 
         yield from as_completed(futures)
+
+    @staticmethod
+    def result(future):
+        """The task's value; the task's own exceptions pass through (they are
+        the library's, with their messages), the cluster's become an
+        ``ExecutorError`` (a task whose workers kept dying, a lost connection)."""
+        try:
+            return future.result()
+        except Exception as exc:
+            if type(exc).__module__.split(".")[0] in ("distributed", "dask", "tornado", "asyncio"):
+                raise ExecutorError(f"the cluster failed a task ({type(exc).__name__}: {exc})") from exc
+            raise
 
     def describe(self) -> dict:
         return {"executor": self.name, "scheduler": self.client.scheduler.address, "workers": self.workers}

@@ -154,8 +154,8 @@ class _ScenePlan:
         self.ready = None  # (truth, noise floor, exact images, reference) once collected
 
 
-def _value(x):
-    return x.result() if hasattr(x, "result") and callable(x.result) else x
+def _value(x, executor):
+    return executor.result(x) if hasattr(x, "result") and callable(x.result) else x
 
 
 def _run_cells(matrix, out, force, run_id, executor) -> dict:
@@ -217,8 +217,8 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     by_future = {id(f): (plan, method, cells) for f, plan, method, cells in jobs}
     for future in executor.as_completed([f for f, *_ in jobs]):
         plan, method, cells = by_future[id(future)]
-        truth, noise_floor, reference = _scene_ready(plan, out)
-        for c, result in zip(cells, future.result()):
+        truth, noise_floor, reference = _scene_ready(plan, out, executor)
+        for c, result in zip(cells, executor.result(future)):
             record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
                                   plan.spp, noise_floor)
             record.update(result["fields"])
@@ -235,22 +235,22 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             done += 1
             progress.update(done, item=c.label())
     for plan in plans:  # groups whose cells were all kept but whose reference images must be rewritten
-        _scene_ready(plan, out)
+        _scene_ready(plan, out, executor)
     progress.close()
     return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name}
 
 
-def _scene_ready(plan: _ScenePlan, out: Path):
+def _scene_ready(plan: _ScenePlan, out: Path, executor):
     """The scene's truth (stored in the cache if it was rendered here or on
     a worker), noise floor and reference images, once per plan."""
     from reference.cache import store_truth
 
     if plan.ready is None:
-        truth = _value(plan.truth) if plan.spp else None
+        truth = _value(plan.truth, executor) if plan.spp else None
         if truth is not None and not plan.truth_cached:
             store_truth(plan.scene, plan.settings, truth)
             plan.truth_cached = True
-        exact = _value(plan.exact)
+        exact = _value(plan.exact, executor)
         truth_images = None if truth is None else {"mean": truth.mean, "var": truth.var, "valid": truth.valid}
         if plan.kept_reference and not plan.reference_problem:
             reference = plan.kept_reference  # intact: the kept records' checksum of it stays right

@@ -130,7 +130,7 @@ def test_a_worker_killed_mid_run_loses_nothing(in_process, tmp_path, monkeypatch
 def test_a_cluster_without_the_timing_resource_is_refused():
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         with pytest.raises(ExecutorError, match="timing"):
             DaskExecutor(scheduler=cluster.scheduler_address)
 
