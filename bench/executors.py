@@ -45,6 +45,10 @@ class InProcess:
     def submit(self, fn, *args, timing: bool = False, key: str | None = None):
         return _Lazy(fn, args)
 
+    @staticmethod
+    def share(value):
+        return value
+
     def as_completed(self, futures):
         for f in futures:
             f.result()
@@ -92,6 +96,10 @@ class DaskExecutor:
     def submit(self, fn, *args, timing: bool = False, key: str | None = None):
         return self.client.submit(fn, *args, resources={TIMING_RESOURCE: 1} if timing else None, pure=False,
                                   key=key)
+
+    def share(self, value):
+        """A value many tasks take (a cached truth): sent to the cluster once."""
+        return self.client.scatter(value)
 
     def as_completed(self, futures):
         from distributed import as_completed

@@ -150,7 +150,8 @@ class _ScenePlan:
         self.scene, self.spp, self.settings, self.truth_key, self.ref_key = scene, spp, settings, truth_key, ref_key
         self.keys, self.kept = keys, kept
         self.truth = self.exact = None  # futures, or values
-        self.truth_cached = False
+        self.truth_value = None  # the truth itself, where the client has it (from the cache)
+        self.truth_cached = False  # True: plan.truth came from the cache (no need to store it)
         self.ready = None  # (truth, noise floor, exact images, reference) once collected
 
 
@@ -205,7 +206,9 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         if spp:
             cached, _, _ = cached_truth(scene, settings)
             plan.truth_cached = cached is not None
-            plan.truth = cached if cached is not None else executor.submit(tasks.truth, scene, settings, variant)
+            plan.truth_value = cached
+            plan.truth = executor.share(cached) if cached is not None else executor.submit(tasks.truth, scene, settings,
+                                                                                           variant)
         plan.exact = executor.submit(tasks.exact, scene, variant)
         plans.append(plan)
         for (method, build_params), cells in groupby(todo, key=lambda c: (c.method, c.build_params)):
@@ -246,7 +249,7 @@ def _scene_ready(plan: _ScenePlan, out: Path, executor):
     from reference.cache import store_truth
 
     if plan.ready is None:
-        truth = _value(plan.truth, executor) if plan.spp else None
+        truth = (plan.truth_value or _value(plan.truth, executor)) if plan.spp else None
         if truth is not None and not plan.truth_cached:
             store_truth(plan.scene, plan.settings, truth)
             plan.truth_cached = True
