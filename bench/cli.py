@@ -224,8 +224,17 @@ def cmd_reference(args) -> int:
     from .progress import Progress
     from .provenance import provenance
 
-    if args.spp <= 0 or args.spp % 32:
-        raise CliError(f"--spp {args.spp}: must be a positive multiple of 32 (the truth's batches)")
+    from reference.truth import DEFAULT_REPLICATES
+
+    replicates = DEFAULT_REPLICATES[args.estimator]
+    if args.spp <= 0 or args.spp % replicates:
+        raise CliError(f"--spp {args.spp}: must be a positive multiple of {replicates} (the {args.estimator} "
+                       "estimator's replicates)")
+    if args.sampler is not None and args.estimator != "independent":
+        raise CliError(f"--sampler applies to --estimator independent only (the {args.estimator} estimator "
+                       "stratifies the light itself)")
+    if args.no_lobe_sampling and args.estimator != "stratified":
+        raise CliError("--no-lobe-sampling applies to --estimator stratified only")
     if not 0 <= args.seed <= MAX_SEED:
         raise CliError(f"--seed {args.seed}: must be in [0, {MAX_SEED}] (Mitsuba's seed is 32-bit)")
     out = _writable_folder(args.out) if args.out else None
@@ -233,7 +242,8 @@ def cmd_reference(args) -> int:
     progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
     truth, key, path, cached = get_truth(scene, args.spp, args.seed, force=args.force,
                                          progress=lambda f: progress.update(f), estimator=args.estimator,
-                                         sampler=args.sampler, lobe_sampling=not args.no_lobe_sampling)
+                                         sampler=args.sampler or "independent",
+                                         lobe_sampling=not args.no_lobe_sampling)
     progress.close()
     origin = "cache" if cached else f"rendered in {truth.seconds:.1f} s"
     import numpy as np
@@ -393,11 +403,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene file (TOML)")
     paper = _paper_truth()
     p.add_argument("--spp", type=int, default=paper["spp"],
-                   help=f"samples per pixel, a multiple of 32 (default {paper['spp']}, the paper matrix's)")
+                   help=f"samples per pixel, a multiple of the estimator's replicates (16 stratified, 32 "
+                        f"independent; default {paper['spp']}, the paper matrix's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--estimator", default=paper["estimator"], choices=["stratified", "independent"],
                    help=f"truth estimator (default {paper['estimator']}; see README, Ground truth)")
-    p.add_argument("--sampler", default="independent", choices=["independent", "stratified"],
+    p.add_argument("--sampler", default=None, choices=["independent", "stratified"],
                    help="Mitsuba sampler of the independent estimator (default independent)")
     p.add_argument("--no-lobe-sampling", action="store_true",
                    help="stratified estimator: equiangular light sampling only (no Phong-lobe strategy)")

@@ -72,13 +72,17 @@ class DaskExecutor:
         except ImportError as exc:  # pragma: no cover - a dependency of the package
             raise ExecutorError(f"Dask distributed is not installed ({exc}); `pip install distributed`") from None
         self.cluster = None
+        # the cluster's own log lines (a lost connection, a task that raised) would print tracebacks
+        # before the one-line error the CLI gives; the errors themselves still reach the runner
+        for name in ("distributed", "distributed.client", "distributed.worker", "distributed.nanny"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             if scheduler:
                 self.client = Client(scheduler, timeout=timeout_s)
             else:
                 self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                                             resources={TIMING_RESOURCE: 1}, dashboard_address=":0",
-                                            silence_logs=logging.ERROR)
+                                            silence_logs=logging.CRITICAL)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
             self.close()

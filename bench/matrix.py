@@ -127,9 +127,13 @@ def load_matrix(path: str | Path) -> Matrix:
     for k in timing:
         if k != "repeats":
             raise MatrixError(src, f"timing.{k}", "unknown key (allowed: repeats)")
+    from reference.truth import DEFAULT_REPLICATES
+
+    replicates = DEFAULT_REPLICATES[estimator]
     spp = truth.get("spp", 256)
-    if not _is_int(spp) or spp < 0 or (spp and spp % 32):
-        raise MatrixError(src, "truth.spp", f"must be 0 or a positive multiple of 32, got {spp!r}")
+    if not _is_int(spp) or spp < 0 or (spp and spp % replicates):
+        raise MatrixError(src, "truth.spp", f"must be 0 or a positive multiple of {replicates} (the {estimator} "
+                                            f"estimator's replicates), got {spp!r}")
     seed = truth.get("seed", 0)
     if not _is_int(seed) or not 0 <= seed <= 2 ** 32 - 1:  # Mitsuba's seed is 32-bit: larger ones repeat
         raise MatrixError(src, "truth.seed", f"must be an integer in [0, 2^32 - 1], got {seed!r}")
@@ -151,8 +155,9 @@ def load_matrix(path: str | Path) -> Matrix:
                 raise MatrixError(src, f"{gk}.{k}", "unknown key (allowed: image_sizes, methods, name, scenes, "
                                                     "truth_spp)")
         g_spp = g.get("truth_spp")
-        if g_spp is not None and (not _is_int(g_spp) or g_spp < 0 or (g_spp and g_spp % 32)):
-            raise MatrixError(src, f"{gk}.truth_spp", f"must be 0 or a positive multiple of 32, got {g_spp!r}")
+        if g_spp is not None and (not _is_int(g_spp) or g_spp < 0 or (g_spp and g_spp % replicates)):
+            raise MatrixError(src, f"{gk}.truth_spp", f"must be 0 or a positive multiple of {replicates} (the "
+                                                      f"{estimator} estimator's replicates), got {g_spp!r}")
         scenes = g.get("scenes")
         if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
             raise MatrixError(src, f"{gk}.scenes", "expected a non-empty list of scene names or paths")

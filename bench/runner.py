@@ -203,6 +203,9 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             done += len(scene_cells)
             progress.update(done, item=f"{scene.name} (done before)")
             continue
+        if not tasks.prepared_scene(scene).gbuffer.count:  # before any task: a run refuses it at once, anywhere
+            raise store.StoreError(f"{scene.source}: camera: sees no surface at {scene.camera.width}x"
+                                   f"{scene.camera.height} (every pixel misses the scene): nothing to score")
         if spp:
             cached, _, _ = cached_truth(scene, settings)
             plan.truth_cached = cached is not None

@@ -84,8 +84,10 @@ def pixel_test(mean: np.ndarray, var: np.ndarray, ref: np.ndarray, mask: np.ndar
     if m.ndim > 1:  # channels are tested as separate pixels
         m, v, r, floor = m.reshape(-1), v.reshape(-1), r.reshape(-1), floor.reshape(-1)
     se = np.sqrt(v + floor * floor)
-    t = np.where(se > 0, np.abs(m - r) / np.where(se > 0, se, 1.0), 0.0)
-    p = t_two_sided_p(t, dof)
+    # a zero standard error claims the value exact: anything beyond rounding then fails
+    rounding = 1e-6 * max(float(np.abs(r).max()) if r.size else 0.0, 1e-300)
+    t = np.where(se > 0, np.abs(m - r) / np.where(se > 0, se, 1.0), np.where(np.abs(m - r) > rounding, np.inf, 0.0))
+    p = np.where(np.isinf(t), 0.0, t_two_sided_p(np.where(np.isinf(t), 0.0, t), dof))
     a = sidak_alpha(alpha, m.size)
     passed = p > a
     return {"pass_fraction": float(passed.mean()) if m.size else 1.0, "alpha_sidak": a, "tests": int(m.size),

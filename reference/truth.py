@@ -67,8 +67,9 @@ class Truth:
     spp: int
     seconds: float
     settings: dict = field(default_factory=dict)
-    # per pixel, the largest single sample divided by spp: what one sample
-    # more or less in a visible part changes. Replicates of a discontinuous
+    # per pixel, RESOLUTION_SAMPLES times the largest single sample (were it
+    # unoccluded) divided by spp: what a sample more or less in a visible part
+    # changes, also where no sample happened to see the light. Replicates of a discontinuous
     # integrand can all agree (zero spread) while the mean is off by up to
     # about this much, so a per-pixel test takes sqrt(var + resolution^2).
     resolution: dict = field(default_factory=dict)
@@ -132,11 +133,19 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     if estimator == "independent" and sampler not in VALIDATED_SAMPLERS and not unvalidated_sampler:
         raise ParameterError(f"sampler {sampler!r} is not validated as truth (its replicates were correlated in "
                              f"this lane layout; see reference/truth.py); use one of {list(VALIDATED_SAMPLERS)}")
-    batches = DEFAULT_REPLICATES[estimator] if batches is None else int(batches)
+    batches = DEFAULT_REPLICATES[estimator] if batches is None else batches
+    for name, value in (("spp", spp), ("replicates", batches)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ParameterError(f"{name} must be an integer, got {value!r}")
+    batches = int(batches)
     if batches < 1:
         raise ParameterError(f"replicates ({batches}) must be at least 1")
     if spp < batches or spp % batches:
         raise ParameterError(f"spp ({spp}) must be a positive multiple of the replicates ({batches})")
+    per = spp // batches
+    if estimator == "independent" and sampler == "stratified" and (per & (per - 1) or round(per ** 0.5) ** 2 != per):
+        raise ParameterError(f"sampler 'stratified' needs spp / replicates ({per}) to be a square power of two "
+                             "(4, 16, 64, ...): Mitsuba rounds other counts")
     mi = mitsuba()
     start = time.perf_counter()
     per_batch = spp // batches
@@ -160,8 +169,10 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     if estimator == "stratified":
         lobes = _LobeTable(mi, mscene, scene) if lobe_sampling else None
 
+        offset = SHADOW_RAY_OFFSET * scene.scale
+
         def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes):
-            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes)
+            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes, offset)
     else:
         one_pass = _independent_pass
     msampler = mi.load_dict({"type": sampler if estimator == "independent" else "independent",
@@ -174,9 +185,9 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
             ray = mi.Ray3f(origin, dr.gather(mi.Vector3f, dirs, pixel))
             msampler.set_samples_per_wavefront(per_batch)
             msampler.seed(lane_seed(purpose, seed, b, lo), lanes)
-            values, valid = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
+            values, valid, potential = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
             reduced = {k: dr.block_sum(v, per_batch) for k, v in values.items()}
-            largest = {k: dr.block_reduce(dr.ReduceOp.Max, dr.abs(v), per_batch) for k, v in values.items()}
+            largest = {k: dr.block_reduce(dr.ReduceOp.Max, dr.abs(v), per_batch) for k, v in potential.items()}
             hits = dr.block_sum(dr.select(valid, 1, 0), per_batch)
             dr.eval(*reduced.values(), *largest.values(), hits)
             for k, v in reduced.items():
@@ -210,22 +221,27 @@ def _shading_frame(mi, si, ray):
     return dr.select(dr.dot(si.n, ray.d) < 0, si.n, -si.n)
 
 
-# The stratified estimator's shadow rays start SHADOW_RAY_OFFSET * (1 + max|p|)
-# off the surface (along the normal the camera sees), not at Mitsuba's own
-# spawn offset of ~1.8e-4 * (1 + max|p|): that offset is a robustness margin
-# of the renderer, not part of the light transport, and at the stratified
-# estimator's precision it was its largest systematic error (fig19d: a
-# blocker edge grazed by the shadow rays moved by 2.2e-3 of the light's
-# length). 2e-6 is ~16 float32 steps at unit scale: no self-shadowing on an
-# open plane (tests/test_reference.py).
-SHADOW_RAY_OFFSET = 2e-6
+# The stratified estimator's shadow rays start SHADOW_RAY_OFFSET times the
+# scene's extent (bounding-box diagonal) off the surface, along the normal the
+# camera sees, not at Mitsuba's own spawn offset of ~1.8e-4 * (1 + max|p|):
+# that offset is a robustness margin of the renderer, not part of the light
+# transport, and at the stratified estimator's precision it was its largest
+# systematic error (fig19d: a blocker edge grazed by the shadow rays moved by
+# 2.2e-3 of the light's length). Relative to the extent, so a scene and its
+# scaled copies get the same image (Mitsuba's "1 +" made a 1e-4-scale scene
+# 0.3% too bright); Mitsuba's coordinates are centred on the scene, so
+# |p| <= extent and 1e-6 of it is >= 16 float32 steps: no self-shadowing on
+# an open plane (tests/test_reference.py).
+SHADOW_RAY_OFFSET = 1e-6
 
 
 def _unoccluded(mi, mscene, si, n_face, p, valid, offset):
-    """Mitsuba shadow ray from the shading point to the light point ``p``."""
+    """Mitsuba shadow ray from the shading point to the light point ``p``,
+    starting ``offset`` (world units) off the surface; ``None``: Mitsuba's own
+    ``spawn_ray_to``."""
     if offset is None:
         return valid & ~mscene.ray_test(si.spawn_ray_to(p), valid)
-    origin = si.p + n_face * (offset * (1.0 + dr.max(dr.abs(si.p))))
+    origin = si.p + n_face * offset
     ray = mi.Ray3f(origin, p - origin)
     ray.maxt = 1.0 - 1e-6
     return valid & ~mscene.ray_test(ray, valid)
@@ -247,17 +263,20 @@ def _independent_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes):
     ds, weight = mscene.sample_emitter_direction(si, msampler.next_2d(), True, valid)
     irr = weight * dr.maximum(dr.dot(n_face, ds.d), 0.0)
     vis = _visibility(mi, mscene, si, n_face, e0, e1, msampler.next_1d(), valid)
-    return {"radiance": rad, "irradiance": irr, "visibility": vis}, valid
+    values = {"radiance": rad, "irradiance": irr, "visibility": vis}
+    return values, valid, values
 
 
-# Glossy points (ks > 0, n >= LOBE_MIN_N) take half their strata from a
+# Glossy points (ks > 0, n >= LOBE_MIN_N) take LOBE_SHARE of their strata from a
 # second strategy aimed at the Phong lobe: a Cauchy density in the angle theta
 # along the light, centred where the mirror direction meets the light's
 # plane, of width 1/sqrt(n) (cos^n x ~ exp(-n x^2 / 2)). Its CDF is an atan,
 # so sampling and pdf agree to rounding (a Gaussian's erfinv would not in
 # float32 tails), and its heavy tails keep the MIS weights bounded. The two
-# halves are combined by the balance heuristic with equal counts, each
-# sample weighted 2 p_eq / (p_eq + p_lobe): unbiased for any integrand.
+# sets are combined by the balance heuristic for their sample counts, each
+# sample weighted p_eq / ((1 - s) p_eq + s p_lobe) with s = LOBE_SHARE:
+# unbiased for any integrand. s = 3/4 and width 1/sqrt(n) were the best of
+# five combinations on fig19d.
 LOBE_MIN_N = 10.0
 LOBE_MIN_RATIO = 1.0
 LOBE_SHARE = 0.75
@@ -290,7 +309,7 @@ class _LobeTable:
         return n, ratio
 
 
-def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=None):
+def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=None, offset=0.0):
     """The calls the ``direct`` integrator makes for a delta emitter
     (``sample_emitter_direction``, a Mitsuba shadow ray, the BSDF's
     ``eval``; the MIS weight of a delta emitter is 1 and BSDF sampling cannot
@@ -310,15 +329,20 @@ def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=
     if lobes is not None and lobes.entries and per_batch >= 4:
         u, factor = _lobe_strata(mi, si, ray, n_face, e0, e1, stratum, per_batch, lobes, msampler.next_1d(), u)
     ds, weight = mscene.sample_emitter_direction(si, mi.Point2f(u, msampler.next_1d()), False, valid)
-    lit = _unoccluded(mi, mscene, si, n_face, ds.p, valid, SHADOW_RAY_OFFSET)
-    weight = dr.select(lit, weight * factor, 0.0)
+    lit = _unoccluded(mi, mscene, si, n_face, ds.p, valid, offset)
+    weight = weight * factor
     bsdf = si.bsdf(ray)
-    f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), lit & (ds.pdf > 0))
-    rad = dr.select(lit, weight * f, 0.0)
-    irr = weight * dr.maximum(dr.dot(n_face, ds.d), 0.0)
+    f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), valid & (ds.pdf > 0))
+    open_rad = dr.select(valid, weight * f, 0.0)  # what the sample would add were it unoccluded
+    open_irr = dr.select(valid, weight * dr.maximum(dr.dot(n_face, ds.d), 0.0), 0.0)
     t = (stratum + msampler.next_1d()) / per_batch
-    vis = _visibility(mi, mscene, si, n_face, e0, e1, t, valid, SHADOW_RAY_OFFSET)
-    return {"radiance": rad, "irradiance": irr, "visibility": vis}, valid
+    p = e0 + t * (e1 - e0)
+    above = valid & (dr.dot(n_face, p - si.p) > 0)
+    vis = dr.select(above & _unoccluded(mi, mscene, si, n_face, p, valid, offset), 1.0, 0.0)
+    values = {"radiance": dr.select(lit, open_rad, 0.0), "irradiance": dr.select(lit, open_irr, 0.0),
+              "visibility": vis}
+    potential = {"radiance": open_rad, "irradiance": open_irr, "visibility": dr.select(above, 1.0, 0.0)}
+    return values, valid, potential
 
 
 def _lobe_strata(mi, si, ray, n_face, e0, e1, stratum, per_batch, lobes, xi, u_plain):

@@ -82,7 +82,7 @@ def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, cap
     assert meta["settings"]["spp"] == 64 and meta["settings"]["sampler"] == "independent"
     assert main(["reference", str(scene), "--spp", "64"]) == 0
     assert "(cache)" in capsys.readouterr().out
-    assert main(["reference", str(scene), "--spp", "50"]) == 2  # not a multiple of the 32 batches
+    assert main(["reference", str(scene), "--spp", "50"]) == 2  # not a multiple of the 16 replicates
 
 
 def test_bench_commands_reject_bad_input(tmp_path, capsys):

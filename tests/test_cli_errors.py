@@ -185,8 +185,8 @@ CASES = [
      lambda t, m: (["reference", scene_file(t), "--spp", "32", "--seed", "-1"], ["--seed -1", "must be in [0,"])),
     ("reference-seed-beyond-32-bit",
      lambda t, m: (["reference", scene_file(t), "--spp", "32", "--seed", str(2 ** 32)], ["--seed", "32-bit"])),
-    ("reference-spp-zero", lambda t, m: (["reference", scene_file(t), "--spp", "0"], ["--spp 0", "multiple of 32"])),
-    ("reference-spp-33", lambda t, m: (["reference", scene_file(t), "--spp", "33"], ["--spp 33", "multiple of 32"])),
+    ("reference-spp-zero", lambda t, m: (["reference", scene_file(t), "--spp", "0"], ["--spp 0", "multiple of 16"])),
+    ("reference-spp-33", lambda t, m: (["reference", scene_file(t), "--spp", "33"], ["--spp 33", "multiple of 16"])),
     ("render-exposure-nan", lambda t, m: (render(t, None, None, "--exposure", "nan"), ["--exposure nan"])),
     ("baseline-rel-tol-negative",
      lambda t, m: (["baseline", results(t), "--out", str(t / "b.json"), "--rel-tol", "-1"], ["--rel-tol -1"])),
@@ -272,3 +272,15 @@ def test_pcf_samples_apply_only_with_jitter():
     assert pcf.resolve_params({"samples": 0})[1]["samples"] == 0
     with pytest.raises(ParameterError, match="samples=16 needs jitter=true"):
         pcf.resolve_params({"samples": "16"})  # as --set gives it
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--estimator", "stratified", "--sampler", "stratified"], ["--sampler applies to --estimator independent"]),
+    (["--estimator", "independent", "--no-lobe-sampling"], ["--no-lobe-sampling applies"]),
+    (["--estimator", "independent", "--sampler", "stratified", "--spp", "96"], ["square power of two"]),
+    (["--estimator", "independent", "--spp", "48"], ["--spp 48", "multiple of 32"]),
+])
+def test_reference_options_that_do_not_apply_are_refused(tmp_path, capsys, args, words):
+    assert main(["reference", scene_file(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words) and "Traceback" not in err, err

@@ -124,6 +124,28 @@ def test_occluded_scenes_match_exact_clipping(name):
         assert truth.settings["lobe_sampling"]
 
 
+@pytest.mark.parametrize("scale", [1e-4, 1e3])
+def test_scaled_scenes_match_exact_clipping(scale):
+    """The shadow-ray offset is relative to the scene's extent: a tiny and a
+    huge copy of fig15 agree with exact clipping as the original does (with
+    an offset fixed in world units the 1e-4 copy came out 0.3% too bright)."""
+    scene = load_scene(SCENES / "fig15.toml").with_resolution(32, 32).transformed(scale=scale)
+    prepared = prepare(scene)
+    exact = run_method("exact", prepared).images
+    _, results = _truth_vs(prepared, exact, 1024)
+    _passes(results, scale)
+
+
+def test_a_zero_standard_error_does_not_pass_a_wrong_value():
+    """An all-black truth (mean, variance and resolution all 0) against a lit
+    reference must fail, not pass for want of a standard error."""
+    ref = np.full((4, 4), 0.5)
+    zero = np.zeros((4, 4))
+    r = pixel_test(zero, zero, ref, np.ones((4, 4), bool), 15, 256, resolution=zero)
+    assert r["pass_fraction"] == 0.0 and r["beyond_4"] == 1.0
+    assert pixel_test(ref, zero, ref, np.ones((4, 4), bool), 15, 256, resolution=zero)["pass_fraction"] == 1.0
+
+
 def test_the_variance_is_honest_across_seeds():
     """The spread of 8 independent renders' means against the variance each
     claims, averaged over the penumbra pixels (where the integrand jumps).
