@@ -186,6 +186,7 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
             msampler.set_samples_per_wavefront(per_batch)
             msampler.seed(lane_seed(purpose, seed, b, lo), lanes)
             values, valid, potential = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
+            dr.eval(values, potential, valid)  # one kernel for the shared ray casts, before the reductions read them
             reduced = {k: dr.block_sum(v, per_batch) for k, v in values.items()}
             largest = {k: dr.block_reduce(dr.ReduceOp.Max, dr.abs(v), per_batch) for k, v in potential.items()}
             hits = dr.block_sum(dr.select(valid, 1, 0), per_batch)
