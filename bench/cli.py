@@ -132,7 +132,7 @@ class MethodFailure(Exception):
 
 
 def _refuse_nonfinite(result, scene) -> None:
-    from .runner import nonfinite_counts
+    from .tasks import nonfinite_counts
 
     bad = nonfinite_counts(result.images or {})
     if bad:

@@ -34,7 +34,6 @@ from . import store
 from .matrix import REPO, Cell, Matrix
 from .progress import Progress
 from .provenance import provenance
-from .tasks import nonfinite_counts  # noqa: F401  (the CLI takes it from here)
 
 # What runs to make a cell's numbers besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound), exact clipping (the
