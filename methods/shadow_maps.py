@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .interface import Param
 from .raycast import RayCaster
 
 # Half-angle cap of the maps' field of view (tan 84.3 deg); farther points
@@ -31,6 +32,20 @@ MAX_TAN = 10.0
 # Points closer to the maps' plane than this fraction of the light's length
 # are out of range (their projection blows up).
 MIN_DEPTH = 1e-6
+
+# How every map method keeps a surface from shadowing itself: ``bias`` (a
+# depth comparison with the slope-scaled bias, as the report and Reeves et
+# al. do) or ``id`` (the cells also store the triangle each record belongs
+# to, and a point is never shadowed by its own triangle; the bias still
+# applies to every other record, since neighbouring triangles of one mesh
+# meet at equal depth). One parameter and one default for all map methods,
+# so that no method is compared with a self-test the others lack. A build
+# parameter: ``id`` stores 4 more bytes per record, which the memory tables
+# show.
+SELF_TEST_CHOICES = ("bias", "id")
+SELF_TEST = Param("self_test", "bias", "build", "how a surface avoids shadowing itself: bias (depth "
+                  "comparison with the slope-scaled bias) | id (also skip the point's own triangle; "
+                  "stores a triangle id per record)", str, choices=SELF_TEST_CHOICES)
 
 
 @dataclass(frozen=True)
