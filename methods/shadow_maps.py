@@ -94,8 +94,12 @@ class MapFrame:
         return max(dx, dy) * depth
 
 
-def fit_frame(light, points: np.ndarray, resolution: int) -> MapFrame:
-    """A frame whose maps see as many of ``points`` as possible from both ends."""
+def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray | None = None) -> MapFrame:
+    """A frame whose maps see as many of ``points`` as possible from both
+    ends. With ``occluders`` (vertices), the columns also reach every
+    vertex in front of the light (up to ``MAX_TAN``): a blocker between a
+    point and the light can lie beyond the point's own columns, and a
+    method that pairs silhouettes seen from the two ends needs to see both."""
     u = light.axis
     centre = 0.5 * (light.end0 + light.end1)
     rel = points - centre
@@ -117,9 +121,15 @@ def fit_frame(light, points: np.ndarray, resolution: int) -> MapFrame:
         keep = (np.abs(x) <= MAX_TAN) & (np.abs(y) <= MAX_TAN)
         xs.append(x[keep])
         ys.append(y[keep])
+    if occluders is not None and len(occluders) and any(len(v) for v in xs):
+        for end in (light.end0, light.end1):
+            q = occluders - end
+            depth = q @ w
+            ahead = depth > MIN_DEPTH * light.length
+            xs.append(np.clip((q[ahead] @ u) / depth[ahead], -MAX_TAN, MAX_TAN))
     x = np.concatenate(xs)
     y = np.concatenate(ys)
-    if x.size == 0:
+    if x.size == 0 or y.size == 0:
         x = y = np.array([-1.0, 1.0])
     # half a cell of margin so that the extreme points fall inside
     pad_x = 0.5 * (x.max() - x.min() + 1e-12) / resolution
@@ -174,40 +184,3 @@ def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np
     stored = lookup(depth_map, tap_c, tap_r, tap_inside)
     lit = depth <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
     return lit, inside
-
-
-@dataclass(frozen=True)
-class MultiLevelMap:
-    """Every intersection of every cell's ray, depth-ordered (report §4.2,
-    Fig. 11), as flat arrays: the records of cell k are
-    ``offsets[k]:offsets[k+1]`` (cells row-major)."""
-
-    offsets: np.ndarray  # int64 [R*R + 1]
-    depth: np.ndarray  # float32 [records], planar depth
-    triangle: np.ndarray  # int32 [records]
-    layers: int
-
-    @property
-    def records(self) -> int:
-        return int(self.depth.shape[0])
-
-    @property
-    def nbytes(self) -> int:
-        return self.offsets.nbytes + self.depth.nbytes + self.triangle.nbytes
-
-    def report_model_bytes(self) -> dict:
-        """The report's layouts beside ours: its 40-byte element (a double
-        depth, three double coordinates, a pointer) and the 4-byte element
-        of its §5 (depth only, as an integer)."""
-        return {"records": self.records, "bytes_ours": self.nbytes, "bytes_per_record_ours": 8,
-                "bytes_report_40": 40 * self.records, "bytes_report_section5_4": 4 * self.records}
-
-
-def render_multilevel_map(caster: RayCaster, frame: MapFrame, s: float, max_layers: int = 256) -> MultiLevelMap:
-    d = frame.cell_directions()
-    ray, t, tri, layers = caster.all_hits(frame.light_position(s), d, max_layers)
-    depth = (t * (d[ray] @ frame.w)).astype(np.float32)
-    counts = np.bincount(ray, minlength=len(d))
-    offsets = np.zeros(len(d) + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    return MultiLevelMap(offsets, depth, tri.astype(np.int32), layers)

@@ -7,7 +7,8 @@ from methods.raycast import RayCaster
 from methods.run import prepare, run_method
 from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
-from methods.shadow_maps import fit_frame, render_multilevel_map
+from methods.multilevel_map import render_multilevel_map
+from methods.shadow_maps import fit_frame
 from conftest import SCENES, add_decoy
 
 
@@ -61,7 +62,7 @@ def test_fig15_error_falls_with_resolution(fig15):
     errs, bands = [], []
     for res in (100, 200, 400):
         r = run_method("polygonal_shadow_map", prepared, {"resolution": res})
-        assert [s.name for s in r.stages] == ["shadow map 0", "shadow map 1", "polygonal s.m.", "rendering"]
+        assert [s.name for s in r.stages] == ["shadow map 0", "shadow map 1", "polygonal s.m.", "rendering", "shading"]
         diff = np.abs(r.images["visibility"] - exact["visibility"])[valid]
         errs.append(diff.mean())
         bands.append((diff > 0.02).mean())  # pixels off by more than 2% of the light

@@ -1,32 +1,39 @@
-"""The polygonal shadow map (the report's method, §4).
+"""The polygonal shadow map (the report's method, §4), as the report writes
+it by default, with its §5 future work and our pairing as options.
 
 1. Two multi-level shadow maps, at end 0 and end 1, in the shared
-   light-aligned frame: row i of both is the same plane through the light's
-   line, and a fixed point's column moves linearly with the light position.
-2. Critical points (§4.2): along each row, where a primitive's run of cells
-   begins (entering, at the run's left cell edge) and ends (leaving, at its
-   right edge). A critical line joins a critical point of map 0 to the one of
-   the same primitive, row and kind in map 1: pairing by primitive keeps
-   crossed orders (Fig. 17) right. Points seen in one map only are counted
-   as unmatched and dropped (the sampling problem of §5).
+   light-aligned frame (``methods.shadow_maps``): row i of both is the same
+   plane through the light's line, and a fixed point's column moves
+   linearly with the light position.
+2. Critical points and critical lines (``methods.critical_points``): by
+   default where a row's element count changes, paired across the maps when
+   their recorded 3-D intersection points agree within ``tolerance`` cells
+   (§4.2, §5); unmatched points are counted and dropped. Options: pairing by
+   primitive, and scan-line critical points (no maps stored).
 3. Rendering (§4.4): a point's row i and columns p0, p1 in the two maps; its
    line (p0, p1) crosses the critical line (a0, a1) at
    ``s = (a0 - p0) / ((a0 - p0) + (p1 - a1))`` (Step 3). Only critical lines
-   nearer the light than the point (depth < point depth - bias) count: at
-   the crossing, the primitive's edge, the point and E(s) are collinear, so
-   a nearer edge lies between them. Each crossing enters or leaves one
-   primitive's shadow; starting from the number of map-0 records in front of
-   the point (Step 2), the light is visible where the count is zero
-   (Step 4); the visible segments go to the shared shading (Step 5).
+   nearer the light than the point count: at the crossing, the edge, the
+   point and E(s) are collinear, so a nearer edge lies between them. Each
+   crossing enters or leaves a shadow; starting from the number of map-0
+   elements in front of the point (Step 2), the light is visible where the
+   count is zero (Step 4); the visible segments go to the shared shading
+   (Step 5), timed as its own stage ``shading``.
 
-Depth test and bias: a record or critical line occludes a point when its
-planar depth is below the point's by more than ``bias`` cells of depth
-(slope-scaled: ``bias * texel(depth) * (1 + tan incidence)``) and it is not
-the point's own triangle. Rows between samples: ``rows = nearest`` (the
-row whose cell contains the point, the report's way) or ``interpolate``
-(the shading from the two rows whose centres bracket the point, blended
-linearly: twice the rendering work). Points outside either map (Step 1) fall back
-to exact clipping, counted in ``info['fallback_points']``.
+The point's columns p0, p1 are continuous (sub-cell); ``columns =
+snapped`` puts them on their cells' centres, the report's integer indices.
+Rows: ``rows = nearest`` (the row whose cell holds the point, the report's
+way) or ``interpolate`` (shade from the two rows whose centres bracket the
+point, blended linearly: twice the rendering work). Step 1's fallback for
+points outside a map: ``fallback = rays`` (the report's "shooting random
+rays towards the linear light": ``fallback_rays`` jittered strata of the
+light, each visible when its shadow ray is unoccluded) or ``exact`` (exact
+clipping, a labelled oracle). The fallback share is in ``info``.
+
+Self-test (``self_test``, shared by every map method): ``bias`` compares
+depths with the slope-scaled bias (``bias * texel(depth) * (1 + tan
+incidence)``); ``id`` also skips records and critical lines of the point's
+own triangle.
 """
 
 from __future__ import annotations
@@ -34,55 +41,26 @@ from __future__ import annotations
 import numpy as np
 
 from ..clipping import exact_visible_segments
-from ..interface import Context, Method, Param
+from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, pair_by_points, pair_by_primitive,
+                               sampled_counts, sampled_runs, scanline_count_in_front, scanline_points,
+                               scanline_segments, segment_coordinates)
+from ..interface import Context, Method, Param, ParameterError
+from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
 from ..segments import Segments, expand_ranges
 from ..shading import Shading, shade_segments
-from ..shadow_maps import MultiLevelMap, fit_frame, receiver_texel, render_multilevel_map, slope_scaled_bias
+from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
+from .point_sampling import shadow_ray_visibility
 
-ENTER, LEAVE = 0, 1
 # Share of critical points without a partner in the other map above which
 # the result carries a warning (the two ends see different objects, §5).
 UNMATCHED_WARNING = 0.05
-
-
-def critical_points(mlm: MultiLevelMap, resolution: int) -> dict[str, np.ndarray]:
-    """Per row and primitive: the entering edge (first cell of its run) and
-    the leaving edge (one past its last cell), with the depth there."""
-    r = resolution
-    cell = np.repeat(np.arange(r * r), np.diff(mlm.offsets))
-    row, col = cell // r, cell % r
-    tri = mlm.triangle.astype(np.int64)
-    order = np.lexsort((col, tri, row))
-    row, col, tri, depth = row[order], col[order], tri[order], mlm.depth[order].astype(np.float64)
-    if row.size == 0:
-        empty = np.zeros(0)
-        return {"row": empty.astype(np.int64), "tri": empty.astype(np.int64), "kind": empty.astype(np.int64),
-                "col": empty, "depth": empty}
-    first = np.ones(row.size, dtype=bool)
-    first[1:] = (row[1:] != row[:-1]) | (tri[1:] != tri[:-1])
-    last = np.ones(row.size, dtype=bool)
-    last[:-1] = first[1:]
-    return {
-        "row": np.concatenate([row[first], row[last]]),
-        "tri": np.concatenate([tri[first], tri[last]]),
-        "kind": np.concatenate([np.full(first.sum(), ENTER), np.full(last.sum(), LEAVE)]),
-        "col": np.concatenate([col[first].astype(np.float64), col[last] + 1.0]),
-        "depth": np.concatenate([depth[first], depth[last]]),
-    }
-
-
-def critical_lines(cp0: dict, cp1: dict, triangles: int) -> tuple[dict, int, int]:
-    """Pair map-0 and map-1 critical points by (row, primitive, kind)."""
-    key0 = (cp0["row"] * triangles + cp0["tri"]) * 2 + cp0["kind"]
-    key1 = (cp1["row"] * triangles + cp1["tri"]) * 2 + cp1["kind"]
-    common, i0, i1 = np.intersect1d(key0, key1, assume_unique=True, return_indices=True)
-    order = np.argsort(cp0["row"][i0], kind="stable")
-    i0, i1 = i0[order], i1[order]
-    lines = {"row": cp0["row"][i0], "tri": cp0["tri"][i0], "kind": cp0["kind"][i0], "a0": cp0["col"][i0],
-             "a1": cp1["col"][i1], "depth": 0.5 * (cp0["depth"][i0] + cp1["depth"][i1])}
-    unmatched = len(key0) + len(key1) - 2 * len(common)
-    return lines, unmatched, len(key0) + len(key1)
+# A matched silhouette point is sampled within one cell of the true edge in
+# each map, so its two recorded points lie about one cell's footprint apart,
+# over the cosine of the surface's inclination to the rays: 2 cells admits
+# inclinations up to 60 degrees. In cells, so the world tolerance grows as
+# the resolution falls (§5).
+DEFAULT_TOLERANCE = 2.0
 
 
 @register
@@ -94,84 +72,162 @@ class PolygonalShadowMap(Method):
         Param("resolution", 300, "build", "cells per side of both shadow maps (Table 1: 100..500)", int,
               minimum=4, maximum=4096),
         Param("max_layers", 256, "build", "most intersections recorded per cell", int, minimum=1, maximum=4096),
+        Param("pairing", "report", "build", "report (critical points where a row's element count changes, "
+              "paired by their 3-D intersection points within `tolerance`, §4.2) | primitive (per-primitive "
+              "runs paired by row, primitive and kind: our improvement)", str, choices=PAIRINGS),
+        Param("tolerance", DEFAULT_TOLERANCE, "build", "report pairing: largest distance between the two "
+              "recorded 3-D points of one silhouette point, in cells at their depth (§5)", float,
+              minimum=0.0, maximum=1e6),
+        Param("critical_points", "sampled", "build", "sampled (from the maps' cells, the report's way) | "
+              "scanline (rows intersected with the triangles, both ends at once, no maps stored: §5)", str,
+              choices=MODES),
+        Param("storage", "records", "build", "records (depth, 3-D point, id when needed) | compact (the "
+              "4-byte integer depth of §5; points recomputed on demand)", str, choices=STORAGES),
+        SELF_TEST,
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
         Param("rows", "nearest", "render", "rows between samples: nearest (the row whose cell holds the point) | "
               "interpolate (shade from the two bracketing rows, weighted linearly)", str,
               choices=("nearest", "interpolate")),
+        Param("columns", "continuous", "render", "the point's columns in the maps: continuous (sub-cell) | "
+              "snapped (cell centres, the report's indices)", str, choices=("continuous", "snapped")),
+        Param("fallback", "rays", "render", "points outside a map (Step 1): rays (random rays toward the "
+              "light, as the report says) | exact (exact clipping, an oracle)", str, choices=("rays", "exact")),
+        Param("fallback_rays", 16, "render", "rays per fallback point (jittered strata of the light)", int,
+              minimum=1, maximum=4096),
+        Param("seed", 0, "render", "seed of the fallback rays", int, minimum=0),
         Param("chunk_pairs", 1 << 21, "render", "point x critical-line pairs per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),
     )
     build_stages = ("shadow map 0", "shadow map 1", "polygonal s.m.")
+    render_stages = ("rendering", "shading")
+
+    @classmethod
+    def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
+        build, render = super().resolve_params(given)
+        where = f"method {cls.name!r}"
+        if build["storage"] == "compact":
+            if build["critical_points"] == "scanline":
+                raise ParameterError(f"{where}, parameter 'storage': compact storage is a layout of the sampled "
+                                     "maps; critical_points=scanline stores no maps")
+            for name, needs in (("pairing", "primitive"), ("self_test", "id")):
+                if build[name] == needs:
+                    raise ParameterError(f"{where}, parameter 'storage': the compact 4-byte element keeps no "
+                                         f"triangle id, which {name}={needs} needs (use storage=records)")
+        if build["pairing"] == "primitive" and build["tolerance"] != DEFAULT_TOLERANCE:
+            raise ParameterError(f"{where}, parameter 'tolerance': only pairing=report matches by distance")
+        return build, render
 
     def build(self, ctx: Context) -> None:
         p = self.build_params
         scene = ctx.scene
         r = p["resolution"]
-        self.frame = fit_frame(scene.light, ctx.gbuffer.position, r)
+        # the maps include all objects (§4.4 Step 1), so that both ends see each silhouette
+        self.frame = fit_frame(scene.light, ctx.gbuffer.position, r, scene.triangles.reshape(-1, 3))
         self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-        with ctx.stage("shadow map 0") as st:
-            self.map0 = render_multilevel_map(ctx.caster, self.frame, 0.0, p["max_layers"])
-            st.bytes = self.map0.nbytes
-            st.detail = self.map0.report_model_bytes() | {"layers": self.map0.layers}
-        with ctx.stage("shadow map 1") as st:
-            self.map1 = render_multilevel_map(ctx.caster, self.frame, 1.0, p["max_layers"])
-            st.bytes = self.map1.nbytes
-            st.detail = self.map1.report_model_bytes() | {"layers": self.map1.layers}
+        ids = p["pairing"] == "primitive" or p["self_test"] == "id"
+        self.map0 = self.map1 = None
+        self.row_segments = None
+        if p["critical_points"] == "sampled":
+            for name, s in (("shadow map 0", 0.0), ("shadow map 1", 1.0)):
+                with ctx.stage(name) as st:
+                    mlm = render_multilevel_map(ctx.caster, self.frame, s, p["max_layers"], p["storage"], ids)
+                    st.bytes = mlm.nbytes
+                    st.detail = mlm.report_model_bytes() | {"layers": mlm.layers}
+                if s == 0.0:
+                    self.map0 = mlm
+                else:
+                    self.map1 = mlm
         with ctx.stage("polygonal s.m.") as st:
-            cp0 = critical_points(self.map0, r)
-            cp1 = critical_points(self.map1, r)
-            self.lines, unmatched, total = critical_lines(cp0, cp1, scene.triangle_count)
-            self.row_offsets = np.zeros(r + 1, dtype=np.int64)
-            np.cumsum(np.bincount(self.lines["row"], minlength=r), out=self.row_offsets[1:])
+            if p["critical_points"] == "sampled":
+                if p["pairing"] == "report":
+                    cp0, cp1 = sampled_counts(self.map0, self.frame), sampled_counts(self.map1, self.frame)
+                else:
+                    cp0, cp1 = sampled_runs(self.map0, r), sampled_runs(self.map1, r)
+            else:
+                seg = scanline_segments(scene.triangles, self.frame)
+                cp0 = scanline_points(seg, self.frame, 0.0, p["pairing"])
+                cp1 = scanline_points(seg, self.frame, 1.0, p["pairing"])
+                self.row_segments = segment_coordinates(seg, self.frame)
+                self.segment_offsets = _row_offsets(seg["row"], r)
+            if p["pairing"] == "report":
+                self.lines, matched0, matched1 = pair_by_points(cp0, cp1, self.frame, p["tolerance"])
+            else:
+                self.lines, matched0, matched1 = pair_by_primitive(cp0, cp1, scene.triangle_count)
+            for k in ("row", "kind", "tri"):
+                self.lines[k] = self.lines[k].astype(np.int32)
+            self.row_offsets = _row_offsets(self.lines["row"], r)
             st.bytes = sum(a.nbytes for a in self.lines.values()) + self.row_offsets.nbytes
-            st.detail = {"critical_lines": int(len(self.lines["row"])), "unmatched_critical_points": unmatched,
-                         "critical_points": total}
-        self.info.update({"critical_lines": int(len(self.lines["row"])), "unmatched_critical_points": unmatched})
+            if self.row_segments is not None:
+                st.bytes += sum(a.nbytes for a in self.row_segments.values()) + self.segment_offsets.nbytes
+            st.detail = {"critical_lines": int(len(self.lines["row"])),
+                         "critical_points": int(len(cp0["row"]) + len(cp1["row"]))}
+            if self.row_segments is not None:
+                st.detail["row_segments"] = int(len(self.row_segments["tri"]))
+        # diagnostics, outside the timed stages
+        total = len(cp0["row"]) + len(cp1["row"])
+        unmatched = int((~matched0).sum() + (~matched1).sum())
+        self.unmatched_rows = np.zeros(r, dtype=bool)
+        self.unmatched_rows[cp0["row"][~matched0]] = True
+        self.unmatched_rows[cp1["row"][~matched1]] = True
+        self.info.update({
+            "pairing": p["pairing"], "critical_point_mode": p["critical_points"], "storage": p["storage"],
+            "critical_lines": int(len(self.lines["row"])), "critical_points_total": int(total),
+            "unmatched_critical_points": unmatched, "unmatched_share": unmatched / total if total else 0.0,
+            "crossed_line_pairs": crossed_line_pairs(self.lines, self.row_offsets),
+            "light_length": float(scene.light.length),
+        })
         if scene.has_curved_surfaces:
             self.warnings.append("the scene has curved surfaces: the report's §5 says the polygonal shadow map "
                                  "does not apply to them (rays of one row from the two ends hardly meet the same "
-                                 "points); pixels on a curved surface, and pixels whose light changes visibility in a row "
-                                 "a curved object cuts, are marked in 'psm_affected'")
+                                 "points); pixels on a curved surface, and pixels whose light changes visibility "
+                                 "in a row a curved object cuts, are marked in 'psm_affected'")
         self.ends_disagree = bool(total and unmatched / total > UNMATCHED_WARNING)
         if self.ends_disagree:
-            self.warnings.append(f"{unmatched} of {total} critical points have no partner in the other map: the "
-                                 "two ends see different objects (a light too long for the method, §5); "
-                                 "affected pixels are marked in 'psm_affected'")
-        self.unmatched_rows = np.zeros(r, dtype=bool)
-        for cp, other in ((cp0, cp1), (cp1, cp0)):
-            k = (cp["row"] * scene.triangle_count + cp["tri"]) * 2 + cp["kind"]
-            ko = (other["row"] * scene.triangle_count + other["tri"]) * 2 + other["kind"]
-            self.unmatched_rows[cp["row"][~np.isin(k, ko)]] = True
+            self.warnings.append(f"{unmatched} of {total} critical points have no partner in the other map "
+                                 f"(pairing={p['pairing']}): the two ends see different objects or silhouettes "
+                                 "(curved surfaces, a light too long for the method, §5); affected pixels are "
+                                 "marked in 'psm_affected'")
 
-    def _records_in_front(self, mlm: MultiLevelMap, cell: np.ndarray, depth: np.ndarray, bias: np.ndarray,
-                          own: np.ndarray) -> np.ndarray:
+    # ------------------------------------------------------------ Step 2
+
+    def _in_front(self, s: float, mlm: MultiLevelMap | None, row, col, p, limit, own) -> np.ndarray:
+        """Elements in front of each point seen from E(s): the records of the
+        map cell (sampled), or the row's segments crossed (scan-line)."""
+        r = self.frame.resolution
+        if mlm is None:
+            counts, pairs = scanline_count_in_front(self.row_segments, self.segment_offsets, self.frame, s, row, p,
+                                                    limit, own)
+            self._work["step2_pairs"] += pairs
+            return counts
+        cell = row * r + np.clip(np.floor(col).astype(np.int64), 0, r - 1)
         point, rec = expand_ranges(mlm.offsets[cell], mlm.offsets[cell + 1] - mlm.offsets[cell])
-        front = (mlm.depth[rec] < depth[point] - bias[point]) & (mlm.triangle[rec] != own[point])
+        front = mlm.depth[rec] < limit[point]
+        if own is not None:
+            front &= mlm.triangle[rec] != own[point]
+        self._work["step2_pairs"] += len(rec)
         return np.bincount(point[front], minlength=len(cell))
 
-    def _row_segments(self, row, p0, p1, zp, zbias, own, chunk_pairs):
+    def _row_segments(self, row, p, p0, p1, limit, own, chunk_pairs):
         """Steps 2-4 for points in map row ``row``: their visible segments,
-        the points with crossings, and how many disagree with map 1 at s = 1."""
-        r = self.frame.resolution
-        # Step 2: records in front of the point at end 0 (and end 1, as a check)
-        cell0 = row * r + np.clip(np.floor(p0).astype(np.int64), 0, r - 1)
-        cell1 = row * r + np.clip(np.floor(p1).astype(np.int64), 0, r - 1)
-        count0 = self._records_in_front(self.map0, cell0, zp, zbias, own)
-        count1 = self._records_in_front(self.map1, cell1, zp, zbias, own)
+        the points with crossings, and how many disagree with end 1."""
+        count0 = self._in_front(0.0, self.map0, row, p0, p, limit, own)
+        count1 = self._in_front(1.0, self.map1, row, p1, p, limit, own)
         # Step 3: crossings with the critical lines of the point's row
         m = len(row)
         n_lines = self.row_offsets[row + 1] - self.row_offsets[row]
         ends = np.cumsum(n_lines)
         ev_point, ev_s, ev_delta = [], [], []
         start = 0
-        while start < m:
+        while start < m:  # blocks of points, each vectorized over its critical lines
             stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
                                                       side="right")))
             stop = min(stop, m)
             pt, ln = expand_ranges(self.row_offsets[row[start:stop]], n_lines[start:stop])
             pt = pt + start
             a0, a1 = self.lines["a0"][ln], self.lines["a1"][ln]
-            nearer = (self.lines["depth"][ln] < zp[pt] - zbias[pt]) & (self.lines["tri"][ln] != own[pt])
+            nearer = self.lines["depth"][ln] < limit[pt]
+            if own is not None:
+                nearer &= self.lines["tri"][ln] != own[pt]
             d0 = a0 - p0[pt]
             den = d0 + (p1[pt] - a1)
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -183,11 +239,12 @@ class PolygonalShadowMap(Method):
             ev_point.append(pt[cross])
             ev_s.append(s[cross])
             ev_delta.append(delta[cross])
+            self._work["line_tests"] += len(pt)
             start = stop
         ev_point = np.concatenate(ev_point) if ev_point else np.zeros(0, np.int64)
         ev_s = np.concatenate(ev_s) if ev_s else np.zeros(0)
         ev_delta = np.concatenate(ev_delta) if ev_delta else np.zeros(0, np.int64)
-        # Step 4: the light is visible where no primitive is in front
+        # Step 4: the light is visible where no element is in front
         order = np.lexsort((ev_s, ev_point))
         ev_point, ev_s, ev_delta = ev_point[order], ev_s[order], ev_delta[order]
         csum = np.cumsum(ev_delta)
@@ -214,11 +271,29 @@ class PolygonalShadowMap(Method):
         final[ev_point[last]] = running[last]
         lit = seg_count <= 0
         segments = Segments.from_arrays(m, seg_point[lit], seg_t0[lit], seg_t1[lit])
-        return segments, has_events, len(ev_s), int(np.sum((final > 0) != (count1 > 0)))
+        self._work["crossings"] += len(ev_s)
+        return segments, has_events, int(np.sum((final > 0) != (count1 > 0)))
 
-    def render(self, ctx: Context, bias: float, rows: str, chunk_pairs: int) -> Shading:
+    # ------------------------------------------------------------ Step 1's fallback
+
+    def _fallback_segments(self, ctx: Context, out: np.ndarray, fallback: str, rays: int, seed: int) -> Segments:
+        """Visible segments of the points outside a map, indexed 0..len(out)-1."""
+        scene, gb = ctx.scene, ctx.gbuffer
+        if fallback == "exact":
+            seg, _ = exact_visible_segments(scene.light, gb.position[out], scene.triangles, gb.triangle[out])
+            return seg
+        rng = np.random.default_rng(seed)
+        t = (np.arange(rays)[None, :] + rng.random((len(out), rays))) / rays  # one jittered ray per stratum
+        lit = shadow_ray_visibility(Context(scene, gb.subset(out), ctx.caster, ctx.recorder), t)
+        point, stratum = np.nonzero(lit)
+        self._work["fallback_rays"] += int(lit.size)
+        return Segments.from_arrays(len(out), point, stratum / rays, (stratum + 1) / rays)
+
+    def render(self, ctx: Context, bias: float, rows: str, columns: str, fallback: str, fallback_rays: int,
+               seed: int, chunk_pairs: int) -> Shading:
         scene, gb = ctx.scene, ctx.gbuffer
         frame, r = self.frame, self.frame.resolution
+        self._work = {"step2_pairs": 0, "line_tests": 0, "crossings": 0, "fallback_rays": 0}
         with ctx.stage(self.render_stage) as stage:
             # Step 1: positions in both maps
             c0, row0, z = frame.project(gb.position, 0.0)
@@ -226,10 +301,12 @@ class PolygonalShadowMap(Method):
             inside = frame.in_range(c0, row0, z) & frame.in_range(c1, row1, z)
             ok = np.nonzero(inside)[0]
             p0, p1, zp = c0[ok], c1[ok], z[ok]
-            own = gb.triangle[ok]
+            if columns == "snapped":
+                p0, p1 = np.floor(p0) + 0.5, np.floor(p1) + 0.5
+            own = gb.triangle[ok] if self.build_params["self_test"] == "id" else None
             b0 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 0.0, zp, bias)
             b1 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 1.0, zp, bias)
-            zbias = np.maximum(b0, b1)
+            limit = zp - np.maximum(b0, b1)
             if rows == "nearest":
                 row_sets = [(np.floor(row0[ok]).astype(np.int64), np.ones(len(ok)))]
             else:  # linear between the two rows whose centres bracket the point
@@ -238,26 +315,29 @@ class PolygonalShadowMap(Method):
                 lo_row = np.clip(below, 0, r - 1).astype(np.int64)
                 hi_row = np.clip(below + 1, 0, r - 1).astype(np.int64)
                 row_sets = [(lo_row, 1.0 - frac), (hi_row, frac)]
-            # Step 1's fallback: exact clipping for points outside the maps
             out = np.nonzero(~inside)[0]
-            fallback = None
-            if out.size:
-                fallback, _ = exact_visible_segments(scene.light, gb.position[out], scene.triangles,
-                                                     gb.triangle[out])
-            shading, crossings, inconsistent = None, 0, 0
-            touched = np.zeros(len(ok), dtype=bool)
-            for row, weight in row_sets:  # one or two rows per point, each vectorized over points
-                seg, has_events, n_events, bad = self._row_segments(row, p0, p1, zp, zbias, own, chunk_pairs)
-                touched |= has_events
-                crossings += n_events
+            fallback_seg = self._fallback_segments(ctx, out, fallback, fallback_rays, seed) if out.size else None
+            visibles, weights = [], []
+            crossings_touched = np.zeros(len(ok), dtype=bool)
+            inconsistent = 0
+            for k, (row, weight) in enumerate(row_sets):  # one or two rows per point, vectorized over points
+                seg, has_events, bad = self._row_segments(row, gb.position[ok], p0, p1, limit, own, chunk_pairs)
+                crossings_touched |= has_events
                 inconsistent += bad
                 parts = [(ok[seg.point], seg.t0, seg.t1)]
-                if fallback is not None:
-                    parts.append((out[fallback.point], fallback.t0, fallback.t1))
-                visible = Segments.from_arrays(gb.count, *[np.concatenate(x) for x in zip(*parts)])
-                part = shade_segments(scene, gb, visible)
-                w = np.ones(gb.count)
+                w = np.zeros(gb.count)
                 w[ok] = weight
+                if fallback_seg is not None and k == 0:  # fallback points are shaded once, at full weight
+                    parts.append((out[fallback_seg.point], fallback_seg.t0, fallback_seg.t1))
+                    w[out] = 1.0
+                visibles.append(Segments.from_arrays(gb.count, *[np.concatenate(x) for x in zip(*parts)]))
+                weights.append(w)
+            stage.bytes = sum(v.nbytes for v in visibles)
+            stage.detail = dict(self._work)
+        with ctx.stage("shading") as stage:
+            shading = None
+            for visible, w in zip(visibles, weights):
+                part = shade_segments(scene, gb, visible)
                 if shading is None:
                     shading = part
                     shading.irradiance *= w[:, None]
@@ -270,21 +350,36 @@ class PolygonalShadowMap(Method):
                     shading.work.diffuse_segments += part.work.diffuse_segments
                     shading.work.specular_segments += part.work.specular_segments
                     shading.work.specular_evaluations += part.work.specular_evaluations
-            row = row_sets[0][0]
-            affected = np.zeros(gb.count, dtype=bool)
-            if self.ends_disagree:
-                affected[ok] = self.unmatched_rows[row]
-            curved = np.zeros(scene.triangle_count, dtype=bool)
-            for o in scene.objects:
-                if o.curved:
-                    curved[o.first_triangle:o.first_triangle + o.triangle_count] = True
-            if curved.any():
-                # on a curved surface, or with crossings in a row a curved object cuts
-                affected[ok] |= curved[own]
-                affected[ok] |= touched & np.isin(row, self.lines["row"][curved[self.lines["tri"]]])
-            self.extra_images = {"psm_affected": affected}
-            self.info.update({"fallback_points": int(out.size), "crossings": int(crossings),
-                              "inconsistent_points": int(inconsistent), "affected_points": int(affected.sum()),
-                              "rows": rows})
-            stage.bytes = visible.nbytes * len(row_sets)
+            stage.bytes = shading.radiance.nbytes + shading.irradiance.nbytes
+        self._mark_affected(scene, gb, ok, row_sets[0][0], crossings_touched)
+        self.info.update({"fallback": fallback, "fallback_points": int(out.size),
+                          "fallback_share": out.size / gb.count if gb.count else 0.0,
+                          "inconsistent_points": int(inconsistent), "rows": rows, "columns": columns,
+                          **self._work})
         return shading
+
+    def _mark_affected(self, scene, gb, ok, row, touched) -> None:
+        """Pixels the report's §5 limitations reach: in rows with unmatched
+        critical points (when many are), on a curved surface, or with
+        crossings in a row a curved object cuts."""
+        affected = np.zeros(gb.count, dtype=bool)
+        if self.ends_disagree:
+            affected[ok] = self.unmatched_rows[row]
+        curved = np.zeros(scene.triangle_count, dtype=bool)
+        for o in scene.objects:
+            if o.curved:
+                curved[o.first_triangle:o.first_triangle + o.triangle_count] = True
+        if curved.any():
+            own = gb.triangle[ok]
+            affected[ok] |= curved[own]
+            lines_tri = self.lines["tri"]
+            curved_rows = self.lines["row"][(lines_tri >= 0) & curved[np.maximum(lines_tri, 0)]]
+            affected[ok] |= touched & np.isin(row, curved_rows)
+        self.extra_images = {"psm_affected": affected}
+        self.info["affected_points"] = int(affected.sum())
+
+
+def _row_offsets(rows: np.ndarray, resolution: int) -> np.ndarray:
+    offsets = np.zeros(resolution + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=resolution), out=offsets[1:])
+    return offsets

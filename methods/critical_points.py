@@ -1,0 +1,374 @@
+"""Critical points and critical lines of the polygonal shadow map (report
+§4.2, §5), in two ways each.
+
+Where the critical points come from (``critical_points``):
+
+- ``sampled``: from the two multi-level maps' cells, as the report builds
+  them. With ``pairing = report`` a cell whose element count exceeds its
+  left neighbour's is an *entering* critical point, one whose count exceeds
+  its right neighbour's a *leaving* one (one point per element of
+  difference); the point's element is the record without a counterpart in
+  the neighbour cell (the one farthest in depth from all of the
+  neighbour's). Nothing is known beyond the map's border, so its first and
+  last columns make no critical points. With ``pairing = primitive`` each
+  primitive's run of cells along a row gives its own two points.
+- ``scanline`` (§5's future work): each row's plane is intersected with the
+  triangles, so critical points lie where the silhouettes really are, not
+  on cell edges, and both ends are done at once; no shadow map is stored.
+  Per triangle a row plane cuts a segment; its ends are the triangle's
+  entering and leaving points from each light end. With ``pairing =
+  report`` coincident leaving/entering points of two triangles (a shared
+  mesh edge, where the element count does not change) cancel, leaving the
+  count's changes, as in the sampled case.
+
+How map-0 and map-1 points become critical lines (``pairing``):
+
+- ``report``: two points of the same row and kind are one silhouette point
+  when their recorded 3-D intersection points lie within ``tolerance``
+  cells (the cell's world size at their depth, so the allowed error grows
+  as the resolution falls, §5) of each other; mutual nearest neighbours
+  within that distance are paired, the rest are unmatched and dropped;
+- ``primitive``: the same row, primitive and kind (our improvement).
+
+Columns are continuous, in cells: an entering point sits on its cell's
+left edge, a leaving one on its cell's right edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .multilevel_map import MultiLevelMap
+from .segments import expand_ranges
+from .shadow_maps import MIN_DEPTH, MapFrame
+
+ENTER, LEAVE = 0, 1
+PAIRINGS = ("report", "primitive")
+MODES = ("sampled", "scanline")
+# pairs evaluated per vectorized block when matching or counting crossings
+PAIR_BLOCK = 1 << 22
+
+
+def _empty_points() -> dict:
+    z = np.zeros(0)
+    return {"row": z.astype(np.int64), "kind": z.astype(np.int64), "col": z, "depth": z,
+            "tri": z.astype(np.int64), "point": np.zeros((0, 3))}
+
+
+def _take(cp: dict, index) -> dict:
+    return {k: v[index] for k, v in cp.items()}
+
+
+def _concat(parts: list[dict]) -> dict:
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+# ---------------------------------------------------------------- sampled
+
+
+def sampled_runs(mlm: MultiLevelMap, resolution: int) -> dict:
+    """Per row and primitive: the entering edge (first cell of its run) and
+    the leaving edge (one past its last cell). Needs triangle ids."""
+    r = resolution
+    cell = np.repeat(np.arange(r * r), mlm.counts)
+    row, col = cell // r, cell % r
+    tri = mlm.triangle.astype(np.int64)
+    order = np.lexsort((col, tri, row))
+    row, col, tri, depth = row[order], col[order], tri[order], mlm.depth[order]
+    if row.size == 0:
+        return _empty_points()
+    first = np.ones(row.size, dtype=bool)
+    first[1:] = (row[1:] != row[:-1]) | (tri[1:] != tri[:-1])
+    last = np.ones(row.size, dtype=bool)
+    last[:-1] = first[1:]
+    return {
+        "row": np.concatenate([row[first], row[last]]),
+        "kind": np.concatenate([np.full(first.sum(), ENTER), np.full(last.sum(), LEAVE)]),
+        "col": np.concatenate([col[first].astype(np.float64), col[last] + 1.0]),
+        "depth": np.concatenate([depth[first], depth[last]]),
+        "tri": np.concatenate([tri[first], tri[last]]),
+        "point": np.zeros((2 * int(first.sum()), 3)),  # not needed for pairing by primitive
+    }
+
+
+def _new_records(mlm: MultiLevelMap, cells: np.ndarray, neighbours: np.ndarray, extra: np.ndarray):
+    """For each cell with ``extra`` more elements than its neighbour cell:
+    the ``extra`` records of the cell farthest (relative depth) from every
+    record of the neighbour. Returns ``(which cell, record)`` pairs."""
+    offsets, counts, depth = mlm.offsets, mlm.counts, mlm.depth
+    owner, rec = expand_ranges(offsets[cells], counts[cells])
+    pair, other = expand_ranges(offsets[neighbours][owner], counts[neighbours][owner])
+    gap = np.full(len(rec), np.inf)
+    if pair.size:
+        rel = np.abs(depth[rec[pair]] - depth[other]) / np.maximum(np.abs(depth[rec[pair]]), 1e-300)
+        np.minimum.at(gap, pair, rel)
+    order = np.lexsort((-gap, owner))
+    owner, rec = owner[order], rec[order]
+    start = np.searchsorted(owner, owner, side="left")
+    keep = (np.arange(len(owner)) - start) < extra[owner]
+    return owner[keep], rec[keep]
+
+
+def sampled_counts(mlm: MultiLevelMap, frame: MapFrame) -> dict:
+    """The report's critical points: where a row's element count changes."""
+    r = frame.resolution
+    n = mlm.counts.reshape(r, r)
+    parts = []
+    for kind, step in ((ENTER, -1), (LEAVE, 1)):  # neighbour on the left / on the right
+        cols = np.arange(1, r) if step < 0 else np.arange(0, r - 1)
+        grow = n[:, cols] - n[:, cols + step]
+        rows, k = np.nonzero(grow > 0)
+        c = cols[k]
+        cells = rows * r + c
+        owner, rec = _new_records(mlm, cells, cells + step, grow[rows, k])
+        parts.append({
+            "row": rows[owner].astype(np.int64), "kind": np.full(len(rec), kind, dtype=np.int64),
+            "col": (c[owner] + (0.0 if kind == ENTER else 1.0)).astype(np.float64),
+            "depth": mlm.depth[rec],
+            "tri": mlm.triangle[rec].astype(np.int64) if mlm.triangle is not None else np.full(len(rec), -1),
+            "point": mlm.points(frame, rec),
+        })
+    return _concat(parts)
+
+
+# ---------------------------------------------------------------- scan-line
+
+
+def row_planes(frame: MapFrame) -> np.ndarray:
+    """``y`` of each row's plane (tan of its angle from w), ``[R]``."""
+    r = frame.resolution
+    return frame.y_range[0] + (np.arange(r) + 0.5) / r * (frame.y_range[1] - frame.y_range[0])
+
+
+def scanline_segments(triangles: np.ndarray, frame: MapFrame) -> dict:
+    """Every triangle cut by every row's plane: ``row, tri`` and the
+    segment's ends ``a, b`` (3-D), sorted by row. Each cut edge's point is
+    computed from its two vertices in a fixed order, so two triangles
+    sharing the edge get the same point to the last bit."""
+    r = frame.resolution
+    ys = row_planes(frame)
+    dy = (frame.y_range[1] - frame.y_range[0]) / r
+    rel = triangles - frame.end0  # [T, 3, 3]
+    qe = rel @ frame.e
+    qw = rel @ frame.w
+    front = qw > MIN_DEPTH * frame.length
+    with np.errstate(divide="ignore", invalid="ignore"):
+        yv = np.where(front, qe / qw, 0.0)
+    all_front = front.all(axis=1)
+    lo = np.where(all_front, np.ceil((yv.min(axis=1) - frame.y_range[0]) / dy - 0.5), 0)
+    hi = np.where(all_front, np.floor((yv.max(axis=1) - frame.y_range[0]) / dy - 0.5), r - 1)
+    lo, hi = np.clip(lo, 0, r - 1).astype(np.int64), np.clip(hi, 0, r - 1).astype(np.int64)
+    tri, row = expand_ranges(lo, np.maximum(hi - lo + 1, 0))
+    f = qe[tri] - ys[row][:, None] * qw[tri]  # [pairs, 3] signed side of each vertex
+    pos = f >= 0.0
+    cut = pos.any(axis=1) & ~pos.all(axis=1)
+    tri, row, f, pos = tri[cut], row[cut], f[cut], pos[cut]
+    ends = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):  # over the three edges, vectorized over pairs
+        p, q = triangles[tri, i], triangles[tri, j]
+        fp, fq = f[:, i], f[:, j]
+        swap = (p[:, 0] > q[:, 0]) | ((p[:, 0] == q[:, 0]) & ((p[:, 1] > q[:, 1]) |
+                                                              ((p[:, 1] == q[:, 1]) & (p[:, 2] > q[:, 2]))))
+        p, q = np.where(swap[:, None], q, p), np.where(swap[:, None], p, q)
+        fp, fq = np.where(swap, fq, fp), np.where(swap, fp, fq)
+        with np.errstate(divide="ignore", invalid="ignore"):  # edges the plane does not cut: unused
+            t = fp / (fp - fq)
+            ends.append((pos[:, i] != pos[:, j], p + t[:, None] * (q - p)))
+    crosses = np.stack([c for c, _ in ends], axis=1)  # exactly two edges per cut triangle
+    pts = np.stack([x for _, x in ends], axis=1)
+    first = np.argmax(crosses, axis=1)
+    second = 2 - np.argmax(crosses[:, ::-1], axis=1)
+    k = np.arange(len(tri))
+    a, b = pts[k, first], pts[k, second]
+    # keep the part in front of the maps' plane (depth is the same from both ends)
+    da, db = (a - frame.end0) @ frame.w, (b - frame.end0) @ frame.w
+    near = MIN_DEPTH * frame.length
+    keep = (da > near) | (db > near)
+    a, b, da, db, tri, row = a[keep], b[keep], da[keep], db[keep], tri[keep], row[keep]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((near - da) / (db - da), 0.0, 1.0)
+    on_plane = a + t[:, None] * (b - a)  # where the segment leaves the half-space
+    a = np.where((da <= near)[:, None], on_plane, a)
+    b = np.where((db <= near)[:, None], on_plane, b)
+    order = np.argsort(row, kind="stable")
+    return {"row": row[order], "tri": tri[order].astype(np.int64), "a": a[order], "b": b[order],
+            "a_cut": (da <= near)[order], "b_cut": (db <= near)[order]}
+
+
+def scanline_points(seg: dict, frame: MapFrame, s: float, pairing: str) -> dict:
+    """The critical points of one light end from the rows' segments."""
+    ca, _, za = frame.project(seg["a"], s)
+    cb, _, zb = frame.project(seg["b"], s)
+    a_first = ca <= cb
+    enter = {"col": np.where(a_first, ca, cb), "depth": np.where(a_first, za, zb),
+             "point": np.where(a_first[:, None], seg["a"], seg["b"])}
+    leave = {"col": np.where(a_first, cb, ca), "depth": np.where(a_first, zb, za),
+             "point": np.where(a_first[:, None], seg["b"], seg["a"])}
+    m = len(seg["row"])
+    # an end cut off at the maps' plane is no silhouette: the surface goes on
+    # past the light's line, and no ray from the ends grazes it there
+    enter["real"] = ~np.where(a_first, seg["a_cut"], seg["b_cut"])
+    leave["real"] = ~np.where(a_first, seg["b_cut"], seg["a_cut"])
+    cp = {"row": np.concatenate([seg["row"], seg["row"]]),
+          "kind": np.concatenate([np.full(m, ENTER), np.full(m, LEAVE)]),
+          "col": np.concatenate([enter["col"], leave["col"]]),
+          "depth": np.concatenate([enter["depth"], leave["depth"]]),
+          "tri": np.concatenate([seg["tri"], seg["tri"]]),
+          "point": np.concatenate([enter["point"], leave["point"]])}
+    cp = _take(cp, np.concatenate([enter["real"], leave["real"]]))
+    if pairing == "primitive" or len(cp["row"]) == 0:
+        return cp
+    # element counts: a leaving and an entering point at one place cancel
+    key = np.concatenate([cp["row"][:, None], np.ascontiguousarray(cp["point"]).view(np.int64)], axis=1)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.ravel()
+    n_enter = np.bincount(group, weights=cp["kind"] == ENTER).astype(np.int64)
+    n_leave = np.bincount(group, weights=cp["kind"] == LEAVE).astype(np.int64)
+    cancel = np.minimum(n_enter, n_leave)
+    order = np.lexsort((cp["tri"], cp["kind"], group))
+    g, kind = group[order], cp["kind"][order]
+    start = np.searchsorted(g * 2 + kind, g * 2 + kind, side="left")
+    survive = (np.arange(len(order)) - start) >= cancel[g]
+    return _take(cp, np.sort(order[survive]))
+
+
+def segment_coordinates(seg: dict, frame: MapFrame) -> dict:
+    """What Step 2 needs of the rows' segments, relative to end 0: each
+    end's coordinate along the light (u) and depth (w), and the triangle."""
+    ra, rb = seg["a"] - frame.end0, seg["b"] - frame.end0
+    return {"ua": ra @ frame.u, "wa": ra @ frame.w, "ub": rb @ frame.u, "wb": rb @ frame.w,
+            "tri": seg["tri"].astype(np.int32)}
+
+
+def scanline_count_in_front(coords: dict, row_offsets: np.ndarray, frame: MapFrame, s: float,
+                            point_row: np.ndarray, p: np.ndarray, depth_limit: np.ndarray,
+                            own: np.ndarray | None, block: int = PAIR_BLOCK) -> tuple[np.ndarray, int]:
+    """Step 2 without a map: how many of the row's segments the ray from
+    E(s) to each point crosses nearer than ``depth_limit`` (what the map's
+    cell would hold, without sampling along the row). Returns the counts
+    and the number of point-segment pairs tested."""
+    shift = s * frame.length  # coordinates along u are relative to end 0
+    rel = p - frame.light_position(s)
+    xp = (rel @ frame.u) / (rel @ frame.w)
+    ua, wa = coords["ua"] - shift, coords["wa"]
+    ub, wb = coords["ub"] - shift, coords["wb"]
+    xa, xb = ua / wa, ub / wb
+    counts = np.zeros(len(p), dtype=np.int64)
+    n_seg = row_offsets[point_row + 1] - row_offsets[point_row]
+    ends = np.cumsum(n_seg)
+    start, pairs = 0, 0
+    while start < len(p):  # blocks of points, each vectorized over its pairs
+        stop = min(len(p), max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
+                                                             side="right"))))
+        pt, sg = expand_ranges(row_offsets[point_row[start:stop]], n_seg[start:stop])
+        pt = pt + start
+        x = xp[pt]
+        between = (np.minimum(xa[sg], xb[sg]) <= x) & (x < np.maximum(xa[sg], xb[sg]))
+        # where the segment meets the ray to the point: its depth at tan x
+        den = (ub[sg] - ua[sg]) - x * (wb[sg] - wa[sg])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(den != 0.0, (x * wa[sg] - ua[sg]) / den, 0.0)
+        hit_depth = wa[sg] + t * (wb[sg] - wa[sg])
+        front = between & (hit_depth < depth_limit[pt])
+        if own is not None:
+            front &= coords["tri"][sg] != own[pt]
+        counts += np.bincount(pt[front], minlength=len(p))
+        pairs += len(pt)
+        start = stop
+    return counts, pairs
+
+
+# ---------------------------------------------------------------- pairing
+
+
+def _lines(cp0: dict, cp1: dict, i0: np.ndarray, i1: np.ndarray) -> dict:
+    order = np.lexsort((cp0["col"][i0], cp0["row"][i0]))
+    i0, i1 = i0[order], i1[order]
+    return {"row": cp0["row"][i0], "kind": cp0["kind"][i0], "tri": cp0["tri"][i0], "a0": cp0["col"][i0],
+            "a1": cp1["col"][i1], "depth": 0.5 * (cp0["depth"][i0] + cp1["depth"][i1])}
+
+
+def pair_by_primitive(cp0: dict, cp1: dict, triangles: int):
+    """Critical lines of the same row, primitive and kind. Returns the
+    lines and, per side, which points found a partner."""
+    key0 = (cp0["row"] * triangles + cp0["tri"]) * 2 + cp0["kind"]
+    key1 = (cp1["row"] * triangles + cp1["tri"]) * 2 + cp1["kind"]
+    _, i0, i1 = np.intersect1d(key0, key1, assume_unique=True, return_indices=True)
+    matched0 = np.zeros(len(key0), dtype=bool)
+    matched1 = np.zeros(len(key1), dtype=bool)
+    matched0[i0] = True
+    matched1[i1] = True
+    return _lines(cp0, cp1, i0, i1), matched0, matched1
+
+
+def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, block: int = PAIR_BLOCK):
+    """Critical lines of the report: map-0 / map-1 points of the same row
+    and kind whose 3-D points are within ``tolerance`` cells, paired
+    greedily nearest first (rounds of mutual nearest neighbours among the
+    points still free: two records of one cell, e.g. the front and back of
+    a box's corner, each find their own partner)."""
+    g0 = cp0["row"] * 2 + cp0["kind"]
+    g1 = cp1["row"] * 2 + cp1["kind"]
+    sort1 = np.argsort(g1, kind="stable")
+    g1s = g1[sort1]
+    lo = np.searchsorted(g1s, g0, side="left")
+    n = np.searchsorted(g1s, g0, side="right") - lo
+    n0, n1 = len(g0), len(g1)
+    cand_i, cand_j, cand_d = [], [], []
+    ends = np.cumsum(n)
+    start = 0
+    while start < n0:  # blocks of map-0 points, each vectorized over its candidates
+        stop = min(n0, max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
+                                                         side="right"))))
+        i, j = expand_ranges(lo[start:stop], n[start:stop])
+        i = i + start
+        j = sort1[j]
+        dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
+        near = dist <= tolerance * frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+        cand_i.append(i[near])
+        cand_j.append(j[near])
+        cand_d.append(dist[near])
+        start = stop
+    i = np.concatenate(cand_i) if cand_i else np.zeros(0, np.int64)
+    j = np.concatenate(cand_j) if cand_j else np.zeros(0, np.int64)
+    dist = np.concatenate(cand_d) if cand_d else np.zeros(0)
+    partner0 = np.full(n0, -1)
+    partner1 = np.full(n1, -1)
+    while i.size:  # each round pairs the mutual nearest among the free points
+        by_i = np.lexsort((dist, i))
+        first = np.ones(len(by_i), dtype=bool)
+        first[1:] = i[by_i][1:] != i[by_i][:-1]
+        best_j = np.full(n0, -1)
+        best_j[i[by_i][first]] = j[by_i][first]
+        by_j = np.lexsort((dist, j))
+        first = np.ones(len(by_j), dtype=bool)
+        first[1:] = j[by_j][1:] != j[by_j][:-1]
+        best_i = np.full(n1, -1)
+        best_i[j[by_j][first]] = i[by_j][first]
+        mutual = (best_j[i] == j) & (best_i[j] == i)
+        partner0[i[mutual]] = j[mutual]
+        partner1[j[mutual]] = i[mutual]
+        free = (partner0[i] < 0) & (partner1[j] < 0)
+        i, j, dist = i[free], j[free], dist[free]
+    i0 = np.nonzero(partner0 >= 0)[0]
+    return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
+
+
+def crossed_line_pairs(lines: dict, row_offsets: np.ndarray, block: int = PAIR_BLOCK) -> int:
+    """Pairs of critical lines of one row whose order differs between the
+    two maps (Fig. 17): ``(a0_i - a0_j) (a1_i - a1_j) < 0``."""
+    m = len(lines["row"])
+    if m < 2:
+        return 0
+    idx = np.arange(m)
+    after = row_offsets[lines["row"] + 1] - idx - 1  # lines later in the same row
+    ends = np.cumsum(after)
+    start, crossed = 0, 0
+    while start < m:
+        stop = min(m, max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
+                                                        side="right"))))
+        i, j = expand_ranges(idx[start:stop] + 1, after[start:stop])
+        i = i + start
+        crossed += int(np.sum((lines["a0"][i] - lines["a0"][j]) * (lines["a1"][i] - lines["a1"][j]) < 0))
+        start = stop
+    return crossed
