@@ -144,13 +144,18 @@ def receiver_texel(frame: MapFrame, points: np.ndarray) -> float:
     return float(frame.texel_size(np.median(depth))) if len(points) else 0.0
 
 
-def render_depth_map(caster: RayCaster, frame: MapFrame, s: float) -> np.ndarray:
+def render_depth_map(caster: RayCaster, frame: MapFrame, s: float, with_ids: bool = False):
     """An ordinary shadow map from E(s): planar depth of the first hit per
-    cell, ``[R, R]`` float32, ``inf`` where the ray hits nothing."""
+    cell, ``[R, R]`` float32, ``inf`` where the ray hits nothing. With
+    ``with_ids`` also the hit triangle per cell, ``[R, R]`` int32 (``-1``
+    where nothing is hit): ``(depth, ids)``, for ``self_test = id``."""
     d = frame.cell_directions()
     t, tri, _, _ = caster.first_hit(frame.light_position(s), d)
     depth = np.where(tri >= 0, t * (d @ frame.w), np.inf)
-    return depth.reshape(frame.resolution, frame.resolution).astype(np.float32)
+    depth = depth.reshape(frame.resolution, frame.resolution).astype(np.float32)
+    if not with_ids:
+        return depth
+    return depth, tri.reshape(frame.resolution, frame.resolution).astype(np.int32)
 
 
 def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
@@ -164,23 +169,32 @@ def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, dep
     return bias * frame.texel_size(depth) * (1.0 + np.minimum(tan_t, 20.0))
 
 
-def lookup(depth_map: np.ndarray, col: np.ndarray, row: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Nearest-cell depth (``inf`` outside the map)."""
+def lookup(depth_map: np.ndarray, col: np.ndarray, row: np.ndarray, valid: np.ndarray,
+           ids: np.ndarray | None = None, own: np.ndarray | None = None) -> np.ndarray:
+    """Nearest-cell depth (``inf`` outside the map). With the map's triangle
+    ``ids`` and each point's ``own`` triangle (``self_test = id``), a record
+    of the point's own triangle reads as ``inf``: it never occludes it."""
     r = depth_map.shape[0]
     c = np.clip(np.floor(np.where(valid, col, 0)).astype(np.int64), 0, r - 1)
     rr = np.clip(np.floor(np.where(valid, row, 0)).astype(np.int64), 0, r - 1)
-    return np.where(valid, depth_map[rr, c].astype(np.float64), np.inf)
+    stored = np.where(valid, depth_map[rr, c].astype(np.float64), np.inf)
+    if ids is not None:
+        stored = np.where(ids[rr, c] == own, np.inf, stored)
+    return stored
 
 
 def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np.ndarray, s, bias: float,
-               offset: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+               offset: tuple[float, float] = (0.0, 0.0), ids: np.ndarray | None = None,
+               own: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The ordinary shadow-map test of points p against the map of E(s),
     looked up ``offset`` = (columns, rows) cells away: ``(lit, in_range)``.
-    Taps outside the map count as lit."""
+    Taps outside the map count as lit. With the map's ``ids`` and the
+    points' ``own`` triangles, a point's own triangle never shadows it
+    (``self_test = id``); every other record still gets the bias."""
     col, row, depth = frame.project(p, s)
     inside = frame.in_range(col, row, depth)
     tap_c, tap_r = col + offset[0], row + offset[1]
     tap_inside = inside & (tap_c >= 0) & (tap_c < frame.resolution) & (tap_r >= 0) & (tap_r < frame.resolution)
-    stored = lookup(depth_map, tap_c, tap_r, tap_inside)
+    stored = lookup(depth_map, tap_c, tap_r, tap_inside, ids, own)
     lit = depth <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
     return lit, inside
