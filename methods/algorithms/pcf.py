@@ -14,7 +14,7 @@ from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import depth_test, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import SELF_TEST, depth_test, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -51,6 +51,7 @@ class PercentageCloserFiltering(Method):
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        SELF_TEST,
     )
     build_stages = ("shadow map",)
 
@@ -70,9 +71,13 @@ class PercentageCloserFiltering(Method):
         with ctx.stage("shadow map") as stage:
             self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, self.build_params["resolution"])
             self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-            self.map = render_depth_map(ctx.caster, self.frame, CENTRE)
-            stage.bytes = self.map.nbytes
-            stage.detail = {"cells": self.map.size, "bytes_per_cell": 4}
+            if self.build_params["self_test"] == "id":
+                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE, with_ids=True)
+            else:
+                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE), None
+            id_bytes = 0 if self.ids is None else self.ids.nbytes
+            stage.bytes = self.map.nbytes + id_bytes
+            stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size}
 
     def render(self, ctx: Context, filter: int, filter_rows: int, samples: int, jitter: bool, seed: int,
                bias: float) -> Shading:
@@ -82,7 +87,8 @@ class PercentageCloserFiltering(Method):
             passed = np.zeros(gb.count)
             inside = None
             for dc, dr in taps:  # over filter taps, vectorized over points
-                lit, inside = depth_test(self.frame, self.map, gb.position, gb.normal, CENTRE, bias, (dc, dr))
+                lit, inside = depth_test(self.frame, self.map, gb.position, gb.normal, CENTRE, bias, (dc, dr),
+                                         self.ids, gb.triangle)
                 passed += lit
             fraction = passed / len(taps)
             outside = np.nonzero(~inside)[0]

@@ -41,15 +41,19 @@ def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
     return lit
 
 
-def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float) -> tuple[np.ndarray, int]:
+def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float,
+                   ids=None) -> tuple[np.ndarray, int]:
     """``lit [P, N]`` from one depth map per light position (``maps[k]`` at
     ``positions[k]``); points outside a map get a shadow ray to that position
-    instead. Returns ``lit`` and the number of points that needed a ray."""
+    instead. Returns ``lit`` and the number of points that needed a ray.
+    With ``ids[k]``, the triangle per cell of ``maps[k]`` (``self_test =
+    id``), a point's own triangle never shadows it."""
     gb = ctx.gbuffer
     lit = np.zeros((gb.count, len(positions)), dtype=bool)
     outside = np.zeros_like(lit)
     for k, s in enumerate(positions):  # one depth test per map, vectorized over points
-        lit[:, k], inside = depth_test(frame, maps[k], gb.position, gb.normal, s, bias)
+        lit[:, k], inside = depth_test(frame, maps[k], gb.position, gb.normal, s, bias,
+                                       ids=None if ids is None else ids[k], own=gb.triangle)
         outside[:, k] = ~inside
     fallback = np.nonzero(outside.any(axis=1))[0]
     if fallback.size:

@@ -10,7 +10,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import map_visibility
 
 
@@ -27,6 +27,7 @@ class PointShadowMaps(Method):
         Param("seed", 0, "build", "random seed for stratified placement", int, minimum=0),
         Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        SELF_TEST,
     )
     build_stages = ("shadow maps",)
 
@@ -36,15 +37,23 @@ class PointShadowMaps(Method):
             self.t, self.weight = light_samples(p["points"], p["placement"], p["seed"], 0)
             self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
             self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-            self.maps = np.stack([render_depth_map(ctx.caster, self.frame, s) for s in self.t])
-            stage.bytes = self.maps.nbytes
-            stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2, "bytes_per_cell": 4}
+            if p["self_test"] == "id":
+                rendered = [render_depth_map(ctx.caster, self.frame, s, with_ids=True) for s in self.t]
+                self.maps = np.stack([depth for depth, _ in rendered])
+                self.ids = np.stack([ids for _, ids in rendered])
+            else:
+                self.maps = np.stack([render_depth_map(ctx.caster, self.frame, s) for s in self.t])
+                self.ids = None
+            id_bytes = 0 if self.ids is None else self.ids.nbytes
+            stage.bytes = self.maps.nbytes + id_bytes
+            stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2,
+                            "bytes_per_cell": 4 + id_bytes // self.maps.size}
 
     def render(self, ctx: Context, bias: float) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
             # out of the maps' range: shadow rays for those points (counted)
-            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, bias)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, bias, self.ids)
             shading = shade_point_samples(ctx.scene, gb, self.t, self.weight, lit)
             self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
