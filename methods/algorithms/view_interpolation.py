@@ -20,12 +20,16 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import expand_ranges
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import MapFrame, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import SELF_TEST, MapFrame, fit_frame, receiver_texel, render_depth_map
 from .point_sampling import map_visibility
 
 
-def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect: float):
-    """Forward-warp one end map to light position s: ``(depth, covered)``."""
+def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect: float,
+             ids: np.ndarray | None = None):
+    """Forward-warp one end map to light position s: ``(depth, covered,
+    warped_ids)``. ``warped_ids`` is None unless the end map's triangle
+    ``ids`` are given (``self_test = id``); then each target cell carries the
+    id of the record whose depth wins it."""
     r = frame.resolution
     dx = (frame.x_range[1] - frame.x_range[0]) / r
     z = depth.astype(np.float64)
@@ -33,9 +37,9 @@ def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect
     with np.errstate(invalid="ignore", divide="ignore"):
         shift = np.where(finite, -(s - s_src) * frame.length / z / dx, 0.0)
     col = np.arange(r)[None, :] + 0.5 + shift  # warped centre, in cell units
-    out = np.full(r * r, np.inf)
-    covered = np.zeros(r * r, dtype=bool)
     rows = np.broadcast_to(np.arange(r)[:, None], (r, r))
+    # candidate records (target cell, depth, id); the nearest per cell wins
+    cells, depths, tris = [], [], []
     # spans between neighbouring texels of one surface (or of background)
     za, zb = z[:, :-1], z[:, 1:]
     both_bg = ~finite[:, :-1] & ~finite[:, 1:]
@@ -55,20 +59,50 @@ def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect
             w = np.where(b != a, (j + 0.5 - a) / (b - a), 0.0)
             inv = (1 - w) / za.ravel()[pair] + w / zb.ravel()[pair]
             zz = np.where(both_bg.ravel()[pair], np.inf, 1.0 / inv)
-        np.minimum.at(out, row * r + j, zz)
-        covered[row * r + j] = True
+        cells.append(row * r + j)
+        depths.append(zz)
+        if ids is not None:
+            # A span joins texels of one surface, possibly of two triangles
+            # (neighbours of one mesh): the cell takes the id of the endpoint
+            # whose warped centre is closer to it (w < 1/2: a), so the
+            # triangle boundary lands halfway between the two texels, as a
+            # nearest-cell reading of the end map would put it. (The
+            # nearer-depth endpoint would give the whole span to whichever
+            # triangle is nearer the light.) Background spans carry -1.
+            tris.append(np.where(w < 0.5, ids[:, :-1].ravel()[pair], ids[:, 1:].ravel()[pair]))
     # every texel also lands in the cell of its own warped centre
     c = np.floor(col).astype(np.int64)
     ok = (c >= 0) & (c < r)
-    flat = (rows * r + np.clip(c, 0, r - 1))[ok]
-    np.minimum.at(out, flat, z[ok])
-    covered[flat] = True
-    return out.reshape(r, r), covered.reshape(r, r)
+    cells.append((rows * r + np.clip(c, 0, r - 1))[ok])
+    depths.append(z[ok])
+    if ids is not None:
+        tris.append(ids[ok])
+    cell, cand_depth = np.concatenate(cells), np.concatenate(depths)
+    out = np.full(r * r, np.inf)
+    covered = np.zeros(r * r, dtype=bool)
+    covered[cell] = True
+    if ids is None:  # depth only: the nearest candidate per cell
+        np.minimum.at(out, cell, cand_depth)
+        return out.reshape(r, r), covered.reshape(r, r), None
+    # with ids the winner's id must come along: sort the candidates by (cell,
+    # depth) and keep each cell's first (the same depths as np.minimum.at)
+    order = np.lexsort((cand_depth, cell))
+    sorted_cell = cell[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = sorted_cell[1:] != sorted_cell[:-1]
+    winner = order[first]
+    out[cell[winner]] = cand_depth[winner]
+    warped_ids = np.full(r * r, -1, dtype=np.int32)
+    warped_ids[cell[winner]] = np.concatenate(tris)[winner]
+    warped_ids = warped_ids.reshape(r, r)
+    return out.reshape(r, r), covered.reshape(r, r), warped_ids
 
 
-def fill_holes(depth: np.ndarray, covered: np.ndarray) -> np.ndarray:
+def fill_holes(depth: np.ndarray, covered: np.ndarray, ids: np.ndarray | None = None):
     """Each uncovered cell takes the farther of its nearest covered row
-    neighbours' depths (background fill)."""
+    neighbours' depths (background fill): ``(depth, ids)``; with triangle
+    ``ids`` a filled cell takes the id of the neighbour whose depth it took
+    (``ids`` stays None without them)."""
     r = depth.shape[1]
     idx = np.where(covered, np.arange(r)[None, :], -1)
     left = np.maximum.accumulate(idx, axis=1)
@@ -79,7 +113,12 @@ def fill_holes(depth: np.ndarray, covered: np.ndarray) -> np.ndarray:
     dr_ = np.where(right >= 0, depth[rows, np.maximum(right, 0)], -np.inf)
     fill = np.maximum(dl, dr_)
     fill = np.where(np.isfinite(fill) | (fill > 0), fill, np.inf)
-    return np.where(covered, depth, fill)
+    filled = np.where(covered, depth, fill)
+    if ids is None:
+        return filled, None
+    il = np.where(left >= 0, ids[rows, np.maximum(left, 0)], -1)
+    ir = np.where(right >= 0, ids[rows, np.maximum(right, 0)], -1)
+    return filled, np.where(covered, ids, np.where(dl >= dr_, il, ir)).astype(np.int32)
 
 
 @register
@@ -95,34 +134,46 @@ class ViewInterpolation(Method):
         Param("connect", 0.05, "build", "neighbouring texels whose depths differ by less than this fraction "
               "are one surface when warping", float, minimum=0.0, maximum=10.0),
         Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        SELF_TEST,
     )
     build_stages = ("shadow map 0", "shadow map 1", "interpolated maps")
 
     def build(self, ctx: Context) -> None:
         p = self.build_params
+        with_ids = p["self_test"] == "id"
+        bytes_per_cell = 8 if with_ids else 4  # float32 depth (+ int32 triangle id)
         self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
         self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-        with ctx.stage("shadow map 0") as st:
-            self.map0 = render_depth_map(ctx.caster, self.frame, 0.0)
-            st.bytes = self.map0.nbytes
-        with ctx.stage("shadow map 1") as st:
-            self.map1 = render_depth_map(ctx.caster, self.frame, 1.0)
-            st.bytes = self.map1.nbytes
+        ends = []
+        for name, s in (("shadow map 0", 0.0), ("shadow map 1", 1.0)):
+            with ctx.stage(name) as st:
+                if with_ids:
+                    end = render_depth_map(ctx.caster, self.frame, s, with_ids=True)
+                else:
+                    end = render_depth_map(ctx.caster, self.frame, s), None
+                st.bytes = end[0].nbytes + (0 if end[1] is None else end[1].nbytes)
+                st.detail = {"bytes_per_cell": bytes_per_cell}
+                ends.append(end)
+        (self.map0, ids0), (self.map1, ids1) = ends
         k = p["views"]
         self.positions = np.linspace(0.0, 1.0, k + 2)
         with ctx.stage("interpolated maps") as st:
-            maps, holes = [], []
+            maps, map_ids, holes = [], [], []
             for s in self.positions[1:-1]:  # over in-between positions; each warp is vectorized
-                d0, c0 = warp_map(self.frame, self.map0, 0.0, s, p["connect"])
-                d1, c1 = warp_map(self.frame, self.map1, 1.0, s, p["connect"])
-                depth, covered = np.minimum(d0, d1), c0 | c1
+                d0, c0, i0 = warp_map(self.frame, self.map0, 0.0, s, p["connect"], ids0)
+                d1, c1, i1 = warp_map(self.frame, self.map1, 1.0, s, p["connect"], ids1)
+                from1 = d1 < d0  # the nearer of the two warps wins, its id with it
+                depth, covered = np.where(from1, d1, d0), c0 | c1
+                ids = np.where(from1, i1, i0).astype(np.int32) if with_ids else None
                 holes.append(int((~covered).sum()))
                 if p["holes"] == "nearest":
-                    depth = fill_holes(depth, covered)
+                    depth, ids = fill_holes(depth, covered, ids)
                 maps.append(depth.astype(np.float32))
+                map_ids.append(ids)
             self.maps = [self.map0, *maps, self.map1]
-            st.bytes = sum(m.nbytes for m in maps)
-            st.detail = {"hole_texels": holes}
+            self.ids = [ids0, *map_ids, ids1] if with_ids else None
+            st.bytes = sum(m.nbytes for m in maps) + (sum(i.nbytes for i in map_ids) if with_ids else 0)
+            st.detail = {"hole_texels": holes, "bytes_per_cell": bytes_per_cell}
         self.info["hole_texels"] = holes
         self.info["hole_filling"] = p["holes"]
 
@@ -131,7 +182,7 @@ class ViewInterpolation(Method):
         with ctx.stage(self.render_stage) as stage:
             n = len(self.positions)
             # out of the maps: shadow rays to those positions (counted)
-            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias, self.ids)
             self.info["fallback_points"] = fallback
             shading = shade_point_samples(ctx.scene, gb, self.positions, np.full(n, 1.0 / n), lit)
             stage.bytes = lit.nbytes
