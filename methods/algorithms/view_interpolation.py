@@ -68,7 +68,8 @@ def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect
             # triangle boundary lands halfway between the two texels, as a
             # nearest-cell reading of the end map would put it. (The
             # nearer-depth endpoint would give the whole span to whichever
-            # triangle is nearer the light.) Background spans carry -1.
+            # triangle is nearer the light; on the paper scenes it disagrees
+            # with a map rendered at s in more cells.) Background spans: -1.
             tris.append(np.where(w < 0.5, ids[:, :-1].ravel()[pair], ids[:, 1:].ravel()[pair]))
     # every texel also lands in the cell of its own warped centre
     c = np.floor(col).astype(np.int64)
