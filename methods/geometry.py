@@ -23,6 +23,21 @@ def quad_triangles(points: np.ndarray) -> np.ndarray:
     return np.stack([p[[0, 1, 2]], p[[0, 2, 3]]])
 
 
+def quad_grid_triangles(points: np.ndarray, n: int) -> np.ndarray:
+    """A planar convex quad cut into ``n x n`` bilinear cells, two triangles
+    each (``2 n^2``): one flat surface whose complexity is a parameter. The
+    grid's vertices are computed once, so neighbouring cells share them to
+    the last bit."""
+    p = np.asarray(points, dtype=np.float64)
+    a = np.linspace(0.0, 1.0, n + 1)
+    u, v = np.meshgrid(a, a, indexing="ij")
+    grid = ((1 - u) * (1 - v))[..., None] * p[0] + (u * (1 - v))[..., None] * p[1] \
+        + (u * v)[..., None] * p[2] + ((1 - u) * v)[..., None] * p[3]
+    c00, c10, c11, c01 = grid[:-1, :-1], grid[1:, :-1], grid[1:, 1:], grid[:-1, 1:]
+    cells = np.stack([c00, c10, c11, c01], axis=2).reshape(-1, 4, 3)
+    return np.concatenate([cells[:, [0, 1, 2]], cells[:, [0, 2, 3]]], axis=0)
+
+
 def box_triangles(center, size, rotation=(0.0, 0.0, 0.0)) -> np.ndarray:
     """The 12 triangles of a box with half-extents ``size/2``, rotated about its centre."""
     h = np.asarray(size, dtype=np.float64) / 2.0

@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_triangles,
-                       rotation_matrix, sphere_triangles)
+from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_grid_triangles,
+                       quad_triangles, rotation_matrix, sphere_triangles)
 from .scene import Camera, Light, Material, Scene, SceneError, SceneObject
 
 MAX_RESOLUTION = 16384
 MAX_SPHERE_SUBDIVISIONS = 7
+MAX_QUAD_SUBDIVISIONS = 1024  # 2 M triangles
 DEFAULT_SPHERE_SUBDIVISIONS = 3
 # 2*area / longest_edge^2 below this is a zero-area triangle, not a sliver.
 DEGENERATE_TRIANGLE_RATIO = 1e-12
@@ -52,7 +53,7 @@ _LIGHT_KEYS = {"end0", "end1", "intensity"}
 _MATERIAL_KEYS = {"kd", "ks", "n"}
 _OBJECT_KEYS = {
     "triangle": {"points"},
-    "quad": {"points"},
+    "quad": {"points", "subdivisions"},
     "box": {"center", "size", "rotation"},
     "mesh": {"path", "scale", "rotation", "translate"},
     "sphere": {"center", "radius", "subdivisions"},
@@ -261,7 +262,8 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
     if kind == "quad":
         p = r.points(obj["points"], f"{field}.points", 4)
         _check_quad(r, p, f"{field}.points")
-        return quad_triangles(p), info
+        n = r.integer(obj.get("subdivisions", 1), f"{field}.subdivisions", 1, MAX_QUAD_SUBDIVISIONS)
+        return (quad_triangles(p) if n == 1 else quad_grid_triangles(p, n)), info
     if kind == "box":
         size = r.vector(obj["size"], f"{field}.size", lo=0.0, hi=MAX_COORDINATE, why=_SIZE_WHY)
         if np.any(size == 0.0):

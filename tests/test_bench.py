@@ -111,7 +111,7 @@ def test_run_resume_and_interruption(tiny, tmp_path, monkeypatch):
     table = pd.read_csv(out / "results.csv")
     assert len(table) == len(tiny.cells) and table["key"].is_unique and table["identity"].is_unique
     r = [x for x in records if x["method"] == "polygonal_shadow_map"][0]
-    assert [s["name"] for s in r["stages"]] == ["shadow map 0", "shadow map 1", "polygonal s.m.", "rendering"]
+    assert [s["name"] for s in r["stages"]] == ["shadow map 0", "shadow map 1", "polygonal s.m.", "rendering", "shading"]
     assert all(s["warm_min"] <= s["warm_median"] <= s["warm_max"] for s in r["stages"])
     assert r["truth_key"] and r["method_source"] and r["rmse_visibility_exact"] >= 0
     run_files = list((out / "runs").glob("run-*.json"))

@@ -134,7 +134,10 @@ class LightBuffer(Method):
             visible = Segments.from_arrays(gb.count, np.concatenate(points) if points else np.zeros(0, np.int64),
                                            np.concatenate(t0s) if t0s else np.zeros(0),
                                            np.concatenate(t1s) if t1s else np.zeros(0))
-            shading = shade_segments(scene, gb, visible)
             stage.bytes = visible.nbytes
             stage.detail = {"sector_pairs": listed, "clipped_pairs": clipped, "occluding_pairs": occluding}
+        # the shared shading apart, so that Table 2's comparison can be made on the visibility work alone
+        with ctx.stage("shading") as stage:
+            shading = shade_segments(scene, gb, visible)
+            stage.bytes = shading.radiance.nbytes + shading.irradiance.nbytes
         return shading
