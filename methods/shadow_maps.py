@@ -96,10 +96,16 @@ class MapFrame:
 
 def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray | None = None) -> MapFrame:
     """A frame whose maps see as many of ``points`` as possible from both
-    ends. With ``occluders`` (vertices), the columns also reach every
-    vertex in front of the light (up to ``MAX_TAN``): a blocker between a
-    point and the light can lie beyond the point's own columns, and a
-    method that pairs silhouettes seen from the two ends needs to see both."""
+    ends. With ``occluders`` (vertices), the columns also reach the
+    vertices that can lie between a point and the light (up to
+    ``MAX_TAN``): a blocker between a point and the light can lie beyond the
+    point's own columns, and a method that pairs silhouettes seen from the
+    two ends needs to see both. In a row's plane a vertex V lies in the
+    triangle (P, E0, E1) when it is nearer than P and its column from end 0
+    is right of P's (from end 1, left of P's); the test takes the extreme
+    points, so it keeps a superset of those vertices, and far fewer than
+    all of them (a floor's far corners are not between anything and the
+    light, and including them would waste the maps' resolution)."""
     u = light.axis
     centre = 0.5 * (light.end0 + light.end1)
     rel = points - centre
@@ -112,6 +118,7 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
     w = mean / np.linalg.norm(mean)
     e = np.cross(w, u)
     xs, ys = [], []
+    points_depth = (points - light.end0) @ w
     for end in (light.end0, light.end1):
         q = points - end
         depth = q @ w
@@ -121,12 +128,15 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
         keep = (np.abs(x) <= MAX_TAN) & (np.abs(y) <= MAX_TAN)
         xs.append(x[keep])
         ys.append(y[keep])
-    if occluders is not None and len(occluders) and any(len(v) for v in xs):
-        for end in (light.end0, light.end1):
-            q = occluders - end
-            depth = q @ w
-            ahead = depth > MIN_DEPTH * light.length
-            xs.append(np.clip((q[ahead] @ u) / depth[ahead], -MAX_TAN, MAX_TAN))
+    if occluders is not None and len(occluders) and all(len(v) for v in xs):
+        depth = (occluders - light.end0) @ w  # the same from both ends
+        ahead = depth > MIN_DEPTH * light.length
+        q = occluders[ahead]
+        nearer = depth[ahead] < max(float(points_depth.max()), 0.0)
+        x0 = ((q - light.end0) @ u) / depth[ahead]
+        x1 = ((q - light.end1) @ u) / depth[ahead]
+        xs.append(np.clip(x0[nearer & (x1 <= xs[1].max())], -MAX_TAN, MAX_TAN))
+        xs.append(np.clip(x1[nearer & (x0 >= xs[0].min())], -MAX_TAN, MAX_TAN))
     x = np.concatenate(xs)
     y = np.concatenate(ys)
     if x.size == 0 or y.size == 0:
