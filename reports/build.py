@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 
 from bench.store import StoreError, StoreView, file_problem, read_store
-from methods.atomic import write_bytes
+from methods.atomic import write_bytes, write_json
+from reports.claims import PSM, claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
 ERROR_VIS = "rmse_visibility_exact"
@@ -375,83 +376,28 @@ def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
     return "summary.png"
 
 
-def claims(df: pd.DataFrame, err: str) -> str:
-    """What the report's claims look like in these numbers."""
-    lines = ["## The report's claims in our numbers\n"]
-    ok = df[df["reason"].isna()]
-    psm = ok[ok["method"] == "polygonal_shadow_map"].copy()
-    lb = ok[ok["method"] == "light_buffer"].copy()
-    if not psm.empty:
-        psm["res"] = psm["params"].map(lambda p: p.get("resolution"))
-    # 1. build time and memory grow with resolution
-    verdicts = []
-    for (scene, size), g in psm.groupby(["scene", "size"]):
-        g = g.sort_values("res")
-        if g["res"].nunique() < 3:
-            continue
-        t = g["build_seconds"].to_numpy()
-        b = g["bytes_total"].to_numpy()
-        verdicts.append((scene, size, bool(np.all(np.diff(t) > 0)), bool(np.all(np.diff(b) > 0)),
-                         g["res"].tolist(), t, b))
-    if verdicts:
-        grow = all(v[2] and v[3] for v in verdicts)
-        lines.append(f"- **Build time and memory of the shadow maps grow with their resolution**: "
-                     f"{'confirmed' if grow else 'not confirmed in every case'} — " + "; ".join(
-                         f"{s} {sz}: build {', '.join(_fmt(x) for x in t)} s, bytes "
-                         f"{', '.join(_fmt(int(x)) for x in b)} at resolutions {r}" for s, sz, _, _, r, t, b in
-                         verdicts) + "\n")
-    else:
-        lines.append("- Build time and memory against resolution: not measured (no resolution sweep).\n")
-    # 2. rendering linear in image size, independent of scene complexity
-    lin = []
-    for (scene, pj), g in psm.groupby(["scene", "params_json"]):
-        if g["pixels_total"].nunique() < 3:
-            continue
-        x, y = g["pixels_total"].to_numpy(float), g["render_seconds"].to_numpy(float)
-        coef = np.polyfit(x, y, 1)
-        r2 = 1 - np.sum((np.polyval(coef, x) - y) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300)
-        lin.append(f"{scene}: R² of a linear fit {r2:.3f} over {len(x)} sizes, {coef[0] * 1e6:.3g} µs per pixel")
-    lines.append("- **Rendering time is linear in image size**: " + ("; ".join(lin) if lin else "not measured") + "\n")
-    main_size = psm["size"].mode().iloc[0] if not psm.empty else None
-    per_scene = psm[psm["size"] == main_size].groupby(["scene", "size", "triangles"])["render_seconds"] \
-        .median().reset_index()
-    if per_scene["scene"].nunique() > 1:
-        lines.append("- **... and independent of scene complexity** (polygonal s.m. rendering, median over "
-                     "settings): " + "; ".join(f"{r.scene} {r.size} ({r.triangles} triangles) {_fmt(r.render_seconds)} s"
-                                               for r in per_scene.itertuples()) + "\n")
-    # 3. PSM rendering ~68% of the light buffer's (36 sectors)
-    ratios = []
-    if not lb.empty and not psm.empty:
-        lb36 = lb[lb["params"].map(lambda p: p.get("sectors") == 36)]
-        for (scene, size), g in psm.groupby(["scene", "size"]):
-            other = lb36[(lb36["scene"] == scene) & (lb36["size"] == size)]
-            if other.empty:
-                continue
-            ratios.append((scene, size, g["render_seconds"].median() / other["render_seconds"].median()))
-    lines.append("- **Polygonal s.m. rendering takes about 68% of the light buffer's (36 sections)**: " +
-                 ("; ".join(f"{s} {sz}: {r:.0%}" for s, sz, r in ratios) +
-                  f" (median {np.median([r for *_, r in ratios]):.0%})" if ratios else "not measured") + "\n")
-    # 4. aliasing below 200x200 maps at 256x256
-    alias = []
-    for (scene, size), g in psm.groupby(["scene", "size"]):
-        g = g.sort_values("res")
-        if {100, 200}.issubset(set(g["res"])):
-            e = dict(zip(g["res"], g[ERROR_VIS]))
-            alias.append(f"{scene} {size}: visibility rmse {', '.join(f'{k}: {_fmt(v)}' for k, v in e.items())}")
-    lines.append("- **Below 200×200 maps aliasing is obvious**: " + ("; ".join(alias) +
-                 " (error against exact clipping; a judgement of 'obvious' needs the image grids)" if alias
-                 else "not measured") + "\n")
-    # 5. fails for curved surfaces and very long lights
-    curved = psm[psm["curved"]] if "curved" in psm else psm.iloc[0:0]
-    if not curved.empty:
-        w = curved["warnings"].map(len).sum()
-        aff = curved["info"].map(lambda i: i.get("affected_points", 0))
-        lines.append(f"- **The method fails for curved surfaces**: on {', '.join(sorted(curved['scene'].unique()))} "
-                     f"the result carries {w} warning(s), {int(aff.max())} pixels marked affected; its error "
-                     f"{_fmt(curved[ERROR_VIS].min())} (visibility rmse, best setting).\n")
-    else:
-        lines.append("- The method fails for curved surfaces / very long lights: not measured (no such scene run).\n")
-    return "".join(lines)
+def psm_matching_table(df: pd.DataFrame) -> str:
+    """Per scene and polygonal-shadow-map setting: the share of critical
+    points without a partner in the other map, and of points shaded by the
+    fallback (Step 1's out-of-range points, or rows without a match)."""
+    psm = df[(df["method"] == PSM) & df["reason"].isna()]
+    rows = []
+    for _, r in psm.sort_values(["scene", "size", "label"]).iterrows():
+        info = r["info"] if isinstance(r["info"], dict) else {}
+        stages = r["stages"] if isinstance(r["stages"], list) else []
+        detail = (stage_named(stages, "polygonal s.m.") or {}).get("detail") or {}
+        rows.append([r["scene"], r["size"], r["short"],
+                     _fmt(info.get("unmatched_critical_points", detail.get("unmatched_critical_points"))),
+                     _fmt(info.get("critical_points_total", detail.get("critical_points"))),
+                     _fmt(unmatched_share(info, stages)), _fmt(info.get("fallback_points")),
+                     _fmt(fallback_share(info, r.get("pixels"))), _fmt(info.get("crossed_line_pairs"))])
+    if not rows:
+        return ""
+    return ("\n## Polygonal shadow map: unmatched critical points and fallback points\n\nCritical points seen in one "
+            "map only (dropped: the sampling problem of §5) and points shaded by the fallback, each as a share "
+            "(fallback share over the shaded pixels where the method does not record it).\n\n" +
+            _md_table(["scene", "size", "setting", "unmatched critical points", "critical points",
+                       "unmatched share", "fallback points", "fallback share", "crossed line pairs"], rows))
 
 
 def failed_cells(df: pd.DataFrame) -> str:
@@ -498,6 +444,8 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     t2_md, t2 = size_table(df)
     speed_md, speeds = speedup_table(df)
     resolve_md = resolution_table(df, err)
+    claim_entries = evaluate(df)
+    write_json(out / "claims.json", claim_entries)
     write_bytes(out / "speedup_vs_path_tracing.csv", speeds.to_csv(index=False).encode())
     write_bytes(out / "table1_stages.csv", t1.to_csv(index=False).encode())
     write_bytes(out / "table2_sizes.csv", t2.to_csv(index=False).encode())
@@ -522,8 +470,9 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
           + (f"Truth noise floor (mean relative standard error of radiance): "
              f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}.\n" if len(noise) else "No truth.\n"),
           failures_md, resolve_md,
-          "\n", claims(df, err), speed_md,
-          "\n## Tables\n\n- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
+          "\n", claims_markdown(claim_entries), speed_md, psm_matching_table(df),
+          "\n## Tables\n\n- [the report's claims, with verdicts (JSON)](claims.json)\n"
+          "- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
           "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n"
           "- [speed-up against path tracing at equal error (CSV)](speedup_vs_path_tracing.csv)\n",
           t2_md, t1_md,
