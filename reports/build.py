@@ -382,11 +382,13 @@ def psm_matching_table(df: pd.DataFrame) -> str:
     fallback (Step 1's out-of-range points, or rows without a match)."""
     psm = df[(df["method"] == PSM) & df["reason"].isna()]
     rows = []
-    for _, r in psm.sort_values(["scene", "size", "label"]).iterrows():
+    psm = psm.assign(_res=psm["params"].map(lambda p: p.get("resolution", 0)))
+    for _, r in psm.sort_values(["scene", "size", "_res", "label"]).iterrows():
         info = r["info"] if isinstance(r["info"], dict) else {}
         stages = r["stages"] if isinstance(r["stages"], list) else []
         detail = (stage_named(stages, "polygonal s.m.") or {}).get("detail") or {}
-        rows.append([r["scene"], r["size"], r["short"],
+        setting = r["short"] if r["short"] != "default" else _short_params(r["params_json"])
+        rows.append([r["scene"], r["size"], setting,
                      _fmt(info.get("unmatched_critical_points", detail.get("unmatched_critical_points"))),
                      _fmt(info.get("critical_points_total", detail.get("critical_points"))),
                      _fmt(unmatched_share(info, stages)), _fmt(info.get("fallback_points")),

@@ -282,7 +282,9 @@ def scored(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _g(x) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.3g}"
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return "0" if abs(x) < 1e-9 else f"{x:.3g}"  # a fit's rounding noise reads as 0
 
 
 def judge_groups(found: list[dict], noun: str) -> Judgement:
@@ -293,13 +295,13 @@ def judge_groups(found: list[dict], noun: str) -> Judgement:
     refuting = [g for g in found if g["verdict"] == REFUTED]
     if refuting:
         g = refuting[0]
-        return Judgement(REFUTED, f"{len(refuting)} of {n} {noun} refute it, e.g. {g['group']}: {g['because']}.",
+        return Judgement(REFUTED, f"{len(refuting)}/{n} {noun} refute it, e.g. {g['group']}: {g['because']}.",
                          {"groups": found})
     if all(v == CONFIRMED for v in verdicts):
         shown = "; ".join(f"{g['group']}: {g['because']}" for g in found[:3]) + ("; ..." if n > 3 else "")
-        return Judgement(CONFIRMED, f"all {n} {noun} confirm it ({shown}).", {"groups": found})
+        return Judgement(CONFIRMED, f"{n}/{n} {noun} confirm it ({shown}).", {"groups": found})
     g = next(g for g in found if g["verdict"] != CONFIRMED)
-    return Judgement(INCONCLUSIVE, f"{verdicts.count(CONFIRMED)} of {n} {noun} confirm it and none refutes it; "
+    return Judgement(INCONCLUSIVE, f"{verdicts.count(CONFIRMED)}/{n} {noun} confirm it and none refutes it; "
                                    f"{g['group']}: {g['because']}.", {"groups": found})
 
 
@@ -460,7 +462,7 @@ def claim_psm_vs_light_buffer(df: pd.DataFrame) -> Judgement:
     else:
         where = f"outside {low:.2f}..{high:.2f} but within {PSM_LB_LIMITS[0]:g}..{PSM_LB_LIMITS[1]:g}"
     return Judgement(verdict, f"the median render-time ratio over {len(pairs)} (scene, size, setting) pair(s) is "
-                              f"{ratio:.2f}, {where}.", numbers)
+                              f"{ratio:.3f}, {where}.", numbers)
 
 
 def claim_aliasing_below_200(df: pd.DataFrame) -> Judgement:
@@ -653,7 +655,7 @@ def claim_higher_resolution_artifacts(df: pd.DataFrame) -> Judgement:
     rising = [g for g in found if g["rises"]]
     if rising:
         r = rising[0]["rises"][0]
-        return Judgement(CONFIRMED, f"{len(rising)} of {len(found)} sweeps have a higher resolution with a larger "
+        return Judgement(CONFIRMED, f"{len(rising)}/{len(found)} sweeps have a higher resolution with a larger "
                                     f"error, e.g. {rising[0]['group']}: {r['to']} is {r['ratio']:.3g}x the error "
                                     f"at {r['from']}.", numbers)
     if any(len(g["resolutions"]) >= MONOTONE_SWEEP for g in found):
@@ -798,6 +800,9 @@ def evaluate(cells: pd.DataFrame) -> list[dict]:
 # --- the report's section -----------------------------------------------------------------------------------------
 
 
+TEXT_ITEMS = 6  # groups shown per claim in the markdown table; claims.json has them all
+
+
 def _text(value) -> str:
     """Numbers as compact markdown-cell text."""
     if isinstance(value, dict):
@@ -807,7 +812,8 @@ def _text(value) -> str:
     if isinstance(value, list):
         if all(not isinstance(v, (dict, list)) for v in value):
             return "[" + ", ".join(_text(v) for v in value) + "]"
-        return "; ".join(_text(v) for v in value)
+        shown = "; ".join(_text(v) for v in value[:TEXT_ITEMS])
+        return shown + (f"; ... ({len(value) - TEXT_ITEMS} more in claims.json)" if len(value) > TEXT_ITEMS else "")
     if isinstance(value, float):
         return f"{value:.3g}"
     return "n/a" if value is None else str(value)
