@@ -263,3 +263,32 @@ def test_safe_name(name, stem, want):
     from methods.scene_file import safe_name
 
     assert safe_name(name, stem) == want
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+def test_quad_subdivisions_tile_the_quad(base_scene_dict, n):
+    """A subdivided quad: 2 n^2 triangles on the quad's plane whose areas
+    sum to the quad's, sharing vertices bit for bit (each grid vertex is used
+    by up to 6 triangles, never as two nearly equal copies)."""
+    d = copy.deepcopy(base_scene_dict)
+    quad = [[-1.0, -0.5, 1.0], [0.5, -1.0, 1.2], [1.0, 0.5, 1.0], [-0.5, 1.0, 0.8]]
+    d["objects"].append({"type": "quad", "points": quad, "material": "floor", "subdivisions": n})
+    scene = scene_from_dict(d)
+    tris = scene.triangles[2:]
+    assert len(tris) == 2 * n * n
+    area = lambda t: 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    q = np.array(quad)
+    whole = area(np.stack([q[[0, 1, 2]], q[[0, 2, 3]]]))
+    assert np.isclose(area(tris).sum(), whole.sum(), rtol=1e-12)
+    normal = np.cross(q[1] - q[0], q[2] - q[0])
+    assert np.allclose((tris.reshape(-1, 3) - q[0]) @ normal, 0.0, atol=1e-12)
+    verts = np.unique(tris.reshape(-1, 3), axis=0)
+    assert len(verts) == (n + 1) ** 2
+
+
+@pytest.mark.parametrize("value", [0, 1025, 2.5, "4"])
+def test_quad_subdivisions_out_of_range(base_scene_dict, value):
+    d = copy.deepcopy(base_scene_dict)
+    d["objects"][0]["subdivisions"] = value
+    with pytest.raises(SceneError, match=r"objects\[0\]\.subdivisions"):
+        scene_from_dict(d)
