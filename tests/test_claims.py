@@ -74,8 +74,15 @@ def test_claim1_one_refuting_sweep_refutes_and_settings_are_apart():
     e = verdict(good + bad, 1)
     assert e["verdict"] == REFUTED and "fig18b" in e["why"] and len(e["numbers"]["groups"]) == 2
     # two pairings on one scene are two sweeps, not one with duplicate resolutions
-    two = resolution_sweep(params={"pairing": "report"}) + resolution_sweep(params={"pairing": "primitive"})
-    assert len(verdict(two, 1)["numbers"]["groups"]) == 2
+    two = resolution_sweep(params={"pairing": "report"}) + resolution_sweep(params={"pairing": "primitive"},
+                                                                            bytes_=[5000, 5000, 5000, 5000])
+    e = verdict(two, 1)
+    # ... and only the report's own setting decides: the refuting primitive sweep is measured beside it
+    assert e["verdict"] == CONFIRMED and len(e["numbers"]["groups"]) == 1
+    assert [g["verdict"] for g in e["numbers"]["other_settings"]] == [REFUTED]
+    assert "not deciding" in e["why"]
+    only_ours = verdict(resolution_sweep(params={"pairing": "primitive"}), 1)
+    assert only_ours["verdict"] == NOT_MEASURED and "report's own setting" in only_ours["why"]
 
 
 # --- 2. rendering independent of map resolution ------------------------------------------------------------------
@@ -184,6 +191,13 @@ def test_claim6_aliasing_all_branches():
     assert verdict(sweep(0.02, size=128), 6)["verdict"] == NOT_MEASURED
     one_side = resolution_sweep(resolutions=(200, 300), errors=[0.01, 0.008])
     assert verdict(one_side, 6)["verdict"] == NOT_MEASURED
+    # the median over scenes decides: one scene dominated by another error does not refute alone
+    three = (resolution_sweep(scene="fig15", resolutions=(100, 200), errors=[0.03, 0.01])
+             + resolution_sweep(scene="fig18a", resolutions=(100, 200), errors=[0.02, 0.01])
+             + resolution_sweep(scene="fig18b", resolutions=(100, 200), errors=[0.1, 0.1]))
+    e = verdict(three, 6)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["median_ratio"] == pytest.approx(2.0)
+    assert "fig18b" in e["why"]  # the lowest is named
 
 
 # --- 7. a 500^2 map with more than one element per cell needs >= 10 MB -------------------------------------------
