@@ -67,7 +67,7 @@ class MultiLevelMap:
         if self.point is not None:
             return self.point[records].astype(np.float64)
         cell = np.searchsorted(self.offsets, records, side="right") - 1
-        d = frame.cell_directions()[cell]
+        d = frame.cell_directions(cell)
         depth = self.depth[records]
         return frame.light_position(self.s) + d * (depth / (d @ frame.w))[:, None]
 

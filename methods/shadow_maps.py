@@ -78,13 +78,14 @@ class MapFrame:
         r = self.resolution
         return (depth > MIN_DEPTH * self.length) & (col >= 0) & (col < r) & (row >= 0) & (row < r)
 
-    def cell_directions(self) -> np.ndarray:
-        """Unit ray directions through the cell centres, ``[R*R, 3]`` row-major."""
+    def cell_directions(self, cells: np.ndarray | None = None) -> np.ndarray:
+        """Unit ray directions through the cell centres, ``[R*R, 3]`` row-major
+        (or of the given flat cell indices only)."""
         r = self.resolution
-        xs = self.x_range[0] + (np.arange(r) + 0.5) / r * (self.x_range[1] - self.x_range[0])
-        ys = self.y_range[0] + (np.arange(r) + 0.5) / r * (self.y_range[1] - self.y_range[0])
-        yy, xx = np.meshgrid(ys, xs, indexing="ij")
-        d = xx.reshape(-1, 1) * self.u + yy.reshape(-1, 1) * self.e + self.w
+        cells = np.arange(r * r) if cells is None else np.asarray(cells, dtype=np.int64)
+        xx = self.x_range[0] + (cells % r + 0.5) / r * (self.x_range[1] - self.x_range[0])
+        yy = self.y_range[0] + (cells // r + 0.5) / r * (self.y_range[1] - self.y_range[0])
+        d = xx[:, None] * self.u + yy[:, None] * self.e + self.w
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
     def texel_size(self, depth: np.ndarray) -> np.ndarray:

@@ -68,9 +68,15 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
             if applicable.empty:
                 md.append(f"\n**{method}**: not applicable: {g['reason'].iloc[0]}\n")
                 continue
-            stages = [s["name"] for s in applicable["stages"].iloc[0]]
+            stages = []  # every stage any setting has (scan-line PSM cells have no maps), in the order of the fullest
+            for cell_stages in sorted(applicable["stages"], key=len, reverse=True):
+                stages += [s["name"] for s in cell_stages if s["name"] not in stages]
+            # Step 1's fallback share, wherever the method records its fallback points
+            shares = [_fallback_share(r) for _, r in applicable.iterrows()]
+            with_fallback = any(x is not None for x in shares)
             header = ["setting"] + [f"{s} (s)" for s in stages] + ["total (s)", "bytes", f"{err}",
-                                                                     "truth noise rmse", ERROR_VIS]
+                                                                     "truth noise rmse", ERROR_VIS] + \
+                (["fallback share"] if with_fallback else [])
             rows = []
             for i, r in applicable.sort_values("label").iterrows():
                 times = {s["name"]: s["warm_median"] for s in r["stages"]}
@@ -78,10 +84,12 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
                 rows.append([r["short"]] + [_fmt(times.get(s)) for s in stages] +
                             [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])),
                              _fmt(r.get(err)) + _unresolved_mark(r.get(err), noise, err),
-                             _fmt(noise), _fmt(r.get(ERROR_VIS))])
+                             _fmt(noise), _fmt(r.get(ERROR_VIS))] +
+                            ([_fmt(_fallback_share(r))] if with_fallback else []))
                 csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
                                  **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
-                                 "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS)})
+                                 "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS),
+                                 "fallback share": _fallback_share(r)})
             md.append(f"\n**{method}**\n\n" + _md_table(header, rows))
             warn = [w for ws in applicable["warnings"] for w in ws]
             if warn:
@@ -93,6 +101,17 @@ SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error aga
 SPEEDUP_BASE = "path_traced"
 RESOLVE_FACTOR = 3.0  # an error within this factor of the truth's noise RMSE is marked: the truth cannot resolve it
 UNRESOLVED = "†"
+
+
+def _fallback_share(r) -> float | None:
+    """Points a map method shaded by its fallback (out of its maps), over the shaded points."""
+    info = r.get("info") if isinstance(r.get("info"), dict) else {}
+    if isinstance(info.get("fallback_share"), (int, float)):
+        return float(info["fallback_share"])
+    points, pixels = info.get("fallback_points"), r.get("pixels")
+    if isinstance(points, (int, float)) and isinstance(pixels, (int, float, np.integer)) and pixels > 0:
+        return float(points) / float(pixels)
+    return None
 
 
 def _noise_rmse(r) -> float | None:
