@@ -349,7 +349,7 @@ def cmd_methods(args) -> int:
     from methods.registry import available
 
     for name, cls in available().items():
-        stages = ", ".join([*cls.build_stages, cls.render_stage])
+        stages = ", ".join([*cls.build_stages, *cls.render_stages])
         print(f"{name}: {cls.title} [{cls.citation}]\n  stages: {stages}")
         for p in cls.params:
             print(f"  --set {p.name}=<{p.type.__name__}> ({p.kind}, default {p.default!r}): {p.doc}")

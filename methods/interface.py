@@ -106,6 +106,8 @@ class Method(ABC):
     params: ClassVar[tuple[Param, ...]] = ()
     build_stages: ClassVar[tuple[str, ...]] = ()  # in Table 1 order; rendering is always last
     render_stage: ClassVar[str] = "rendering"
+    # the render stages in order: the rendering stage, then any stage timed apart (e.g. the shared shading)
+    render_stages: ClassVar[tuple[str, ...]] = ("rendering",)
     analytic: ClassVar[bool] = False  # exact visible segments (to rounding), not an approximation
 
     def __init__(self, **build_params):

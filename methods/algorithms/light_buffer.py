@@ -82,6 +82,7 @@ class LightBuffer(Method):
               "(memory against speed; no effect on the result)", int, minimum=1),
     )
     build_stages = ("light buffer",)
+    render_stages = ("rendering", "shading")
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("light buffer") as stage:

@@ -98,7 +98,7 @@ class PolygonalShadowMap(Method):
         Param("chunk_pairs", 1 << 21, "render", "point x critical-line pairs per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),
     )
-    build_stages = ("shadow map 0", "shadow map 1", "polygonal s.m.")
+    build_stages = ("shadow map 0", "shadow map 1", "polygonal s.m.")  # scan-line mode: polygonal s.m. only
     render_stages = ("rendering", "shading")
 
     @classmethod
