@@ -66,14 +66,15 @@ def _concat(parts: list[dict]) -> dict:
 # ---------------------------------------------------------------- sampled
 
 
-def sampled_runs(mlm: MultiLevelMap, resolution: int) -> dict:
+def sampled_runs(mlm: MultiLevelMap, frame: MapFrame) -> dict:
     """Per row and primitive: the entering edge (first cell of its run) and
     the leaving edge (one past its last cell). Needs triangle ids."""
-    r = resolution
+    r = frame.resolution
     cell = np.repeat(np.arange(r * r), mlm.counts)
     row, col = cell // r, cell % r
     tri = mlm.triangle.astype(np.int64)
     order = np.lexsort((col, tri, row))
+    rec = order  # record index of each (row, primitive, column) entry
     row, col, tri, depth = row[order], col[order], tri[order], mlm.depth[order]
     if row.size == 0:
         return _empty_points()
@@ -87,7 +88,7 @@ def sampled_runs(mlm: MultiLevelMap, resolution: int) -> dict:
         "col": np.concatenate([col[first].astype(np.float64), col[last] + 1.0]),
         "depth": np.concatenate([depth[first], depth[last]]),
         "tri": np.concatenate([tri[first], tri[last]]),
-        "point": np.zeros((2 * int(first.sum()), 3)),  # not needed for pairing by primitive
+        "point": mlm.points(frame, np.concatenate([rec[first], rec[last]])),  # for the diagnostics only
     }
 
 
@@ -278,6 +279,15 @@ def scanline_count_in_front(coords: dict, row_offsets: np.ndarray, frame: MapFra
     return counts, pairs
 
 
+def in_view_of(cp: dict, frame: MapFrame, s: float) -> np.ndarray:
+    """Which critical points the map of E(s) sees at all (inside its columns,
+    in front of it): a point outside can have no partner there, so it is
+    not counted as unmatched (e.g. a receiver's far edge that only one map's
+    field of view reaches)."""
+    col, _, depth = frame.project(cp["point"], s)
+    return (depth > MIN_DEPTH * frame.length) & (col >= 0) & (col <= frame.resolution)
+
+
 # ---------------------------------------------------------------- pairing
 
 
@@ -324,7 +334,8 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
         i = i + start
         j = sort1[j]
         dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
-        near = dist <= tolerance * frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+        # both points lie in the row's plane: the column width is the cell size that matters
+        near = dist <= tolerance * frame.column_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
         cand_i.append(i[near])
         cand_j.append(j[near])
         cand_d.append(dist[near])

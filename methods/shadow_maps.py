@@ -32,6 +32,8 @@ MAX_TAN = 10.0
 # Points closer to the maps' plane than this fraction of the light's length
 # are out of range (their projection blows up).
 MIN_DEPTH = 1e-6
+# cells of margin around the fitted points on every side of the maps
+PAD_CELLS = 1.5
 
 # How every map method keeps a surface from shadowing itself: ``bias`` (a
 # depth comparison with the slope-scaled bias, as the report and Reeves et
@@ -88,6 +90,10 @@ class MapFrame:
         d = xx[:, None] * self.u + yy[:, None] * self.e + self.w
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
+    def column_size(self, depth: np.ndarray) -> np.ndarray:
+        """World width of one column (a cell along the light's axis) at ``depth``."""
+        return (self.x_range[1] - self.x_range[0]) / self.resolution * np.asarray(depth)
+
     def texel_size(self, depth: np.ndarray) -> np.ndarray:
         """World size of the larger side of a cell at ``depth``."""
         dx = (self.x_range[1] - self.x_range[0]) / self.resolution
@@ -142,9 +148,13 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
     y = np.concatenate(ys)
     if x.size == 0 or y.size == 0:
         x = y = np.array([-1.0, 1.0])
-    # half a cell of margin so that the extreme points fall inside
-    pad_x = 0.5 * (x.max() - x.min() + 1e-12) / resolution
-    pad_y = 0.5 * (y.max() - y.min() + 1e-12) / resolution
+    # a cell and a half of margin: the extreme points fall inside, at least one
+    # whole cell from the border, so that an edge seen there still changes a
+    # row's element count between two cells of the map (a border cell has no
+    # neighbour beyond it, and the polygonal shadow map makes no critical
+    # point there)
+    pad_x = PAD_CELLS * (x.max() - x.min() + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
+    pad_y = PAD_CELLS * (y.max() - y.min() + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
     return MapFrame(light.end0.copy(), u, e, w, light.length, (x.min() - pad_x, x.max() + pad_x),
                     (y.min() - pad_y, y.max() + pad_y), resolution)
 

@@ -398,7 +398,7 @@ def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
 def psm_matching_table(df: pd.DataFrame) -> str:
     """Per scene and polygonal-shadow-map setting: the share of critical
     points without a partner in the other map, and of points shaded by the
-    fallback (Step 1's out-of-range points, or rows without a match)."""
+    fallback (Step 1's points outside a map); unmatched points are dropped, not shaded by a fallback."""
     psm = df[(df["method"] == PSM) & df["reason"].isna()]
     rows = []
     psm = psm.assign(_res=psm["params"].map(lambda p: p.get("resolution", 0)))

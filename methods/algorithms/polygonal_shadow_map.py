@@ -16,9 +16,20 @@ it by default, with its §5 future work and our pairing as options.
    nearer the light than the point count: at the crossing, the edge, the
    point and E(s) are collinear, so a nearer edge lies between them. Each
    crossing enters or leaves a shadow; starting from the number of map-0
-   elements in front of the point (Step 2), the light is visible where the
-   count is zero (Step 4); the visible segments go to the shared shading
-   (Step 5), timed as its own stage ``shading``.
+   elements in front of the point (the report's Step 2 counts crossings as
+   n0 - n1; testing every line of the row finds the same crossings), the
+   light is visible where the count is zero (Step 4); the visible segments
+   go to the shared shading (Step 5), timed as its own stage ``shading``.
+
+Where the report pairing cannot work: a silhouette point must be the same
+3-D point seen from both ends. That holds for a polygon's edges, but not on
+a curved surface (§5, Fig. 20), nor on a solid whose side faces one end
+sees and the other does not (a box under a light that crosses the planes of
+its side faces: its outline from end 0 is one edge, from end 1 another, as
+far apart as the box is tall), nor for objects only one end sees (a long
+light, §5). Those points stay unmatched (``info['unmatched_share']``, over
+the points the other map's field of view reaches) and their shadows are
+lost; ``pairing = primitive`` keeps them.
 
 The point's columns p0, p1 are continuous (sub-cell); ``columns =
 snapped`` puts them on their cells' centres, the report's integer indices.
@@ -41,9 +52,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..clipping import exact_visible_segments
-from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, pair_by_points, pair_by_primitive,
-                               sampled_counts, sampled_runs, scanline_count_in_front, scanline_points,
-                               scanline_segments, segment_coordinates)
+from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_view_of, pair_by_points,
+                               pair_by_primitive, sampled_counts, sampled_runs, scanline_count_in_front,
+                               scanline_points, scanline_segments, segment_coordinates)
 from ..interface import Context, Method, Param, ParameterError
 from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
@@ -58,8 +69,10 @@ UNMATCHED_WARNING = 0.05
 # A matched silhouette point is sampled within one cell of the true edge in
 # each map, so its two recorded points lie about one cell's footprint apart,
 # over the cosine of the surface's inclination to the rays: 2 cells admits
-# inclinations up to 60 degrees. In cells, so the world tolerance grows as
-# the resolution falls (§5).
+# inclinations up to 60 degrees. In cells (columns: both points lie in the
+# row's plane), so the world tolerance grows as the resolution falls (§5).
+# No tolerance pairs two different silhouettes (a box's edges a box's
+# height apart): that failure is the method's, and is measured.
 DEFAULT_TOLERANCE = 2.0
 
 
@@ -142,7 +155,7 @@ class PolygonalShadowMap(Method):
                 if p["pairing"] == "report":
                     cp0, cp1 = sampled_counts(self.map0, self.frame), sampled_counts(self.map1, self.frame)
                 else:
-                    cp0, cp1 = sampled_runs(self.map0, r), sampled_runs(self.map1, r)
+                    cp0, cp1 = sampled_runs(self.map0, self.frame), sampled_runs(self.map1, self.frame)
             else:
                 seg = scanline_segments(scene.triangles, self.frame)
                 cp0 = scanline_points(seg, self.frame, 0.0, p["pairing"])
@@ -163,16 +176,20 @@ class PolygonalShadowMap(Method):
                          "critical_points": int(len(cp0["row"]) + len(cp1["row"]))}
             if self.row_segments is not None:
                 st.detail["row_segments"] = int(len(self.row_segments["tri"]))
-        # diagnostics, outside the timed stages
-        total = len(cp0["row"]) + len(cp1["row"])
-        unmatched = int((~matched0).sum() + (~matched1).sum())
+        # diagnostics, outside the timed stages: a point counts as unmatched when
+        # the other map sees its place and holds no partner for it
+        seen0, seen1 = in_view_of(cp0, self.frame, 1.0), in_view_of(cp1, self.frame, 0.0)
+        lost0, lost1 = ~matched0 & seen0, ~matched1 & seen1
+        total = int(seen0.sum() + seen1.sum())
+        unmatched = int(lost0.sum() + lost1.sum())
         self.unmatched_rows = np.zeros(r, dtype=bool)
-        self.unmatched_rows[cp0["row"][~matched0]] = True
-        self.unmatched_rows[cp1["row"][~matched1]] = True
+        self.unmatched_rows[cp0["row"][lost0]] = True
+        self.unmatched_rows[cp1["row"][lost1]] = True
         self.info.update({
             "pairing": p["pairing"], "critical_point_mode": p["critical_points"], "storage": p["storage"],
-            "critical_lines": int(len(self.lines["row"])), "critical_points_total": int(total),
+            "critical_lines": int(len(self.lines["row"])), "critical_points_total": total,
             "unmatched_critical_points": unmatched, "unmatched_share": unmatched / total if total else 0.0,
+            "out_of_view_critical_points": int((~seen0).sum() + (~seen1).sum()),
             "crossed_line_pairs": crossed_line_pairs(self.lines, self.row_offsets),
             "light_length": float(scene.light.length),
         })
@@ -185,33 +202,40 @@ class PolygonalShadowMap(Method):
         if self.ends_disagree:
             self.warnings.append(f"{unmatched} of {total} critical points have no partner in the other map "
                                  f"(pairing={p['pairing']}): the two ends see different objects or silhouettes "
-                                 "(curved surfaces, a light too long for the method, §5); affected pixels are "
-                                 "marked in 'psm_affected'")
+                                 "(curved surfaces, solids whose side faces only one end sees, a light too long "
+                                 "for the method, §5); affected pixels are marked in 'psm_affected'")
 
     # ------------------------------------------------------------ Step 2
 
-    def _in_front(self, s: float, mlm: MultiLevelMap | None, row, col, p, limit, own) -> np.ndarray:
+    def _in_front(self, s: float, mlm: MultiLevelMap | None, row, col, p, limit, own, work=None) -> np.ndarray:
         """Elements in front of each point seen from E(s): the records of the
         map cell (sampled), or the row's segments crossed (scan-line)."""
         r = self.frame.resolution
+        work = self._work if work is None else work
         if mlm is None:
             counts, pairs = scanline_count_in_front(self.row_segments, self.segment_offsets, self.frame, s, row, p,
                                                     limit, own)
-            self._work["step2_pairs"] += pairs
+            work["step2_pairs"] += pairs
             return counts
         cell = row * r + np.clip(np.floor(col).astype(np.int64), 0, r - 1)
         point, rec = expand_ranges(mlm.offsets[cell], mlm.offsets[cell + 1] - mlm.offsets[cell])
         front = mlm.depth[rec] < limit[point]
         if own is not None:
             front &= mlm.triangle[rec] != own[point]
-        self._work["step2_pairs"] += len(rec)
+        work["step2_pairs"] += len(rec)
         return np.bincount(point[front], minlength=len(cell))
 
     def _row_segments(self, row, p, p0, p1, limit, own, chunk_pairs):
         """Steps 2-4 for points in map row ``row``: their visible segments,
-        the points with crossings, and how many disagree with end 1."""
+        the points with crossings, and each point's count at end 1.
+
+        The report's Step 2 counts the critical points left of s0 and of s1
+        (n0 - n1 is the number of crossings) and Step 3 then places each
+        crossing; here every critical line of the row is tested (a line
+        crosses the point's line exactly when s is in (0, 1)), which finds
+        the same crossings, and the count starts from the map-0 elements in
+        front of the point, so that lines of objects behind it never count."""
         count0 = self._in_front(0.0, self.map0, row, p0, p, limit, own)
-        count1 = self._in_front(1.0, self.map1, row, p1, p, limit, own)
         # Step 3: crossings with the critical lines of the point's row
         m = len(row)
         n_lines = self.row_offsets[row + 1] - self.row_offsets[row]
@@ -272,7 +296,7 @@ class PolygonalShadowMap(Method):
         lit = seg_count <= 0
         segments = Segments.from_arrays(m, seg_point[lit], seg_t0[lit], seg_t1[lit])
         self._work["crossings"] += len(ev_s)
-        return segments, has_events, int(np.sum((final > 0) != (count1 > 0)))
+        return segments, has_events, final
 
     # ------------------------------------------------------------ Step 1's fallback
 
@@ -317,13 +341,12 @@ class PolygonalShadowMap(Method):
                 row_sets = [(lo_row, 1.0 - frac), (hi_row, frac)]
             out = np.nonzero(~inside)[0]
             fallback_seg = self._fallback_segments(ctx, out, fallback, fallback_rays, seed) if out.size else None
-            visibles, weights = [], []
+            visibles, weights, finals = [], [], []
             crossings_touched = np.zeros(len(ok), dtype=bool)
-            inconsistent = 0
             for k, (row, weight) in enumerate(row_sets):  # one or two rows per point, vectorized over points
-                seg, has_events, bad = self._row_segments(row, gb.position[ok], p0, p1, limit, own, chunk_pairs)
+                seg, has_events, final = self._row_segments(row, gb.position[ok], p0, p1, limit, own, chunk_pairs)
                 crossings_touched |= has_events
-                inconsistent += bad
+                finals.append(final)
                 parts = [(ok[seg.point], seg.t0, seg.t1)]
                 w = np.zeros(gb.count)
                 w[ok] = weight
@@ -351,6 +374,12 @@ class PolygonalShadowMap(Method):
                     shading.work.specular_segments += part.work.specular_segments
                     shading.work.specular_evaluations += part.work.specular_evaluations
             stage.bytes = shading.radiance.nbytes + shading.irradiance.nbytes
+        # diagnostic, not timed: points whose count after the last crossing
+        # disagrees with the elements in front of them at end 1 (sampling)
+        inconsistent = 0
+        for (row, _), final in zip(row_sets, finals):
+            count1 = self._in_front(1.0, self.map1, row, p1, gb.position[ok], limit, own, work={"step2_pairs": 0})
+            inconsistent += int(np.sum((final > 0) != (count1 > 0)))
         self._mark_affected(scene, gb, ok, row_sets[0][0], crossings_touched)
         self.info.update({"fallback": fallback, "fallback_points": int(out.size),
                           "fallback_share": out.size / gb.count if gb.count else 0.0,
