@@ -23,11 +23,12 @@ def quad_triangles(points: np.ndarray) -> np.ndarray:
     return np.stack([p[[0, 1, 2]], p[[0, 2, 3]]])
 
 
-def quad_grid_triangles(points: np.ndarray, n: int) -> np.ndarray:
+def quad_grid_triangles(points: np.ndarray, n: int, fill: float = 1.0) -> np.ndarray:
     """A planar convex quad cut into ``n x n`` bilinear cells, two triangles
     each (``2 n^2``): one flat surface whose complexity is a parameter. The
     grid's vertices are computed once, so neighbouring cells share them to
-    the last bit."""
+    the last bit. With ``fill < 1`` each cell shrinks about its centre to
+    that fraction of its size: ``n^2`` separate tiles, as many silhouettes."""
     p = np.asarray(points, dtype=np.float64)
     a = np.linspace(0.0, 1.0, n + 1)
     u, v = np.meshgrid(a, a, indexing="ij")
@@ -35,6 +36,9 @@ def quad_grid_triangles(points: np.ndarray, n: int) -> np.ndarray:
         + (u * v)[..., None] * p[2] + ((1 - u) * v)[..., None] * p[3]
     c00, c10, c11, c01 = grid[:-1, :-1], grid[1:, :-1], grid[1:, 1:], grid[:-1, 1:]
     cells = np.stack([c00, c10, c11, c01], axis=2).reshape(-1, 4, 3)
+    if fill != 1.0:
+        centre = cells.mean(axis=1, keepdims=True)
+        cells = centre + fill * (cells - centre)
     return np.concatenate([cells[:, [0, 1, 2]], cells[:, [0, 2, 3]]], axis=0)
 
 

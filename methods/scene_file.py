@@ -53,7 +53,7 @@ _LIGHT_KEYS = {"end0", "end1", "intensity"}
 _MATERIAL_KEYS = {"kd", "ks", "n"}
 _OBJECT_KEYS = {
     "triangle": {"points"},
-    "quad": {"points", "subdivisions"},
+    "quad": {"points", "subdivisions", "tile_fill"},
     "box": {"center", "size", "rotation"},
     "mesh": {"path", "scale", "rotation", "translate"},
     "sphere": {"center", "radius", "subdivisions"},
@@ -263,7 +263,10 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
         p = r.points(obj["points"], f"{field}.points", 4)
         _check_quad(r, p, f"{field}.points")
         n = r.integer(obj.get("subdivisions", 1), f"{field}.subdivisions", 1, MAX_QUAD_SUBDIVISIONS)
-        return (quad_triangles(p) if n == 1 else quad_grid_triangles(p, n)), info
+        fill = r.number(obj.get("tile_fill", 1.0), f"{field}.tile_fill", lo=0.0, lo_open=True, hi=1.0)
+        if fill == 1.0:
+            return (quad_triangles(p) if n == 1 else quad_grid_triangles(p, n)), info
+        return quad_grid_triangles(p, n, fill), info
     if kind == "box":
         size = r.vector(obj["size"], f"{field}.size", lo=0.0, hi=MAX_COORDINATE, why=_SIZE_WHY)
         if np.any(size == 0.0):

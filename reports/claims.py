@@ -43,38 +43,48 @@ LIGHT_BUFFER = "light_buffer"
 VIEW_INTERPOLATION = "view_interpolation"
 TANAKA_TAKAHASHI = "tanaka_takahashi"
 ERROR = "rmse_visibility_exact"
-# PSM parameters that older records lack: such a cell ran with the default, which is also the
-# report's own way (pairing by 3-D points, sampled critical points, 40-byte records, nearest row)
+# The polygonal shadow map's default setting: the report's method (element-count critical points
+# paired by 3-D points within the default tolerance, sampled maps of records, nearest row, random-ray
+# fallback), with continuous point columns (the report's integer columns are `columns=snapped`, measured
+# beside). PSM parameters that older records lack ran with these defaults.
 PSM_DEFAULTS = {"pairing": "report", "critical_points": "sampled", "storage": "records", "rows": "nearest",
-                "columns": "continuous", "fallback": "rays", "self_test": "bias"}
+                "columns": "continuous", "fallback": "rays", "self_test": "bias", "tolerance": 2.0, "bias": 1.5,
+                "max_layers": 256, "fallback_rays": 16}
 REPORT_SCENES = ("fig15", "fig18a", "fig18b", "fig19a", "fig19b", "fig19d")  # claim 10's comparison scenes
 MIN_SWEEP = 3  # values of a swept quantity a fit needs
 # the numbers the claims read; a table without one (e.g. no exact reference) has it as NaN
 NUMERIC_COLUMNS = ("render_seconds", "total_seconds", "pixels_total", "triangles", ERROR)
 
-# how claims about the report's own method are decided (rules 1-4, 6, 12)
-REPORT_WAY_RULE = ("Decided on the cells run the report's way (" + ", ".join(f"{k}={v}" for k, v in PSM_DEFAULTS.items())
+# how claims about the report's own method are decided (rules 1-4, 6, 8, 12)
+REPORT_WAY_RULE = ("Decided on the cells run with the method's default setting, the report's method ("
+                   + ", ".join(f"{k}={v}" for k, v in PSM_DEFAULTS.items())
                    + "); other settings are measured beside it, each with its own verdict, and do not decide.")
 
 # --- thresholds (each rule's text below quotes them) -----------------------------------------------------------
 GROW_RANK = 0.8  # claim 1: rank correlation of build time with resolution
-GROW_SLOPE = 0.5  # claim 1: log-log slope of build time against resolution (Table 1: about 2, i.e. per cell)
+GROW_SLOPE = 1.5  # claim 1: log-log slope of build time and bytes against resolution (Table 1: 2.04, per cell;
+# fixed costs lower it at small maps)
 NO_GROWTH_SLOPE = 0.1  # claims 1, 2, 4: |log-log slope| within this is flat given 15-20% timing noise
 RISE_SLOPE = 0.25  # claims 2, 4: a slope beyond this is a clear dependence (x1.5 over a 5x sweep)
 TIMING_SLACK = 1.2  # claim 2: max/min render time within 20% is noise
 LINEAR_R2, LINEAR_R2_FAIL = 0.95, 0.8  # claim 3
 LINEAR_SLOPE, LINEAR_SLOPE_FAIL = (0.8, 1.2), (0.6, 1.4)  # claim 3: log-log slope of time against pixels
 COMPLEXITY_RANGE = 100.0  # claim 4: the triangle counts must span this factor
+# claim 4's scene families: one surface cut ever finer (more triangles, the same silhouettes) and the same
+# surface cut into separate tiles (more triangles and more silhouettes)
+COMPLEXITY_FAMILIES = ("complexity", "clutter")
 PSM_LB_RATIO = 0.68  # claim 5: the report's figure
 PSM_LB_SLACK = 0.15
 PSM_LB_LIMITS = (0.4, 1.0)
 TABLE2_RATIOS = [2.6 / 3.06, 9.95 / 11.7, 22.48 / 26.4, 40.18 / 49.39, 68.45 / 77.72, 248.87 / 292.31]
 ALIAS_RESOLUTION = 200
 ALIAS_FACTOR, ALIAS_NONE = 1.5, 1.1  # claim 6: error below 200 over error at 200
+ALIAS_KNEE = 1.25  # claim 6: that ratio over the fall from 200 to 400 (1 for steady convergence)
 MEMORY_RESOLUTION = 500
 MEMORY_BYTES = 10_000_000  # claim 7: "10 Mbytes" (decimal: 500^2 cells x 40 bytes is exactly 1e7)
 CURVED_FACTOR, CURVED_NONE = 3.0, 1.5  # claim 8: curved error over flat error
 LONG_RANK, LONG_FACTOR, LONG_NONE = 0.8, 3.0, 1.2  # claim 9
+LONG_CONTROL = 1.5  # claim 9: the error's growth over that of primitive pairing on the same scenes
 CROSSED_FACTOR, CROSSED_FAIL = 2.0, 3.0  # claim 10: fig19c error over the other scenes' median
 HIGH_RESOLUTION, RISE_TOLERANCE, MONOTONE_SWEEP = 1000, 0.05, 5  # claim 12
 TT_SPEEDUP, TT_SLACK, TT_FAIL = 10.0, 0.15, 5.0  # claim 13
@@ -381,9 +391,9 @@ def claim_build_growth(df: pd.DataFrame) -> Judgement:
         per = per_value(g, "resolution", ["build_s", "build_bytes"])
         res, t, b = per.index.to_numpy(float), per["build_s"].to_numpy(), per["build_bytes"].to_numpy()
         slope, rho = loglog_slope(res, t), rank_correlation(res, t)
-        bytes_rise = bool(np.all(np.diff(b) > 0))
+        bytes_rise = bool(np.all(np.diff(b) > 0)) and loglog_slope(res, b) >= GROW_SLOPE
         because = f"build time log-log slope {_g(slope)}, rank correlation {_g(rho)}; bytes " \
-                  f"{'rise at every step' if bytes_rise else 'do not rise at every step'} " \
+                  f"{'rise at every step' if bytes_rise else 'do not rise at every step as fast'} " \
                   f"(x{_g(b[-1] / b[0] if b[0] else np.nan)} over the sweep)"
         if bytes_rise and rho >= GROW_RANK and slope >= GROW_SLOPE:
             verdict = CONFIRMED
@@ -446,9 +456,10 @@ def claim_render_linear_in_pixels(df: pd.DataFrame) -> Judgement:
 
 def claim_render_flat_in_complexity(df: pd.DataFrame) -> Judgement:
     psm = method_cells(df, PSM)
-    psm = with_timings(psm[psm["scene"].str.startswith("complexity_")])
+    family = psm["scene"].map(lambda name: next((f for f in COMPLEXITY_FAMILIES if name.startswith(f + "_")), None))
+    psm = with_timings(psm.assign(family=family)[family.notna()])
     found = []
-    for label, g in groups(psm, ("size",)):
+    for label, g in groups(psm, ("family", "size")):
         per = per_value(g, "triangles", ["render_seconds", "visibility_s"])
         tri = per.index.to_numpy(float)
         if len(tri) < MIN_SWEEP or tri.max() < COMPLEXITY_RANGE * tri.min():
@@ -462,7 +473,7 @@ def claim_render_flat_in_complexity(df: pd.DataFrame) -> Judgement:
                             visibility_seconds=per["visibility_s"].to_numpy(), render_loglog_slope=whole,
                             visibility_loglog_slope=visibility, report_way=is_report_way(g)))
     if not found:
-        return not_measured(f"no {PSM} cells on ≥ {MIN_SWEEP} complexity_* scenes spanning "
+        return not_measured(f"no {PSM} cells on ≥ {MIN_SWEEP} scenes of one family ({', '.join(f + '_*' for f in COMPLEXITY_FAMILIES)}) spanning "
                             f"≥ {COMPLEXITY_RANGE:g}x in triangles (one image size and setting)")
     return judge_report_way(found, "complexity sweeps")
 
@@ -520,17 +531,43 @@ def claim_aliasing_below_200(df: pd.DataFrame) -> Judgement:
         if below.empty or at.empty:
             continue
         ratio = safe_ratio(below.median(), at.iloc[0])
+        # a threshold at 200 is a knee: the error falls faster below it than above it (steady first-order
+        # convergence halves the error per doubling on both sides)
+        doubled = int(at.index[0]) * 2
+        above = safe_ratio(at.iloc[0], per[doubled]) if doubled in per.index else np.nan
+        knee = safe_ratio(ratio, above) if math.isfinite(above) else np.nan
         because = f"error below {ALIAS_RESOLUTION} (median {_g(below.median())}) is {_g(ratio)}x the error at " \
-                  f"{int(at.index[0])} ({_g(at.iloc[0])})"
+                  f"{int(at.index[0])} ({_g(at.iloc[0])})" + \
+                  (f"; from {int(at.index[0])} to {doubled} it falls {_g(above)}x" if math.isfinite(above) else "")
         verdict = CONFIRMED if ratio >= ALIAS_FACTOR else REFUTED if ratio < ALIAS_NONE else INCONCLUSIVE
         found.append(_group(label, verdict, because, resolutions_below=below.index.to_numpy(), errors_below=below.to_numpy(),
                             resolution_at_or_above=int(at.index[0]), error_at_or_above=at.iloc[0], ratio=ratio,
-                            report_way=is_report_way(g)))
+                            fall_above=above, knee=knee, report_way=is_report_way(g)))
     if not found:
         return not_measured(f"no {PSM} cells on 256x256 images at map resolutions both below and at/above "
                             f"{ALIAS_RESOLUTION} (one scene and setting)")
-    return judge_report_way(found, "scenes",
-                            lambda mine, noun: judge_median_ratio(mine, noun, ALIAS_FACTOR, ALIAS_NONE))
+    return judge_report_way(found, "scenes", judge_aliasing)
+
+
+def judge_aliasing(mine: list[dict], noun: str) -> Judgement:
+    """The median ratio below / at 200 decides, and a confirmation also needs
+    the knee: the error falling faster below 200 than above it."""
+    judged = judge_median_ratio(mine, noun, ALIAS_FACTOR, ALIAS_NONE)
+    knees = [g["knee"] for g in mine if g.get("knee") is not None and math.isfinite(g["knee"])]
+    judged.numbers["median_knee"] = clean(float(np.median(knees))) if knees else None
+    if judged.verdict != CONFIRMED:
+        return judged
+    if not knees:
+        judged.verdict = INCONCLUSIVE
+        judged.why += " No scene has the error at twice that resolution, so a threshold at 200 cannot be told " \
+                      "from steady convergence."
+    elif np.median(knees) < ALIAS_KNEE:
+        judged.verdict = INCONCLUSIVE
+        judged.why += f" But the error falls about as fast above 200 (median knee {_g(float(np.median(knees)))} " \
+                      f"< {ALIAS_KNEE}): steady convergence, no threshold at 200."
+    else:
+        judged.why += f" It falls {_g(float(np.median(knees)))}x faster below 200 than above (median knee)."
+    return judged
 
 
 def claim_memory_500(df: pd.DataFrame) -> Judgement:
@@ -550,8 +587,11 @@ def claim_memory_500(df: pd.DataFrame) -> Judgement:
     numbers = {"maps": clean(cells), "threshold_bytes": MEMORY_BYTES}
     premise = [c for c in cells if c["records_per_cell"] > 1]
     if not premise:
+        most = max(cells, key=lambda c: c["records_per_cell"])
         return Judgement(INCONCLUSIVE, f"no {MEMORY_RESOLUTION}² map holds more than one record per cell (most: "
-                                       f"{max(c['records_per_cell'] for c in cells):.2f}), so the claim's premise "
+                                       f"{most['records_per_cell']:.2f}, {most['bytes_report_40'] / 1e6:.2f} MB "
+                                       f"in 40-byte records, {_g((most['bytes_ours'] or 0) / 1e6)} MB in ours), "
+                                       "so the claim's premise "
                                        "is not met.", numbers)
     short = [c for c in premise if c["bytes_report_40"] < MEMORY_BYTES]
     if short:
@@ -565,39 +605,56 @@ def claim_memory_500(df: pd.DataFrame) -> Judgement:
 
 
 def _error_by_group(cells: pd.DataFrame) -> dict[tuple, pd.Series]:
+    """Per (image size, setting): one cell's row with the median error of the group."""
     keyed = cells.assign(_key=[_setting_key(s) for s in cells["setting"]])
-    return {k: g.iloc[0] for k, g in keyed.groupby(["size", "_key"])}
+    out = {}
+    for k, g in keyed.groupby(["size", "_key"]):
+        row = g.iloc[0].copy()
+        row[ERROR] = g[ERROR].median()
+        out[k] = row
+    return out
 
 
 def claim_curved_surfaces(df: pd.DataFrame) -> Judgement:
     psm = scored(method_cells(df, PSM))
     curved, flat = _error_by_group(psm[psm["scene"] == "fig20"]), _error_by_group(psm[psm["scene"] == "fig20_flat"])
-    found, primitive = [], []
+    box = _error_by_group(psm[psm["scene"] == "fig20_box"])
+    found = []
     for key in sorted(set(curved) & set(flat)):
         c, f = curved[key], flat[key]
         ratio = safe_ratio(c[ERROR], f[ERROR])
-        pairing = c["setting"].get("pairing")
         because = f"curved error {_g(c[ERROR])} is {_g(ratio)}x the flat blocker's {_g(f[ERROR])}"
+        b = box.get(key)
+        box_ratio = safe_ratio(b[ERROR], f[ERROR]) if b is not None else np.nan
+        if b is not None:
+            because += f" (a box of the same extent: {_g(box_ratio)}x)"
         verdict = CONFIRMED if ratio >= CURVED_FACTOR else REFUTED if ratio < CURVED_NONE else INCONCLUSIVE
-        label = f"{key[0]} (pairing={pairing}, resolution={c['setting'].get('resolution')})"
-        entry = _group(label, verdict, because, error_curved=c[ERROR], error_flat=f[ERROR], ratio=ratio,
-                       unmatched_share_curved=unmatched_share(c["info"], c["stages"]),
-                       unmatched_share_flat=unmatched_share(f["info"], f["stages"]))
-        (found if pairing == "report" else primitive).append(entry)
+        setting = c["setting"]
+        label = f"{key[0]} (pairing={setting.get('pairing')}, critical_points={setting.get('critical_points')}, " \
+                f"resolution={setting.get('resolution')})"
+        found.append(_group(label, verdict, because, error_curved=c[ERROR], error_flat=f[ERROR], ratio=ratio,
+                            error_box=b[ERROR] if b is not None else None, box_over_flat=box_ratio,
+                            unmatched_share_curved=unmatched_share(c["info"], c["stages"]),
+                            unmatched_share_flat=unmatched_share(f["info"], f["stages"]),
+                            unmatched_share_box=unmatched_share(b["info"], b["stages"]) if b is not None else None,
+                            report_way=all(setting.get(k) == v for k, v in PSM_DEFAULTS.items())))
     if not found:
-        return not_measured(f"no {PSM} cells with report pairing on both fig20 and fig20_flat at the same setting",
-                            other_pairings=primitive)
-    judged = judge_groups(found, "settings with report pairing")
-    judged.numbers["other_pairings"] = primitive
+        return not_measured(f"no {PSM} cells on both fig20 and fig20_flat at the same setting")
+    judged = judge_report_way(found, "settings")
+    boxes = [g["box_over_flat"] for g in judged.numbers.get("groups", []) if g.get("box_over_flat") is not None]
+    if judged.verdict == CONFIRMED and boxes and min(boxes) >= CURVED_FACTOR:
+        judged.why += " The failure is not specific to curvature: a box of the same extent fails as well " \
+                      f"({_g(min(boxes))}x the flat blocker's error), its outline from the two ends being " \
+                      "different edges."
     return judged
 
 
 def claim_long_lights(df: pd.DataFrame) -> Judgement:
-    psm = report_way(scored(method_cells(df, PSM)))
+    psm = scored(method_cells(df, PSM))
     psm = psm[psm["scene"].str.startswith("light_length_")]
     psm = psm.assign(light_length=[i.get("light_length", np.nan) for i in psm["info"]],
                      unmatched=[unmatched_share(i, s) for i, s in zip(psm["info"], psm["stages"])])
-    found = []
+    found, controls = [], []
     for label, g in groups(psm, ("size",)):
         per = per_value(g, "light_length", [ERROR, "unmatched"])
         if len(per) < MIN_SWEEP:
@@ -605,16 +662,32 @@ def claim_long_lights(df: pd.DataFrame) -> Judgement:
         lengths, err = per.index.to_numpy(float), per[ERROR].to_numpy()
         rho = rank_correlation(lengths, err)
         growth = safe_ratio(err[-1], err[0])
-        because = f"rank correlation of error with length {_g(rho)}, longest/shortest error {_g(growth)}x"
-        verdict = CONFIRMED if rho >= LONG_RANK and growth >= LONG_FACTOR else \
-            REFUTED if growth <= LONG_NONE else INCONCLUSIVE
-        found.append(_group(label, verdict, because, light_lengths=lengths, errors=err,
-                            unmatched_shares=per["unmatched"].to_numpy(), rank_correlation=rho,
-                            longest_over_shortest=growth))
+        entry = dict(light_lengths=lengths, errors=err, unmatched_shares=per["unmatched"].to_numpy(),
+                     rank_correlation=rho, longest_over_shortest=growth)
+        if is_report_way(g):
+            found.append((label, g, entry))
+        elif g["setting"].iloc[0].get("pairing") == "primitive":
+            controls.append((g["size"].iloc[0], _group(label, "control", f"error grows {_g(growth)}x", **entry),
+                             growth))
     if not found:
-        return not_measured(f"no {PSM} cells (report pairing) on ≥ {MIN_SWEEP} light_length_* scenes with "
-                            "info['light_length'] (one image size and setting)")
-    return judge_groups(found, "length sweeps")
+        return not_measured(f"no {PSM} cells (the method's default setting) on ≥ {MIN_SWEEP} light_length_* "
+                            "scenes with info['light_length'] (one image size)")
+    judged_groups = []
+    for label, g, entry in found:
+        control = next((c for c in controls if c[0] == g["size"].iloc[0]), None)
+        growth, rho = entry["longest_over_shortest"], entry["rank_correlation"]
+        beyond = safe_ratio(growth, control[2]) if control else np.nan
+        because = f"rank correlation of error with length {_g(rho)}, longest/shortest error {_g(growth)}x"
+        if control:
+            because += f" (primitive pairing, the control: {_g(control[2])}x)"
+        grows = rho >= LONG_RANK and growth >= LONG_FACTOR
+        # a longer light widens every penumbra, so errors grow for any method: the growth must exceed the
+        # control's, where there is one
+        verdict = CONFIRMED if grows and (not control or beyond >= LONG_CONTROL) else \
+            REFUTED if growth <= LONG_NONE else INCONCLUSIVE
+        judged_groups.append(_group(label, verdict, because, **entry, growth_over_control=beyond,
+                                    control=control[1] if control else None))
+    return judge_groups(judged_groups, "length sweeps")
 
 
 def claim_crossed_orders(df: pd.DataFrame) -> Judgement:
@@ -744,14 +817,15 @@ CLAIMS = (
     Claim(1, "The computational time and required memory for constructing the shadow maps and polygonal shadow "
              "maps are proportional to their resolutions.", "§5 / Table 1",
           f"Per {PSM} resolution sweep (one scene, image size and setting, ≥ {MIN_SWEEP} resolutions; build = sum "
-          f"of the build stages' warm medians and bytes): confirmed if the bytes rise at every step and the build "
-          f"time's rank correlation with resolution is ≥ {GROW_RANK} and its log-log slope ≥ {GROW_SLOPE} (Table 1: "
-          f"about 2, per cell); refuted if the bytes do not grow over the sweep or the time's slope is ≤ "
+          f"of the build stages' warm medians and bytes): confirmed if the bytes rise at every step, with a log-log "
+          f"slope ≥ {GROW_SLOPE}, and the build time's rank correlation with resolution is ≥ {GROW_RANK} and its "
+          f"log-log slope ≥ {GROW_SLOPE} (\"proportional\" to the R² cells: Table 1's slope is 2.04; fixed costs "
+          f"lower it at small maps); refuted if the bytes do not grow over the sweep or the time's slope is ≤ "
           f"{NO_GROWTH_SLOPE}; inconclusive otherwise. All sweeps confirm: confirmed; any refutes: refuted. "
           + REPORT_WAY_RULE,
           claim_build_growth),
-    Claim(2, "after the shadow maps have been constructed, the rendering time of shadows is [...] independent "
-             "(Table 1: rendering 17.2-19.5 s at every map resolution 100-500)", "§5 / Table 1",
+    Claim(2, "Table 1: the rendering time is 17.26-19.45 s at every map resolution from 100 to 500 (the report's "
+             "column of rendering times, flat while the build times grow 27-fold)", "§4.5 / Table 1",
           f"Per {PSM} resolution sweep (≥ {MIN_SWEEP} resolutions): log-log slope of render_seconds against "
           f"resolution. Confirmed if |slope| ≤ {NO_GROWTH_SLOPE}; refuted if |slope| > {RISE_SLOPE} and max/min "
           f"render time > {TIMING_SLACK} (beyond timing noise); inconclusive otherwise. All sweeps confirm: "
@@ -765,11 +839,12 @@ CLAIMS = (
           claim_render_linear_in_pixels),
     Claim(4, "The obvious advantage is the rendering time is independent from the scene complexity.",
           "§4.5 / §5",
-          f"{PSM} on complexity_* scenes (≥ {MIN_SWEEP} triangle counts spanning ≥ {COMPLEXITY_RANGE:g}x), per "
-          f"image size and setting: log-log slope of render time against triangles, decided on the visibility "
+          f"{PSM} on each scene family ({', '.join(f + '_*' for f in COMPLEXITY_FAMILIES)}: one plate cut into "
+          f"ever more triangles, and into ever more separate tiles; ≥ {MIN_SWEEP} triangle counts spanning "
+          f"≥ {COMPLEXITY_RANGE:g}x), per family, image size and setting: log-log slope of render time against triangles, decided on the visibility "
           f"stage alone (the 'rendering' stage, where shading is its own stage; else the whole render). "
-          f"Confirmed if |slope| < {NO_GROWTH_SLOPE}; refuted if slope > {RISE_SLOPE}; inconclusive otherwise. "
-          + REPORT_WAY_RULE,
+          f"Confirmed if |slope| < {NO_GROWTH_SLOPE} for every family; refuted if slope > {RISE_SLOPE} for any "
+          "(one family where the time grows is a counter-example); inconclusive otherwise. " + REPORT_WAY_RULE,
           claim_render_flat_in_complexity),
     Claim(5, "Table 2 shows that the rendering time with a polygonal shadow map algorithm is about 68% of the "
              "rendering time of the light buffer algorithm. The resolution of the light buffer has 36 sections.",
@@ -785,30 +860,37 @@ CLAIMS = (
           f"{PSM} on 256x256 images, per scene and setting with map resolutions below and at/above "
           f"{ALIAS_RESOLUTION}: {ERROR} (noise-free) below {ALIAS_RESOLUTION} (median) over the error at the "
           f"smallest resolution ≥ {ALIAS_RESOLUTION}. Confirmed if the median of that ratio over the scenes is "
-          f"≥ {ALIAS_FACTOR}; refuted if it is < {ALIAS_NONE}; inconclusive otherwise (a scene whose error another "
-          "failure dominates, e.g. unpaired silhouettes, does not decide alone). " + REPORT_WAY_RULE,
+          f"≥ {ALIAS_FACTOR} and, where the error at twice that resolution is known, the ratio is ≥ {ALIAS_KNEE}x "
+          "the fall from there to twice it (a threshold at 200, not steady convergence; median over those "
+          f"scenes); refuted if the median ratio is < {ALIAS_NONE}; inconclusive otherwise (a scene whose error "
+          "another failure dominates, e.g. unpaired silhouettes, does not decide alone). " + REPORT_WAY_RULE,
           claim_aliasing_below_200),
     Claim(7, "For a 500*500 resolution shadow map, if each cell has more than one element, it requires at least "
              "10 Mbytes.", "§4.5",
-          f"{PSM} cells at resolution {MEMORY_RESOLUTION}, the 'shadow map 0' stage's records and bytes (the "
-          f"report's 40-byte model and our layout): confirmed if every map with > 1 record per cell (mean) needs "
-          f"≥ {MEMORY_BYTES / 1e6:g} MB ({MEMORY_BYTES:,} bytes) in the 40-byte model; refuted if one needs less; "
-          "inconclusive if no map has > 1 record per cell.",
+          f"The claim is arithmetic ({MEMORY_RESOLUTION}² cells x 40 bytes = {MEMORY_BYTES / 1e6:g} MB at one "
+          f"element each); what is measured is whether the scenes' {MEMORY_RESOLUTION}² maps meet its premise "
+          "(the 'shadow map 0' stage's records per cell, mean) and what a map takes in the 40-byte layout and in "
+          f"ours. Confirmed if the maps with > 1 record per cell need ≥ {MEMORY_BYTES / 1e6:g} MB "
+          f"({MEMORY_BYTES:,} bytes) in the 40-byte layout (the arithmetic makes a refutation impossible once the "
+          "premise holds); inconclusive if no map meets the premise.",
           claim_memory_500),
     Claim(8, "With this technique, non-polygonal objects are allowed but curved surfaces cannot be rendered. [...] "
              "If there are no common critical points, the polygonal shadow map cannot be derived. (Figure 20)",
           "§5 / Fig. 20",
-          f"{PSM} {ERROR} on fig20 (a curved sphere blocker) over fig20_flat (a flat blocker of equal shadow "
-          f"extent), same image size and setting, with report pairing: confirmed if ≥ {CURVED_FACTOR}x in every "
-          f"setting; refuted if < {CURVED_NONE}x in any; inconclusive otherwise. Primitive pairing and the "
-          "unmatched critical-point shares are given beside.",
+          f"{PSM} {ERROR} on fig20 (a curved sphere blocker) over fig20_flat (a flat square of the sphere's "
+          f"cross-section area), same image size and setting: confirmed if ≥ {CURVED_FACTOR}x in every setting; "
+          f"refuted if < {CURVED_NONE}x in any; inconclusive otherwise. fig20_box (a cube of the same "
+          "cross-section) beside: whether the failure is curvature's or any outline that differs between the "
+          "ends. Unmatched critical-point shares beside. " + REPORT_WAY_RULE,
           claim_curved_surfaces),
     Claim(9, "When a very long linear light source is used, the two end shadow maps may not see all the same "
              "objects. In this case, our technique does not apply.", "§5",
-          f"{PSM} (report pairing) on light_length_* scenes, per image size and setting (≥ {MIN_SWEEP} lengths "
-          f"from info['light_length']): {ERROR} against length. Confirmed if the rank correlation is ≥ {LONG_RANK} "
-          f"and the longest light's error ≥ {LONG_FACTOR}x the shortest's; refuted if it is ≤ {LONG_NONE}x; "
-          "inconclusive otherwise. Unmatched shares per length beside.",
+          f"{PSM} (the method's default setting) on light_length_* scenes, per image size (≥ {MIN_SWEEP} lengths "
+          f"from info['light_length']): {ERROR} against length. Confirmed if the rank correlation is ≥ {LONG_RANK}, "
+          f"the longest light's error ≥ {LONG_FACTOR}x the shortest's and, where primitive pairing ran on the "
+          f"same scenes (the control: a longer light widens every penumbra), that growth ≥ {LONG_CONTROL}x the "
+          f"control's; refuted if the growth is ≤ {LONG_NONE}x; inconclusive otherwise. Unmatched shares per "
+          "length beside.",
           claim_long_lights),
     Claim(10, "As the scene becomes more complicated, critical points in the two shadow maps might have different "
               "orders. At this moment, care must be taken to properly pair the light positions found in Step 3. "

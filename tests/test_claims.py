@@ -119,8 +119,8 @@ def test_claim3_linear_in_pixels_all_branches():
 # --- 4. rendering independent of scene complexity ----------------------------------------------------------------
 
 
-def complexity(render_of_triangles, triangles=(100, 1000, 10_000, 100_000), shading=None):
-    return [cell(scene=f"complexity_{t}", size=64, triangles=t, params={"resolution": 200},
+def complexity(render_of_triangles, triangles=(100, 1000, 10_000, 100_000), shading=None, family="complexity"):
+    return [cell(scene=f"{family}_{t}", size=64, triangles=t, params={"resolution": 200},
                  stage_list=stages(render=render_of_triangles(t), shading=shading)) for t in triangles]
 
 
@@ -131,6 +131,17 @@ def test_claim4_complexity_all_branches():
     narrow = verdict(complexity(lambda t: 1.0, triangles=(100, 300, 900)), 4)
     assert narrow["verdict"] == NOT_MEASURED and "complexity_*" in narrow["why"]
     assert verdict([cell(scene="fig15")], 4)["verdict"] == NOT_MEASURED
+
+
+def test_claim4_a_family_whose_time_grows_refutes():
+    """A finer mesh of one surface keeps the time flat; more separate tiles
+    (more silhouettes) make it grow: one counter-example family refutes."""
+    flat = complexity(lambda t: 1.0)
+    growing = complexity(lambda t: 0.01 * t ** 0.4, triangles=(8, 72, 648, 5832), family="clutter")
+    e = verdict(flat + growing, 4)
+    assert e["verdict"] == REFUTED and "clutter" in e["why"]
+    assert sorted(g["verdict"] for g in e["numbers"]["groups"]) == [CONFIRMED, REFUTED]
+    assert verdict(flat, 4)["verdict"] == CONFIRMED
 
 
 def test_claim4_decides_on_the_visibility_stage_where_shading_is_apart():
@@ -181,11 +192,16 @@ def test_claim5_compares_the_report_way_only():
 
 
 def test_claim6_aliasing_all_branches():
-    def sweep(e100, size=256):
-        return resolution_sweep(resolutions=(100, 200, 300), errors=[e100, 0.01, 0.008], size=size)
+    def sweep(e100, size=256, e400=0.0075):
+        return resolution_sweep(resolutions=(100, 200, 300, 400), errors=[e100, 0.01, 0.008, e400], size=size)
 
-    e = verdict(sweep(0.02), 6)
+    e = verdict(sweep(0.02), 6)  # halves from 100 to 200, then falls only 1.33x to 400: a knee of 1.5
     assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["ratio"] == pytest.approx(2.0)
+    assert e["numbers"]["median_knee"] == pytest.approx(1.5)
+    steady = verdict(sweep(0.02, e400=0.005), 6)  # halves on both sides: convergence, no threshold at 200
+    assert steady["verdict"] == INCONCLUSIVE and "steady convergence" in steady["why"]
+    no_knee = verdict(resolution_sweep(resolutions=(100, 200, 300), errors=[0.02, 0.01, 0.008]), 6)
+    assert no_knee["verdict"] == INCONCLUSIVE and "twice that resolution" in no_knee["why"]
     assert verdict(sweep(0.0102), 6)["verdict"] == REFUTED
     assert verdict(sweep(0.013), 6)["verdict"] == INCONCLUSIVE
     assert verdict(sweep(0.02, size=128), 6)["verdict"] == NOT_MEASURED
@@ -196,7 +212,7 @@ def test_claim6_aliasing_all_branches():
              + resolution_sweep(scene="fig18a", resolutions=(100, 200), errors=[0.02, 0.01])
              + resolution_sweep(scene="fig18b", resolutions=(100, 200), errors=[0.1, 0.1]))
     e = verdict(three, 6)
-    assert e["verdict"] == CONFIRMED and e["numbers"]["median_ratio"] == pytest.approx(2.0)
+    assert e["verdict"] == INCONCLUSIVE and e["numbers"]["median_ratio"] == pytest.approx(2.0)  # no knee known
     assert "fig18b" in e["why"]  # the lowest is named
 
 
@@ -241,12 +257,19 @@ def test_claim8_curved_all_branches():
     assert verdict(curved_vs_flat(0.3, 0.05)[:1], 8)["verdict"] == NOT_MEASURED
 
 
+def test_claim8_a_box_of_the_same_extent_is_measured_beside():
+    rows = curved_vs_flat(0.3, 0.01) + [cell(scene="fig20_box", params={"resolution": 300}, error=0.25)]
+    e = verdict(rows, 8)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["box_over_flat"] == pytest.approx(25.0)
+    assert "not specific to curvature" in e["why"]
+
+
 def test_claim8_primitive_pairing_is_given_beside_not_judged():
     rows = curved_vs_flat(0.3, 0.05, pairing="report") + curved_vs_flat(0.05, 0.05, pairing="primitive")
     e = verdict(rows, 8)
-    assert e["verdict"] == CONFIRMED and len(e["numbers"]["other_pairings"]) == 1
+    assert e["verdict"] == CONFIRMED and len(e["numbers"]["other_settings"]) == 1
     only_primitive = verdict(curved_vs_flat(0.05, 0.05, pairing="primitive"), 8)
-    assert only_primitive["verdict"] == NOT_MEASURED and only_primitive["numbers"]["other_pairings"]
+    assert only_primitive["verdict"] == NOT_MEASURED and only_primitive["numbers"]["other_settings"]
 
 
 # --- 9. fails for very long lights -------------------------------------------------------------------------------
@@ -265,6 +288,18 @@ def test_claim9_long_lights_all_branches():
     assert verdict(lengths([0.01, 0.012, 0.015, 0.02]), 9)["verdict"] == INCONCLUSIVE
     missing = verdict(lengths([0.01, 0.02, 0.05, 0.1], with_length=False), 9)
     assert missing["verdict"] == NOT_MEASURED and "light_length" in missing["why"]
+
+
+def test_claim9_growth_must_exceed_the_primitive_control():
+    """Longer lights widen every penumbra: with primitive pairing growing as
+    fast on the same scenes, the report pairing's growth is no failure of its own."""
+    report = lengths([0.01, 0.02, 0.05, 0.1])  # x10
+    control = [dict(c, params={**c["params"], "pairing": "primitive"}) for c in lengths([0.01, 0.02, 0.04, 0.08])]
+    e = verdict(report + control, 9)
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == INCONCLUSIVE and g["growth_over_control"] == pytest.approx(1.25)
+    mild = [dict(c, params={**c["params"], "pairing": "primitive"}) for c in lengths([0.01, 0.01, 0.02, 0.02])]
+    assert verdict(report + mild, 9)["verdict"] == CONFIRMED  # x10 against the control's x2
 
 
 # --- 10. crossed critical-point orders ---------------------------------------------------------------------------

@@ -292,3 +292,24 @@ def test_quad_subdivisions_out_of_range(base_scene_dict, value):
     d["objects"][0]["subdivisions"] = value
     with pytest.raises(SceneError, match=r"objects\[0\]\.subdivisions"):
         scene_from_dict(d)
+
+
+def test_quad_tiles_are_separate_and_shrunk(base_scene_dict):
+    """tile_fill < 1: n^2 separate tiles, each the given fraction of its cell
+    (area fill^2), sharing no vertex."""
+    d = copy.deepcopy(base_scene_dict)
+    quad = [[-1.0, -1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]]
+    d["objects"].append({"type": "quad", "points": quad, "material": "floor", "subdivisions": 3, "tile_fill": 0.5})
+    tris = scene_from_dict(d).triangles[2:]
+    assert len(tris) == 18
+    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+    assert np.isclose(area.sum(), 4.0 * 0.25, rtol=1e-12)
+    assert len(np.unique(tris.reshape(-1, 3), axis=0)) == 9 * 4
+
+
+@pytest.mark.parametrize("value", [0.0, -0.5, 1.5, "half"])
+def test_quad_tile_fill_out_of_range(base_scene_dict, value):
+    d = copy.deepcopy(base_scene_dict)
+    d["objects"][0]["tile_fill"] = value
+    with pytest.raises(SceneError, match=r"objects\[0\]\.tile_fill"):
+        scene_from_dict(d)
