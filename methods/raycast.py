@@ -68,9 +68,13 @@ class RayCaster:
         ``(ray, t, triangle)`` sorted by ray then t, and the number of layers
         cast. Mitsuba rays have no mint, so each layer restarts just past the
         previous hit, at ``t (1 + restart) + restart * scale``; a triangle hit
-        again at once (rounding) is not recorded twice."""
+        again at once (rounding) is not recorded twice. ``scale`` is the
+        magnitude float32 rounds at (the local origin's and the geometry's
+        largest coordinate), with no absolute unit in it, so that a scaled
+        copy of a scene records the same hits (an absolute ``1 +`` skipped
+        surfaces closer than 1e-5 in a scene scaled by 1e-2)."""
         n = len(directions)
-        scale = 1.0 + float(np.abs(origin - self.origin_shift).max())
+        scale = max(float(np.abs(origin - self.origin_shift).max()), self.extent) or 1.0
         active = np.arange(n)
         t_done = np.zeros(n)
         last = np.full(n, -1, dtype=np.int64)
