@@ -316,14 +316,36 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     and kind whose 3-D points are within ``tolerance`` cells, paired
     greedily nearest first (rounds of mutual nearest neighbours among the
     points still free: two records of one cell, e.g. the front and back of
-    a box's corner, each find their own partner)."""
+    a box's corner, each find their own partner).
+
+    Only pairs whose coordinates along the light's axis are within the
+    largest distance the point could be paired at are measured (a window
+    in the map-1 points sorted along the axis), so the cost grows with the
+    candidates, not with the square of a row's points."""
     g0 = cp0["row"] * 2 + cp0["kind"]
     g1 = cp1["row"] * 2 + cp1["kind"]
-    sort1 = np.argsort(g1, kind="stable")
-    g1s = g1[sort1]
-    lo = np.searchsorted(g1s, g0, side="left")
-    n = np.searchsorted(g1s, g0, side="right") - lo
     n0, n1 = len(g0), len(g1)
+    k = frame.texel_size(1.0)  # world size of a cell per unit depth
+    c0 = cp0["point"] @ frame.u
+    c1 = cp1["point"] @ frame.u
+    groups = int(max(g0.max(initial=-1), g1.max(initial=-1))) + 1
+    deepest1 = np.full(groups, -np.inf)
+    np.maximum.at(deepest1, g1, cp1["depth"])
+    # |c0 - c1| <= dist <= tolerance * k * max(depth0, depth1): a superset window (padded for rounding)
+    reach = tolerance * k * np.maximum(cp0["depth"], deepest1[g0])
+    span = float(np.abs(np.concatenate([c0, c1])).max(initial=0.0))
+    reach = np.where(reach >= 0, reach * (1 + 1e-9) + 1e-12 * span, -1.0)
+    lo_value, hi_value = c0 - reach, c0 + reach
+    # exact, tie-safe keys: (group, rank of the coordinate among all values)
+    _, rank = np.unique(np.concatenate([c1, lo_value, hi_value]), return_inverse=True)
+    rank = rank.ravel().astype(np.int64)
+    m = np.int64(len(rank) + 1)
+    key1 = g1.astype(np.int64) * m + rank[:n1]
+    sort1 = np.argsort(key1, kind="stable")
+    key1s = key1[sort1]
+    lo = np.searchsorted(key1s, g0.astype(np.int64) * m + rank[n1:n1 + n0], side="left")
+    hi = np.searchsorted(key1s, g0.astype(np.int64) * m + rank[n1 + n0:], side="right")
+    n = np.where(reach >= 0, np.maximum(hi - lo, 0), 0)
     cand_i, cand_j, cand_d = [], [], []
     ends = np.cumsum(n)
     start = 0
@@ -343,6 +365,8 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     i = np.concatenate(cand_i) if cand_i else np.zeros(0, np.int64)
     j = np.concatenate(cand_j) if cand_j else np.zeros(0, np.int64)
     dist = np.concatenate(cand_d) if cand_d else np.zeros(0)
+    order = np.lexsort((j, i))  # the candidates in (i, j) order: ties go the same way as measuring all pairs
+    i, j, dist = i[order], j[order], dist[order]
     partner0 = np.full(n0, -1)
     partner1 = np.full(n1, -1)
     while i.size:  # each round pairs the mutual nearest among the free points

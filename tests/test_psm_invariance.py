@@ -47,3 +47,77 @@ def test_layer_restart_has_no_absolute_unit():
     origin = np.array([0.2, 0.2, 1.0]) * 1e-4
     ray, t, tri_hit, _ = caster.all_hits(origin, np.array([[0.0, 0.0, -1.0]]))
     assert sorted(tri_hit.tolist()) == [0, 1]
+
+
+def _pair_all(cp0, cp1, frame, tolerance):
+    """Reference: every pair of one row and kind measured (the quadratic
+    form pair_by_points had), then the same mutual-nearest rounds."""
+    from methods.critical_points import _lines
+    g0 = cp0["row"] * 2 + cp0["kind"]
+    g1 = cp1["row"] * 2 + cp1["kind"]
+    i, j = np.nonzero(g0[:, None] == g1[None, :])
+    dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
+    near = dist <= tolerance * frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+    i, j, dist = i[near], j[near], dist[near]
+    n0, n1 = len(g0), len(g1)
+    partner0, partner1 = np.full(n0, -1), np.full(n1, -1)
+    while i.size:
+        best_j, best_i = np.full(n0, -1), np.full(n1, -1)
+        by_i = np.lexsort((dist, i))
+        first = np.r_[True, i[by_i][1:] != i[by_i][:-1]]
+        best_j[i[by_i][first]] = j[by_i][first]
+        by_j = np.lexsort((dist, j))
+        first = np.r_[True, j[by_j][1:] != j[by_j][:-1]]
+        best_i[j[by_j][first]] = i[by_j][first]
+        mutual = (best_j[i] == j) & (best_i[j] == i)
+        partner0[i[mutual]] = j[mutual]
+        partner1[j[mutual]] = i[mutual]
+        free = (partner0[i] < 0) & (partner1[j] < 0)
+        i, j, dist = i[free], j[free], dist[free]
+    i0 = np.nonzero(partner0 >= 0)[0]
+    return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
+
+
+def _frame():
+    from methods.shadow_maps import MapFrame
+    return MapFrame(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), 1.0,
+                    (-1.0, 1.0), (-1.0, 1.0), 20)
+
+
+def test_pair_by_points_measures_only_a_window_and_pairs_as_all_pairs_would(rng):
+    from methods.critical_points import pair_by_points
+    frame = _frame()
+    for trial in range(200):
+        n0, n1 = rng.integers(0, 50, 2)
+
+        def points(n):
+            p = np.round(rng.normal(size=(n, 3)) * rng.choice([0.01, 0.1, 1.0]), int(rng.integers(1, 4)))  # ties
+            return {"row": rng.integers(0, 3, n), "kind": rng.integers(0, 2, n), "col": rng.random(n),
+                    "depth": np.abs(p[:, 2]) + rng.random(n), "tri": np.full(n, -1), "point": p}
+        cp0, cp1 = points(n0), points(n1)
+        if n0 and n1 and trial % 3 == 0:
+            cp1["point"][:min(n0, n1)] = cp0["point"][:min(n0, n1)]  # coincident points
+        tol = float(rng.choice([0.0, 0.5, 2.0, 10.0, 1e6]))
+        got = pair_by_points(cp0, cp1, frame, tol, block=int(rng.integers(1, 50)))
+        want = _pair_all(cp0, cp1, frame, tol)
+        for k in want[0]:
+            assert np.array_equal(got[0][k], want[0][k]), (trial, k)
+        assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2]), trial
+
+
+def test_pair_by_points_is_not_quadratic_in_a_rows_points():
+    """A comb of 20 000 silhouettes in one row (measured before: 4e8 pairs;
+    a 300-post comb at resolution 2000 spent 45 s here against 24 s for
+    both maps)."""
+    import time
+    from methods.critical_points import pair_by_points
+    n = 20000
+    x = np.arange(n, dtype=np.float64) * 0.2  # cells of 0.1 at depth 1: 2 cells apart
+    p0 = np.stack([x, np.zeros(n), np.ones(n)], axis=1)
+    cp0 = {"row": np.zeros(n, np.int64), "kind": np.zeros(n, np.int64), "col": x, "depth": np.ones(n),
+           "tri": np.full(n, -1), "point": p0}
+    cp1 = dict(cp0, point=p0 + [0.05, 0, 0])
+    start = time.perf_counter()
+    lines, m0, m1 = pair_by_points(cp0, cp1, _frame(), 2.0)
+    assert time.perf_counter() - start < 5.0
+    assert m0.all() and m1.all() and np.array_equal(lines["a0"], x)
