@@ -389,21 +389,41 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
 
 
-def crossed_line_pairs(lines: dict, row_offsets: np.ndarray, block: int = PAIR_BLOCK) -> int:
+def crossed_line_pairs(lines: dict, row_offsets: np.ndarray | None = None) -> int:
     """Pairs of critical lines of one row whose order differs between the
-    two maps (Fig. 17): ``(a0_i - a0_j) (a1_i - a1_j) < 0``."""
+    two maps (Fig. 17): ``(a0_i - a0_j) (a1_i - a1_j) < 0``. Counted as the
+    strict inversions of a1 along the lines sorted by (row, a0, a1), by a
+    merge count in O(n log^2 n): a row with many lines (a fine mesh's
+    primitive lines) is not measured pair by pair. ``row_offsets`` is not
+    needed (kept for callers)."""
     m = len(lines["row"])
     if m < 2:
         return 0
-    idx = np.arange(m)
-    after = row_offsets[lines["row"] + 1] - idx - 1  # lines later in the same row
-    ends = np.cumsum(after)
-    start, crossed = 0, 0
-    while start < m:
-        stop = min(m, max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
-                                                        side="right"))))
-        i, j = expand_ranges(idx[start:stop] + 1, after[start:stop])
-        i = i + start
-        crossed += int(np.sum((lines["a0"][i] - lines["a0"][j]) * (lines["a1"][i] - lines["a1"][j]) < 0))
-        start = stop
-    return crossed
+    order = np.lexsort((lines["a1"], lines["a0"], lines["row"]))
+    # one integer per line, ordered as (row, a1): a later line of a lower key is a crossed pair
+    _, a1_rank = np.unique(lines["a1"], return_inverse=True)
+    key = lines["row"].astype(np.int64) * (m + 1) + a1_rank.ravel().astype(np.int64)
+    _, key = np.unique(key[order], return_inverse=True)
+    return _strict_inversions(key.ravel().astype(np.int64))
+
+
+def _strict_inversions(values: np.ndarray) -> int:
+    """Pairs i < j with values[i] > values[j] (integers in 0..n-1), by
+    bottom-up merging: at each level, each element of a right half counts
+    the larger elements of its left half (searchsorted in the sorted half)."""
+    n = len(values)
+    v = values.copy()
+    idx = np.arange(n, dtype=np.int64)
+    width, total = 1, 0
+    span = np.int64(n + 1)
+    while width < n:
+        block = idx // (2 * width)
+        right = (idx // width) % 2 == 1
+        # v is sorted within every block of ``width``; keys keep 2-width blocks apart
+        left_keys = block[~right] * span + v[~right]
+        left_end = np.searchsorted(left_keys, block[right] * span + span, side="left")
+        not_larger = np.searchsorted(left_keys, block[right] * span + v[right], side="right")
+        total += int(np.sum(left_end - not_larger))
+        v = np.sort(block * span + v) - block * span  # merge: sorted within blocks of 2 width
+        width *= 2
+    return total

@@ -121,3 +121,31 @@ def test_pair_by_points_is_not_quadratic_in_a_rows_points():
     lines, m0, m1 = pair_by_points(cp0, cp1, _frame(), 2.0)
     assert time.perf_counter() - start < 5.0
     assert m0.all() and m1.all() and np.array_equal(lines["a0"], x)
+
+
+def test_crossed_line_pairs_counts_as_all_pairs_would(rng):
+    from methods.critical_points import crossed_line_pairs
+    for trial in range(300):
+        m = int(rng.integers(0, 40))
+        row = np.sort(rng.integers(0, 3, m))
+        a0, a1 = rng.integers(0, 5, m) * 0.5, rng.integers(0, 5, m) * 0.5  # many ties
+        order = np.lexsort((a0, row))
+        lines = {"row": row[order].astype(np.int32), "a0": a0[order], "a1": a1[order]}
+        want = sum(1 for i in range(m) for j in range(i + 1, m) if lines["row"][i] == lines["row"][j]
+                   and (lines["a0"][i] - lines["a0"][j]) * (lines["a1"][i] - lines["a1"][j]) < 0)
+        offsets = np.searchsorted(lines["row"], np.arange(4))
+        assert crossed_line_pairs(lines, offsets) == want, trial
+
+
+def test_crossed_line_pairs_is_not_quadratic_in_a_rows_lines(rng):
+    """60 000 lines in one row, all crossed (1.8e9 pairs measured one by one
+    before, 35 s; a 500x500 grid with pairing=primitive, scan-line: 5.4 s of
+    diagnostics against 0.7 s of method)."""
+    import time
+    from methods.critical_points import crossed_line_pairs
+    m = 60000
+    a0 = np.arange(m, dtype=np.float64)
+    lines = {"row": np.zeros(m, np.int32), "a0": a0, "a1": -a0}
+    start = time.perf_counter()
+    assert crossed_line_pairs(lines, np.array([0, m])) == m * (m - 1) // 2
+    assert time.perf_counter() - start < 5.0
