@@ -156,9 +156,26 @@ def scanline_segments(triangles: np.ndarray, frame: MapFrame) -> dict:
     with np.errstate(divide="ignore", invalid="ignore"):
         yv = np.where(front, qe / qw, 0.0)
     all_front = front.all(axis=1)
-    lo = np.where(all_front, np.ceil((yv.min(axis=1) - frame.y_range[0]) / dy - 0.5), 0)
-    hi = np.where(all_front, np.floor((yv.max(axis=1) - frame.y_range[0]) / dy - 0.5), r - 1)
-    lo, hi = np.clip(lo, 0, r - 1).astype(np.int64), np.clip(hi, 0, r - 1).astype(np.int64)
+    # a triangle crossing the maps' plane reaches the rows of its part in front: its front
+    # vertices and where its edges cross the near plane (a row more each side for rounding);
+    # a triangle wholly behind reaches none (every row, before: memory grew with T x R)
+    near = MIN_DEPTH * frame.length
+    y_lo = np.where(front, yv, np.inf).min(axis=1)
+    y_hi = np.where(front, yv, -np.inf).max(axis=1)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        crossing = front[:, i] != front[:, j]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (near - qw[:, i]) / (qw[:, j] - qw[:, i])
+            y = (qe[:, i] + t * (qe[:, j] - qe[:, i])) / near
+        y_lo = np.where(crossing, np.minimum(y_lo, y), y_lo)
+        y_hi = np.where(crossing, np.maximum(y_hi, y), y_hi)
+    partial = ~all_front & front.any(axis=1)
+    with np.errstate(invalid="ignore"):
+        lo = np.ceil((y_lo - frame.y_range[0]) / dy - 0.5) - np.where(all_front, 0, 1)
+        hi = np.floor((y_hi - frame.y_range[0]) / dy - 0.5) + np.where(all_front, 0, 1)
+    lo = np.where(all_front | partial, lo, 0)
+    hi = np.where(all_front | partial, hi, -1)
+    lo, hi = np.clip(lo, 0, r - 1).astype(np.int64), np.clip(hi, -1, r - 1).astype(np.int64)
     tri, row = expand_ranges(lo, np.maximum(hi - lo + 1, 0))
     f = qe[tri] - ys[row][:, None] * qw[tri]  # [pairs, 3] signed side of each vertex
     pos = f >= 0.0

@@ -149,3 +149,46 @@ def test_crossed_line_pairs_is_not_quadratic_in_a_rows_lines(rng):
     start = time.perf_counter()
     assert crossed_line_pairs(lines, np.array([0, m])) == m * (m - 1) // 2
     assert time.perf_counter() - start < 5.0
+
+
+def test_scanline_rows_of_a_mesh_crossing_the_maps_plane(monkeypatch, base_scene_dict):
+    """A triangle with a vertex behind the maps' plane was tested against
+    every row: a 400x400 wall rising past the light (320 000 triangles)
+    took 15 s and 4.5 GB at resolution 300. Now only its part in front is
+    scanned: the rows tested per triangle stay a handful, and the result
+    is that of testing every row."""
+    import methods.critical_points as cp
+    from methods.scene_file import scene_from_dict
+    d = base_scene_dict
+    d["objects"].append({"type": "quad", "points": [[-3, 2, 0], [3, 2, 0], [3, 2, 4], [-3, 2, 4]],
+                         "material": "floor", "subdivisions": 40})
+    scene = scene_from_dict(d).with_resolution(24, 24)
+    prepared = prepare(scene)
+    frame = fit_frame(scene.light, prepared.gbuffer.position, 300, scene.triangles.reshape(-1, 3))
+    rel = scene.triangles - frame.end0
+    assert ((rel @ frame.w) <= 0).any(axis=1).sum() > 1000  # triangles reaching behind the plane
+    tested = []
+    expand = cp.expand_ranges
+
+    def counting(starts, counts):
+        tested.append(int(np.sum(counts)))
+        return expand(starts, counts)
+    monkeypatch.setattr(cp, "expand_ranges", counting)
+    seg = cp.scanline_segments(scene.triangles, frame)
+    monkeypatch.setattr(cp, "expand_ranges", expand)
+    assert tested[0] < 8 * scene.triangle_count, (tested[0], scene.triangle_count)
+    # the same segments as testing every row of the triangles that reach behind
+    ys = cp.row_planes(frame)
+    qe, qw = rel @ frame.e, rel @ frame.w
+    crossing = ~(qw > cp.MIN_DEPTH * frame.length).all(axis=1)
+    for t in np.nonzero(crossing)[0][::97]:
+        f = qe[t][None, :] - ys[:, None] * qw[t][None, :]
+        cut_rows = np.nonzero((f >= 0).any(axis=1) & ~(f >= 0).all(axis=1))[0]
+        kept = seg["row"][seg["tri"] == t]
+        assert set(kept) <= set(cut_rows)
+        # every cut row whose segment reaches in front is kept
+        for row in set(cut_rows) - set(kept):
+            side = f[row] >= 0
+            pts = [rel[t][i] + (f[row][i] / (f[row][i] - f[row][j])) * (rel[t][j] - rel[t][i])
+                   for i, j in ((0, 1), (1, 2), (2, 0)) if side[i] != side[j]]
+            assert all(p @ frame.w <= cp.MIN_DEPTH * frame.length for p in pts), (t, row)
