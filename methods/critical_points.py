@@ -333,7 +333,11 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     and kind whose 3-D points are within ``tolerance`` cells, paired
     greedily nearest first (rounds of mutual nearest neighbours among the
     points still free: two records of one cell, e.g. the front and back of
-    a box's corner, each find their own partner).
+    a box's corner, each find their own partner). Nearest in cells, the
+    measure the tolerance bounds: a higher tolerance then only adds
+    candidates after every earlier one, so it never pairs fewer points
+    (nearest in world units it could: a nearer pair at a smaller depth,
+    admitted later, could take a point from a pair admitted before).
 
     Only pairs whose coordinates along the light's axis are within the
     largest distance the point could be paired at are measured (a window
@@ -342,7 +346,7 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     g0 = cp0["row"] * 2 + cp0["kind"]
     g1 = cp1["row"] * 2 + cp1["kind"]
     n0, n1 = len(g0), len(g1)
-    k = frame.texel_size(1.0)  # world size of a cell per unit depth
+    k = frame.column_size(1.0)  # world width of a column per unit depth (the tolerance's cell)
     c0 = cp0["point"] @ frame.u
     c1 = cp1["point"] @ frame.u
     groups = int(max(g0.max(initial=-1), g1.max(initial=-1))) + 1
@@ -374,10 +378,13 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
         j = sort1[j]
         dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
         # both points lie in the row's plane: the column width is the cell size that matters
-        near = dist <= tolerance * frame.column_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+        cell = frame.column_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+        with np.errstate(divide="ignore", invalid="ignore"):  # the distance in cells, what the tolerance bounds
+            cells = np.where(cell > 0, dist / cell, np.inf)
+        near = cells <= tolerance
         cand_i.append(i[near])
         cand_j.append(j[near])
-        cand_d.append(dist[near])
+        cand_d.append(cells[near])
         start = stop
     i = np.concatenate(cand_i) if cand_i else np.zeros(0, np.int64)
     j = np.concatenate(cand_j) if cand_j else np.zeros(0, np.int64)

@@ -51,13 +51,15 @@ def test_layer_restart_has_no_absolute_unit():
 
 def _pair_all(cp0, cp1, frame, tolerance):
     """Reference: every pair of one row and kind measured (the quadratic
-    form pair_by_points had), then the same mutual-nearest rounds."""
+    form pair_by_points had), nearest in cells, then the same
+    mutual-nearest rounds."""
     from methods.critical_points import _lines
     g0 = cp0["row"] * 2 + cp0["kind"]
     g1 = cp1["row"] * 2 + cp1["kind"]
     i, j = np.nonzero(g0[:, None] == g1[None, :])
     dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
-    near = dist <= tolerance * frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))
+    dist = dist / frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))  # in cells
+    near = dist <= tolerance
     i, j, dist = i[near], j[near], dist[near]
     n0, n1 = len(g0), len(g1)
     partner0, partner1 = np.full(n0, -1), np.full(n1, -1)
@@ -78,10 +80,10 @@ def _pair_all(cp0, cp1, frame, tolerance):
     return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
 
 
-def _frame():
+def _frame(resolution=20):
     from methods.shadow_maps import MapFrame
     return MapFrame(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), 1.0,
-                    (-1.0, 1.0), (-1.0, 1.0), 20)
+                    (-1.0, 1.0), (-1.0, 1.0), resolution)
 
 
 def test_pair_by_points_measures_only_a_window_and_pairs_as_all_pairs_would(rng):
@@ -192,3 +194,26 @@ def test_scanline_rows_of_a_mesh_crossing_the_maps_plane(monkeypatch, base_scene
             pts = [rel[t][i] + (f[row][i] / (f[row][i] - f[row][j])) * (rel[t][j] - rel[t][i])
                    for i, j in ((0, 1), (1, 2), (2, 0)) if side[i] != side[j]]
             assert all(p @ frame.w <= cp.MIN_DEPTH * frame.length for p in pts), (t, row)
+
+
+def test_a_higher_tolerance_never_pairs_fewer_points(rng):
+    """Nearest first in world units, a pair at a smaller depth admitted by
+    a higher tolerance could take a point from two pairs admitted before
+    (the first case below: 2 pairs at tolerance 1.7, 1 at 1.8)."""
+    from methods.critical_points import pair_by_points
+    frame = _frame(10)  # cells of 0.2 per unit depth
+
+    def points(p):
+        p = np.asarray(p, dtype=np.float64)
+        n = len(p)
+        return {"row": np.zeros(n, np.int64), "kind": np.zeros(n, np.int64), "col": p[:, 0] * 10,
+                "depth": p[:, 2], "tri": np.full(n, -1), "point": p}
+    cases = [([[0.27, 0, 0.69], [0.64, 0, 0.56]], [[0.44, 0, 0.56], [0.82, 0, 0.69]]),
+             ([[0.0, 0, 1.0], [0.6, 0, 0.48]], [[0.28, 0, 0.58], [0.73, 0, 0.81]])]
+    for _ in range(2000):
+        cases.append(tuple(np.round(rng.random((int(rng.integers(1, 5)), 3)) * [1, 0, 1] + [0, 0, 0.2], 2)
+                           for _ in range(2)))
+    tolerances = np.linspace(0.1, 3.0, 30)
+    for k, (p0, p1) in enumerate(cases):
+        paired = [int(pair_by_points(points(p0), points(p1), frame, t)[1].sum()) for t in tolerances]
+        assert all(b >= a for a, b in zip(paired, paired[1:])), (k, paired)
