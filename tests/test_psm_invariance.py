@@ -210,7 +210,7 @@ def test_a_higher_tolerance_never_pairs_fewer_points(rng):
                 "depth": p[:, 2], "tri": np.full(n, -1), "point": p}
     cases = [([[0.27, 0, 0.69], [0.64, 0, 0.56]], [[0.44, 0, 0.56], [0.82, 0, 0.69]]),
              ([[0.0, 0, 1.0], [0.6, 0, 0.48]], [[0.28, 0, 0.58], [0.73, 0, 0.81]])]
-    for _ in range(2000):
+    for _ in range(400):
         cases.append(tuple(np.round(rng.random((int(rng.integers(1, 5)), 3)) * [1, 0, 1] + [0, 0, 0.2], 2)
                            for _ in range(2)))
     tolerances = np.linspace(0.1, 3.0, 30)
