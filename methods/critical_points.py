@@ -47,6 +47,8 @@ PAIRINGS = ("report", "primitive")
 MODES = ("sampled", "scanline")
 # pairs evaluated per vectorized block when matching or counting crossings
 PAIR_BLOCK = 1 << 22
+# a scan-line cut this close (in the edge's parameter) to a vertex is taken at the vertex
+VERTEX_SNAP = 1e-12
 
 
 def _empty_points() -> dict:
@@ -170,9 +172,9 @@ def scanline_segments(triangles: np.ndarray, frame: MapFrame) -> dict:
         y_lo = np.where(crossing, np.minimum(y_lo, y), y_lo)
         y_hi = np.where(crossing, np.maximum(y_hi, y), y_hi)
     partial = ~all_front & front.any(axis=1)
-    with np.errstate(invalid="ignore"):
-        lo = np.ceil((y_lo - frame.y_range[0]) / dy - 0.5) - np.where(all_front, 0, 1)
-        hi = np.floor((y_hi - frame.y_range[0]) / dy - 0.5) + np.where(all_front, 0, 1)
+    with np.errstate(invalid="ignore"):  # rows a hair outside the range too: the sign test below decides
+        lo = np.ceil((y_lo - frame.y_range[0]) / dy - 0.5 - 1e-9) - np.where(all_front, 0, 1)
+        hi = np.floor((y_hi - frame.y_range[0]) / dy - 0.5 + 1e-9) + np.where(all_front, 0, 1)
     lo = np.where(all_front | partial, lo, 0)
     hi = np.where(all_front | partial, hi, -1)
     lo, hi = np.clip(lo, 0, r - 1).astype(np.int64), np.clip(hi, -1, r - 1).astype(np.int64)
@@ -191,7 +193,14 @@ def scanline_segments(triangles: np.ndarray, frame: MapFrame) -> dict:
         fp, fq = np.where(swap, fq, fp), np.where(swap, fp, fq)
         with np.errstate(divide="ignore", invalid="ignore"):  # edges the plane does not cut: unused
             t = fp / (fp - fq)
-            ends.append((pos[:, i] != pos[:, j], p + t[:, None] * (q - p)))
+            x = p + t[:, None] * (q - p)
+        # a cut within rounding of a vertex is the vertex itself, whichever edge reaches it: every
+        # triangle around a vertex on (or a rounding error off) the plane then ends its segment at
+        # the same point to the bit, and the segments cancel (p + t (q - p) at t ~ 1 need not be
+        # q, and a grid line lying in a row plane left dozens of points per row). The choice
+        # depends on the edge's own t, so two triangles sharing an edge still agree.
+        x = np.where((t <= VERTEX_SNAP)[:, None], p, np.where((t >= 1.0 - VERTEX_SNAP)[:, None], q, x))
+        ends.append((pos[:, i] != pos[:, j], x))
     crosses = np.stack([c for c, _ in ends], axis=1)  # exactly two edges per cut triangle
     pts = np.stack([x for _, x in ends], axis=1)
     first = np.argmax(crosses, axis=1)

@@ -217,3 +217,28 @@ def test_a_higher_tolerance_never_pairs_fewer_points(rng):
     for k, (p0, p1) in enumerate(cases):
         paired = [int(pair_by_points(points(p0), points(p1), frame, t)[1].sum()) for t in tolerances]
         assert all(b >= a for a, b in zip(paired, paired[1:])), (k, paired)
+
+
+def test_scanline_points_of_a_grid_whose_lines_lie_on_row_planes(rng):
+    """A flat plate cut into a grid whose grid lines fall on the rows'
+    planes (to rounding): every inner row has its plate's entering and
+    leaving point and nothing else. Before, rounding (a vertex 1e-16 off
+    the plane, a triangle left out of a row by the row range but cut by the
+    sign test, a vertex reached as q + 1 (p - q) from another edge) left
+    up to 86 points in a row: 184 of 200 such grids had extra points."""
+    from methods.critical_points import scanline_points, scanline_segments
+    from methods.geometry import quad_grid_triangles
+    from methods.shadow_maps import MapFrame
+    for trial in range(60):
+        res = int(rng.integers(3, 40))
+        frame = MapFrame(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), 1.0,
+                         (-1.0, 1.0), (-1.0, 1.0), res)
+        z = float(rng.choice([0.7, 1.0, 1.3, 3.0]))
+        planes = (-1 + (np.arange(res) + 0.5) * 2 / res) * z  # the rows' planes at depth z
+        quad = np.array([[-0.37 * z, planes[0], z], [0.41 * z, planes[0], z], [0.41 * z, planes[-1], z],
+                         [-0.37 * z, planes[-1], z]])
+        seg = scanline_segments(quad_grid_triangles(quad, res - 1), frame)
+        for s in (0.0, 1.0):
+            cp = scanline_points(seg, frame, s, "report")
+            per_row = np.bincount(cp["row"], minlength=res)
+            assert np.all(per_row[1:-1] == 2), (trial, res, z, s, per_row.tolist())
