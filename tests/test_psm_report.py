@@ -177,3 +177,19 @@ def test_self_test_id_removes_acne_at_zero_bias(base_scene_dict):
         vis[test] = r.images["visibility"][r.images["valid"]]
     assert np.all(vis["id"] == 1.0)
     assert np.mean(vis["bias"] < 1.0) > 0.05
+
+
+def test_fallback_rays_shade_without_bias(base_scene_dict):
+    """The random rays are point lights: their irradiance, not only their
+    visibility, averages to exact clipping's over seeds (2 rays per point,
+    where shading a whole stratum per ray was biased by 17%)."""
+    prepared = far_floor_scene(base_scene_dict)
+    exact = run_method("polygonal_shadow_map", prepared, {"resolution": 64, "fallback": "exact"}).images
+    runs = np.stack([run_method("polygonal_shadow_map", prepared, {"resolution": 64, "fallback_rays": 2,
+                                                                    "seed": seed}).images["irradiance"][..., 0]
+                     for seed in range(16)])
+    ref = exact["irradiance"][..., 0]
+    differs = np.abs(runs - ref).max(axis=0) > 0
+    rel = ((runs - ref)[:, differs]).sum(axis=1) / ref[differs].sum()  # relative bias per seed
+    se = rel.std(ddof=1) / np.sqrt(len(rel))
+    assert abs(rel.mean()) < 4 * se + 1e-12, (rel.mean(), se)

@@ -59,7 +59,7 @@ from ..interface import Context, Method, Param, ParameterError
 from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
 from ..segments import Segments, expand_ranges
-from ..shading import Shading, shade_segments
+from ..shading import Shading, shade_point_samples, shade_segments
 from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
 from .point_sampling import shadow_ray_visibility
 
@@ -300,18 +300,21 @@ class PolygonalShadowMap(Method):
 
     # ------------------------------------------------------------ Step 1's fallback
 
-    def _fallback_segments(self, ctx: Context, out: np.ndarray, fallback: str, rays: int, seed: int) -> Segments:
-        """Visible segments of the points outside a map, indexed 0..len(out)-1."""
+    def _fallback(self, ctx: Context, out: np.ndarray, fallback: str, rays: int, seed: int):
+        """Step 1's other technique for the points outside a map: exact
+        clipping's visible segments (indexed 0..len(out)-1), or random rays
+        toward the light: one jittered ray per stratum, ``(t, lit)``, shaded
+        as point lights (an unbiased estimate of the shading, not only of the
+        visibility)."""
         scene, gb = ctx.scene, ctx.gbuffer
         if fallback == "exact":
             seg, _ = exact_visible_segments(scene.light, gb.position[out], scene.triangles, gb.triangle[out])
-            return seg
+            return seg, None
         rng = np.random.default_rng(seed)
-        t = (np.arange(rays)[None, :] + rng.random((len(out), rays))) / rays  # one jittered ray per stratum
+        t = (np.arange(rays)[None, :] + rng.random((len(out), rays))) / rays
         lit = shadow_ray_visibility(Context(scene, gb.subset(out), ctx.caster, ctx.recorder), t)
-        point, stratum = np.nonzero(lit)
         self._work["fallback_rays"] += int(lit.size)
-        return Segments.from_arrays(len(out), point, stratum / rays, (stratum + 1) / rays)
+        return None, (t, lit)
 
     def render(self, ctx: Context, bias: float, rows: str, columns: str, fallback: str, fallback_rays: int,
                seed: int, chunk_pairs: int) -> Shading:
@@ -340,7 +343,8 @@ class PolygonalShadowMap(Method):
                 hi_row = np.clip(below + 1, 0, r - 1).astype(np.int64)
                 row_sets = [(lo_row, 1.0 - frac), (hi_row, frac)]
             out = np.nonzero(~inside)[0]
-            fallback_seg = self._fallback_segments(ctx, out, fallback, fallback_rays, seed) if out.size else None
+            fallback_seg, fallback_rays_lit = (self._fallback(ctx, out, fallback, fallback_rays, seed) if out.size
+                                               else (None, None))
             visibles, weights, finals = [], [], []
             crossings_touched = np.zeros(len(ok), dtype=bool)
             for k, (row, weight) in enumerate(row_sets):  # one or two rows per point, vectorized over points
@@ -352,7 +356,7 @@ class PolygonalShadowMap(Method):
                 w[ok] = weight
                 if fallback_seg is not None and k == 0:  # fallback points are shaded once, at full weight
                     parts.append((out[fallback_seg.point], fallback_seg.t0, fallback_seg.t1))
-                    w[out] = 1.0
+                    w[out] = 1.0  # (fallback rays: these rows stay 0 here and are set below)
                 visibles.append(Segments.from_arrays(gb.count, *[np.concatenate(x) for x in zip(*parts)]))
                 weights.append(w)
             stage.bytes = sum(v.nbytes for v in visibles)
@@ -373,6 +377,14 @@ class PolygonalShadowMap(Method):
                     shading.work.diffuse_segments += part.work.diffuse_segments
                     shading.work.specular_segments += part.work.specular_segments
                     shading.work.specular_evaluations += part.work.specular_evaluations
+            if fallback_rays_lit is not None:
+                t, lit = fallback_rays_lit
+                rays = shade_point_samples(scene, gb.subset(out), t, np.full(t.shape[1], 1.0 / t.shape[1]), lit)
+                shading.irradiance[out] = rays.irradiance
+                shading.radiance[out] = rays.radiance
+                shading.visibility[out] = rays.visibility
+                shading.work.diffuse_segments += rays.work.diffuse_segments
+                shading.work.specular_evaluations += rays.work.specular_evaluations
             stage.bytes = shading.radiance.nbytes + shading.irradiance.nbytes
         # diagnostic, not timed: points whose count after the last crossing
         # disagrees with the elements in front of them at end 1 (sampling)
