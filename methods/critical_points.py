@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .multilevel_map import MultiLevelMap
-from .segments import expand_ranges
+from .segments import blocks, expand_ranges
 from .shadow_maps import MIN_DEPTH, MapFrame
 
 ENTER, LEAVE = 0, 1
@@ -282,11 +282,8 @@ def scanline_count_in_front(coords: dict, row_offsets: np.ndarray, frame: MapFra
     xa, xb = ua / wa, ub / wb
     counts = np.zeros(len(p), dtype=np.int64)
     n_seg = row_offsets[point_row + 1] - row_offsets[point_row]
-    ends = np.cumsum(n_seg)
-    start, pairs = 0, 0
-    while start < len(p):  # blocks of points, each vectorized over its pairs
-        stop = min(len(p), max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
-                                                             side="right"))))
+    pairs = 0
+    for start, stop in blocks(n_seg, block):  # blocks of points, each vectorized over its pairs
         pt, sg = expand_ranges(row_offsets[point_row[start:stop]], n_seg[start:stop])
         pt = pt + start
         x = xp[pt]
@@ -301,7 +298,6 @@ def scanline_count_in_front(coords: dict, row_offsets: np.ndarray, frame: MapFra
             front &= coords["tri"][sg] != own[pt]
         counts += np.bincount(pt[front], minlength=len(p))
         pairs += len(pt)
-        start = stop
     return counts, pairs
 
 
@@ -377,11 +373,7 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     hi = np.searchsorted(key1s, g0.astype(np.int64) * m + rank[n1 + n0:], side="right")
     n = np.where(reach >= 0, np.maximum(hi - lo, 0), 0)
     cand_i, cand_j, cand_d = [], [], []
-    ends = np.cumsum(n)
-    start = 0
-    while start < n0:  # blocks of map-0 points, each vectorized over its candidates
-        stop = min(n0, max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + block,
-                                                         side="right"))))
+    for start, stop in blocks(n, block):  # blocks of map-0 points, each vectorized over its candidates
         i, j = expand_ranges(lo[start:stop], n[start:stop])
         i = i + start
         j = sort1[j]
@@ -394,7 +386,6 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
         cand_i.append(i[near])
         cand_j.append(j[near])
         cand_d.append(cells[near])
-        start = stop
     i = np.concatenate(cand_i) if cand_i else np.zeros(0, np.int64)
     j = np.concatenate(cand_j) if cand_j else np.zeros(0, np.int64)
     dist = np.concatenate(cand_d) if cand_d else np.zeros(0)

@@ -19,6 +19,19 @@ def expand_ranges(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, n
     return owner, np.asarray(starts, dtype=np.int64)[owner] + within
 
 
+def blocks(counts: np.ndarray, block: int):
+    """Consecutive ranges ``(start, stop)`` of items whose ``counts`` sum to
+    at most ``block`` (at least one item each): the vectorized work of a
+    pairing loop is done a block at a time, to bound its memory."""
+    ends = np.cumsum(np.asarray(counts, dtype=np.int64))
+    start = 0
+    while start < len(ends):
+        done = int(ends[start - 1]) if start else 0
+        stop = min(len(ends), max(start + 1, int(np.searchsorted(ends, done + block, side="right"))))
+        yield start, stop
+        start = stop
+
+
 @dataclass(frozen=True)
 class Segments:
     point: np.ndarray  # int64 [M], index of the shading point, non-decreasing

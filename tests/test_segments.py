@@ -55,3 +55,16 @@ def test_expand_ranges():
     assert owner.tolist() == [0, 0, 2, 2, 2] and index.tolist() == [10, 11, 5, 6, 7]
     owner, index = expand_ranges(np.zeros(0, int), np.zeros(0, int))
     assert owner.size == 0 and index.size == 0
+
+
+def test_blocks_cover_every_item_once_within_the_bound():
+    from methods.segments import blocks
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        counts = rng.integers(0, 20, size=rng.integers(0, 40))
+        bound = int(rng.integers(1, 60))
+        ranges = list(blocks(counts, bound))
+        flat = [i for a, b in ranges for i in range(a, b)]
+        assert flat == list(range(len(counts)))  # in order, each once
+        for a, b in ranges:  # within the bound, unless one item alone exceeds it
+            assert counts[a:b].sum() <= bound or b - a == 1

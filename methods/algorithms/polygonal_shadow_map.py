@@ -58,7 +58,7 @@ from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_vi
 from ..interface import Context, Method, Param, ParameterError
 from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
-from ..segments import Segments, expand_ranges
+from ..segments import Segments, blocks, expand_ranges
 from ..shading import Shading, shade_point_samples, shade_segments
 from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
 from .point_sampling import shadow_ray_visibility
@@ -239,13 +239,8 @@ class PolygonalShadowMap(Method):
         # Step 3: crossings with the critical lines of the point's row
         m = len(row)
         n_lines = self.row_offsets[row + 1] - self.row_offsets[row]
-        ends = np.cumsum(n_lines)
         ev_point, ev_s, ev_delta = [], [], []
-        start = 0
-        while start < m:  # blocks of points, each vectorized over its critical lines
-            stop = max(start + 1, int(np.searchsorted(ends, (ends[start - 1] if start else 0) + chunk_pairs,
-                                                      side="right")))
-            stop = min(stop, m)
+        for start, stop in blocks(n_lines, chunk_pairs):  # blocks of points, each vectorized over their lines
             pt, ln = expand_ranges(self.row_offsets[row[start:stop]], n_lines[start:stop])
             pt = pt + start
             a0, a1 = self.lines["a0"][ln], self.lines["a1"][ln]
@@ -264,7 +259,6 @@ class PolygonalShadowMap(Method):
             ev_s.append(s[cross])
             ev_delta.append(delta[cross])
             self._work["line_tests"] += len(pt)
-            start = stop
         ev_point = np.concatenate(ev_point) if ev_point else np.zeros(0, np.int64)
         ev_s = np.concatenate(ev_s) if ev_s else np.zeros(0)
         ev_delta = np.concatenate(ev_delta) if ev_delta else np.zeros(0, np.int64)
