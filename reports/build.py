@@ -312,22 +312,31 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
             continue
         key = QUALITY.get(method) if QUALITY.get(method) in vary else vary[0]
         fig, ax = plt.subplots(figsize=(5, 3.6))
-        others = [k for k in vary if k != key]
-        for sub_key, gg in g.groupby(g["params"].map(lambda p: json.dumps({k: p.get(k) for k in others}))):
-            gg = gg.assign(q=gg["params"].map(lambda p: p[key])).sort_values("q")
-            ax.plot(gg["q"], gg[err].clip(lower=FLOOR), "o-", label=sub_key if others else err, ms=4)
-            if ERROR_VIS in gg:
-                ax.plot(gg["q"], gg[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3,
-                        label=f"{ERROR_VIS} {sub_key if others else ''}")
+        # one line per setting of every other parameter that varies, numeric or not (pairing, mode, ...):
+        # a line joins only cells that differ in the swept one
+        others = [k for k in sorted({k for p in g["params"] for k in p})
+                  if k != key and len({json.dumps(p.get(k)) for p in g["params"]}) > 1]
+        series = [(label, gg.assign(q=gg["params"].map(lambda p: p[key])).sort_values("q"))
+                  for label, gg in g.groupby(g["params"].map(
+                      lambda p: ", ".join(f"{k}={p.get(k)}" for k in others)))]
+        series = [(label, gg) for label, gg in series if gg["q"].nunique() > 1]  # a line needs a sweep
+        if not series:
+            plt.close(fig)
+            continue
+        twin = ERROR_VIS in g and len(series) <= 3  # the visibility error beside, while it stays readable
+        for label, gg in series:
+            ax.plot(gg["q"], gg[err].clip(lower=FLOOR), "o-", label=label or err, ms=4)
+            if twin:
+                ax.plot(gg["q"], gg[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3, label=f"{ERROR_VIS} {label}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(key)
-        ax.set_ylabel("error")
+        ax.set_ylabel(err)
         ax.set_title(f"{scene} {size}: {method}")
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
         fig.tight_layout()
         name = f"convergence_{_file_part(scene)}_{size}_{method}.png"
-        fig.savefig(out / name, dpi=110)
+        fig.savefig(out / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
         files.append(name)
     return files
