@@ -48,7 +48,8 @@ def test_pcf_wider_filter_softens(fig15):
 
 def test_view_interpolation_zero_views_averages_the_ends(fig15):
     prepared, _ = fig15
-    r = run_method("view_interpolation", prepared, {"resolution": 128, "views": 0})
+    # the trapezoid rule with no in-between view: the two end maps, half weight each
+    r = run_method("view_interpolation", prepared, {"resolution": 128, "views": 0, "quadrature": "trapezoid"})
     gb = prepared.gbuffer
     lit0, lit1 = _hard(prepared, 0.0, 128), _hard(prepared, 1.0, 128)
     vis = r.images["visibility"].reshape(-1)[gb.pixel]
@@ -102,3 +103,34 @@ def test_no_blocker_no_acne_at_grazing_light(base_scene_dict, method, params):
     r = run_method(method, prepared, params)
     v = r.images["visibility"][r.images["valid"]]
     assert np.all(v == 1.0), (v < 1).mean()
+
+
+def test_view_interpolation_quadrature_matches_point_sampling_where_nothing_shadows():
+    """Midpoint positions and equal weights are the point sampling's rule: in
+    fully lit pixels the two give the same irradiance (equal weights on
+    positions that included both ends were 3.7% off at K = 4 on fig15)."""
+    prepared = prepare(load_scene(SCENES / "fig15.toml").with_resolution(64, 64))
+    exact = run_method("exact", prepared).images
+    lit = exact["valid"] & (exact["visibility"] >= 1.0)
+    assert lit.sum() > 500
+    for views in (0, 4):
+        vi = run_method("view_interpolation", prepared, {"views": views}).images
+        ps = run_method("point_sampling", prepared, {"points": views + 2}).images
+        np.testing.assert_allclose(vi["irradiance"][lit], ps["irradiance"][lit], rtol=1e-12, atol=0)
+        trap = run_method("view_interpolation", prepared, {"views": views, "quadrature": "trapezoid"}).images
+        err = lambda img: np.abs(img["irradiance"][lit] - exact["irradiance"][lit]).sum()
+        # the trapezoid rule's error on a smooth integrand is about twice the midpoint rule's
+        assert err(vi) < err(trap)
+
+
+def test_light_positions_are_quadratures_of_the_light():
+    from methods.algorithms.view_interpolation import light_positions
+    for n in (2, 3, 6, 18):
+        for rule in ("midpoint", "trapezoid"):
+            s, w = light_positions(n, rule)
+            assert len(s) == n and np.isclose(w.sum(), 1.0) and np.all((s >= 0) & (s <= 1))
+            assert np.isclose((w * s).sum(), 0.5)  # exact for linear integrands
+        s, w = light_positions(n, "trapezoid")
+        assert s[0] == 0.0 and s[-1] == 1.0 and np.isclose(w[0], 0.5 / (n - 1))
+        s, w = light_positions(n, "midpoint")  # ∫ s² = 1/3: the midpoint rule's error is -1/(12 n²)
+        assert np.isclose((w * s * s).sum(), 1 / 3 - 1 / (12 * n * n))

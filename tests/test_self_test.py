@@ -98,7 +98,8 @@ def test_id_doubles_the_stored_bytes(fig15_prepared, method, extra):
     by_id = run_method(method, fig15_prepared, {**params, "self_test": "id"}).stages
     build_b, build_i = by_bias[:-1], by_id[:-1]  # the rendering stage keeps no map
     assert [s.name for s in build_b] == [s.name for s in build_i] and build_b
-    maps = {"pcf": 1, "point_shadow_maps": 3, "view_interpolation": 4}[method]
+    # view interpolation (midpoint rule): the two end maps and K + 2 = 4 maps morphed from them
+    maps = {"pcf": 1, "point_shadow_maps": 3, "view_interpolation": 6}[method]
     assert sum(s.bytes for s in build_b) == maps * 64 * 64 * 4  # float32 depth only
     for b, i in zip(build_b, build_i):
         assert i.bytes == 2 * b.bytes  # + an int32 triangle id per cell

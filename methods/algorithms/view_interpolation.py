@@ -1,7 +1,15 @@
 """View interpolation (Chen & Williams 1993): ordinary shadow maps at both
-ends of the light; K in-between maps morphed from them with each texel's
-depth; a standard shadow test per position; the K + 2 results averaged, each
-weighted by its own shading.
+ends of the light; maps for in-between light positions morphed from them
+with each texel's depth; a standard shadow test per position; the results
+combined as a quadrature of the light's integral, each position shaded by
+itself. ``quadrature = midpoint`` (default): K + 2 positions at the centres
+of equal parts of the light, all morphed, equal weights, the point
+sampling's rule, so that a fully lit pixel gets the same value as point
+sampling with as many lights; ``trapezoid``: the two end maps themselves
+and K morphed between them, end weights halved. (The report's "the
+resulting shadow images are combined" leaves the weights open; equal
+weights over positions that include both ends, what this method did,
+over-weight the ends.)
 
 In the light-aligned frame (``methods.shadow_maps``) a texel only moves
 along its row: its column at light position s is ``x - (s - s_src) l / z``.
@@ -122,6 +130,25 @@ def fill_holes(depth: np.ndarray, covered: np.ndarray, ids: np.ndarray | None = 
     return filled, np.where(covered, ids, np.where(dl >= dr_, il, ir)).astype(np.int32)
 
 
+QUADRATURES = ("midpoint", "trapezoid")
+
+
+def light_positions(n: int, quadrature: str) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` light positions and their weights (summing to 1) for the
+    integral over the light. Equal weights on ``linspace(0, 1, n)`` (what
+    this method used) over-weight the ends: 3.7% irradiance error in fully
+    lit pixels of fig15 at n = 6. The midpoint rule is the point sampling's
+    (the same nodes and weights, so the two agree wherever nothing shadows);
+    the trapezoid rule keeps the two real end maps at the nodes, with about
+    twice the midpoint rule's error for a smooth integrand."""
+    if quadrature == "midpoint":
+        return (np.arange(n) + 0.5) / n, np.full(n, 1.0 / n)
+    positions = np.linspace(0.0, 1.0, n)
+    weights = np.full(n, 1.0 / (n - 1))
+    weights[[0, -1]] *= 0.5
+    return positions, weights
+
+
 @register
 class ViewInterpolation(Method):
     name = "view_interpolation"
@@ -129,7 +156,12 @@ class ViewInterpolation(Method):
     citation = "Chen & Williams 1993; report §4.1 (the hole problem), Fig. 21"
     params = (
         Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
-        Param("views", 8, "build", "in-between light positions K (morphed maps)", int, minimum=0, maximum=1024),
+        Param("views", 8, "build", "in-between light positions K: K + 2 light positions in all", int, minimum=0,
+              maximum=1024),
+        Param("quadrature", "midpoint", "build", "light positions and weights: midpoint (K + 2 positions at the "
+              "centres of equal parts of the light, all morphed from both end maps, equal weights: the point "
+              "sampling's rule) | trapezoid (the two end maps and K morphed between them, end weights halved)",
+              str, choices=QUADRATURES),
         Param("holes", "none", "build", "hole filling: none (a hole is lit) | nearest (farther row neighbour)",
               str, choices=("none", "nearest")),
         Param("connect", 0.05, "build", "neighbouring texels whose depths differ by less than this fraction "
@@ -156,11 +188,11 @@ class ViewInterpolation(Method):
                 st.detail = {"bytes_per_cell": bytes_per_cell}
                 ends.append(end)
         (self.map0, ids0), (self.map1, ids1) = ends
-        k = p["views"]
-        self.positions = np.linspace(0.0, 1.0, k + 2)
+        self.positions, self.weights = light_positions(p["views"] + 2, p["quadrature"])
+        morphed = self.positions if p["quadrature"] == "midpoint" else self.positions[1:-1]
         with ctx.stage("interpolated maps") as st:
             maps, map_ids, holes = [], [], []
-            for s in self.positions[1:-1]:  # over in-between positions; each warp is vectorized
+            for s in morphed:  # over in-between positions; each warp is vectorized
                 d0, c0, i0 = warp_map(self.frame, self.map0, 0.0, s, p["connect"], ids0)
                 d1, c1, i1 = warp_map(self.frame, self.map1, 1.0, s, p["connect"], ids1)
                 from1 = d1 < d0  # the nearer of the two warps wins, its id with it
@@ -171,8 +203,11 @@ class ViewInterpolation(Method):
                     depth, ids = fill_holes(depth, covered, ids)
                 maps.append(depth.astype(np.float32))
                 map_ids.append(ids)
-            self.maps = [self.map0, *maps, self.map1]
-            self.ids = [ids0, *map_ids, ids1] if with_ids else None
+            if p["quadrature"] == "midpoint":
+                self.maps, self.ids = maps, (map_ids if with_ids else None)
+            else:
+                self.maps = [self.map0, *maps, self.map1]
+                self.ids = [ids0, *map_ids, ids1] if with_ids else None
             st.bytes = sum(m.nbytes for m in maps) + (sum(i.nbytes for i in map_ids) if with_ids else 0)
             st.detail = {"hole_texels": holes, "bytes_per_cell": bytes_per_cell}
         self.info["hole_texels"] = holes
@@ -181,10 +216,9 @@ class ViewInterpolation(Method):
     def render(self, ctx: Context, bias: float) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
-            n = len(self.positions)
             # out of the maps: shadow rays to those positions (counted)
             lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias, self.ids)
             self.info["fallback_points"] = fallback
-            shading = shade_point_samples(ctx.scene, gb, self.positions, np.full(n, 1.0 / n), lit)
+            shading = shade_point_samples(ctx.scene, gb, self.positions, self.weights, lit)
             stage.bytes = lit.nbytes
         return shading
