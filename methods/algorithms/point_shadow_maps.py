@@ -1,6 +1,10 @@
-"""Point sampling with one ordinary shadow map per point light (Brotman &
-Badler 1984): N depth maps from N points of the segment, a depth test in
-each, shading weighted per point light. Memory grows with N."""
+"""Point sampling with one ordinary shadow map per point light: N depth
+maps from N points of the segment, a depth test in each, shading weighted
+per point light; the accumulation of shadow maps (as with an accumulation
+buffer, Haeberli & Akeley 1990; Heckbert & Herf 1997). Not Brotman & Badler
+1984, whose point lights are shadow volumes in a depth buffer, exact per
+light (report §4.1 cites them for the idea of many point lights). Memory
+grows with N."""
 
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from .point_sampling import map_visibility
 class PointShadowMaps(Method):
     name = "point_shadow_maps"
     title = "point sampling (one shadow map per point)"
-    citation = "Brotman & Badler 1984; report §4.1"
+    citation = "accumulated shadow maps (Haeberli & Akeley 1990; Heckbert & Herf 1997); report §4.1"
     params = (
         Param("points", 16, "build", "number of point lights N (one shadow map each)", int, minimum=1,
               maximum=1024),
