@@ -22,7 +22,7 @@ def test_render_writes_result(tmp_path, capsys):
     assert v.min() >= 0.0 and v.max() <= 1.0 and (v < 1).any()
     meta = json.loads((out / "result.json").read_text())
     assert meta["method"] == "exact" and meta["scene"] == "fig15" and len(meta["scene_hash"]) == 64
-    assert [s["name"] for s in meta["stages"]] == ["rendering"] and meta["stages"][0]["seconds"] > 0
+    assert [s["name"] for s in meta["stages"]] == ["rendering", "shading"] and meta["stages"][0]["seconds"] > 0
     assert meta["provenance"]["versions"]["mitsuba"] == "3.9.1"
     assert (out / "radiance.png").stat().st_size > 1000
     assert not list(out.glob(".*.tmp"))

@@ -56,7 +56,7 @@ def test_view_interpolation_zero_views_averages_the_ends(fig15):
     # the floor sees both ends above its horizon: the average of two hard shadows
     floor = gb.triangle < 2
     assert np.allclose(vis[floor], ((lit0.astype(float) + lit1) / 2)[floor], atol=1e-7)
-    assert [s.name for s in r.stages] == ["shadow map 0", "shadow map 1", "interpolated maps", "rendering"]
+    assert [s.name for s in r.stages] == ["shadow map 0", "shadow map 1", "interpolated maps", "rendering", "shading"]
 
 
 def test_view_interpolation_error_falls_with_views(fig15):

@@ -96,7 +96,9 @@ def test_id_doubles_the_stored_bytes(fig15_prepared, method, extra):
     params = {**extra, "resolution": 64}
     by_bias = run_method(method, fig15_prepared, {**params, "self_test": "bias"}).stages
     by_id = run_method(method, fig15_prepared, {**params, "self_test": "id"}).stages
-    build_b, build_i = by_bias[:-1], by_id[:-1]  # the rendering stage keeps no map
+    render = {"rendering", "shading"}  # the render stages keep no map
+    build_b = [s for s in by_bias if s.name not in render]
+    build_i = [s for s in by_id if s.name not in render]
     assert [s.name for s in build_b] == [s.name for s in build_i] and build_b
     # view interpolation (midpoint rule): the two end maps and K + 2 = 4 maps morphed from them
     maps = {"pcf": 1, "point_shadow_maps": 3, "view_interpolation": 6}[method]

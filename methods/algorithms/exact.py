@@ -15,6 +15,7 @@ class ExactClipping(Method):
     title = "exact light clipping"
     citation = "report §3.2 (perfect solution); Nishita, Okamura & Nakamae 1985"
     analytic = True
+    render_stages = ("rendering", "shading")
     params = (
         Param("chunk_pairs", 1 << 20, "render", "point x triangle pairs clipped per vectorized block "
               "(memory against speed; no effect on the result)", int, minimum=1),
@@ -25,7 +26,7 @@ class ExactClipping(Method):
         with ctx.stage(self.render_stage) as stage:
             visible, counts = exact_visible_segments(scene.light, gb.position, scene.triangles, gb.triangle,
                                                      chunk_pairs)
-            shading = shade_segments(scene, gb, visible)
             stage.bytes = visible.nbytes
             stage.detail = counts | {"visible_segments": int(len(visible.point))}
-        return shading
+        with ctx.stage("shading"):  # the shared shading apart: "rendering" is the visibility work alone
+            return shade_segments(scene, gb, visible)

@@ -54,6 +54,7 @@ class PercentageCloserFiltering(Method):
         SELF_TEST,
     )
     build_stages = ("shadow map",)
+    render_stages = ("rendering", "shading")
 
     @classmethod
     def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
@@ -96,10 +97,11 @@ class PercentageCloserFiltering(Method):
                 sub = Context(ctx.scene, gb.subset(outside), ctx.caster, ctx.recorder)
                 fraction[outside] = shadow_ray_visibility(sub, np.array([CENTRE]))[:, 0]
             self.info["fallback_points"] = int(outside.size)
+            stage.bytes = fraction.nbytes + taps.nbytes
+            stage.detail = {"taps": len(taps)}
+        with ctx.stage("shading"):  # the whole light's shading, scaled by the passing fraction
             full = shade_segments(ctx.scene, gb, Segments.full(gb.count))
             full.irradiance *= fraction[:, None]
             full.radiance *= fraction[:, None]
             full.visibility = full.visibility * fraction
-            stage.bytes = fraction.nbytes + taps.nbytes
-            stage.detail = {"taps": len(taps)}
         return full

@@ -66,6 +66,7 @@ def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float
 @register
 class PointSampling(Method):
     name = "point_sampling"
+    render_stages = ("rendering", "shading")
     title = "point sampling (shadow rays)"
     citation = "Verbeck & Greenberg 1984; report §2.1, §4.1"
     params = (
@@ -79,7 +80,7 @@ class PointSampling(Method):
         with ctx.stage(self.render_stage) as stage:
             t, weight = light_samples(points, placement, seed, ctx.gbuffer.count)
             lit = shadow_ray_visibility(ctx, t)
-            shading = shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)
             stage.bytes = lit.nbytes + t.nbytes
             stage.detail = {"shadow_rays": int(lit.size)}
-        return shading
+        with ctx.stage("shading"):  # the shared shading apart: "rendering" is the shadow rays alone
+            return shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)

@@ -34,6 +34,7 @@ class PointShadowMaps(Method):
         SELF_TEST,
     )
     build_stages = ("shadow maps",)
+    render_stages = ("rendering", "shading")
 
     def build(self, ctx: Context) -> None:
         p = self.build_params
@@ -58,7 +59,7 @@ class PointShadowMaps(Method):
         with ctx.stage(self.render_stage) as stage:
             # out of the maps' range: shadow rays for those points (counted)
             lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, bias, self.ids)
-            shading = shade_point_samples(ctx.scene, gb, self.t, self.weight, lit)
             self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
-        return shading
+        with ctx.stage("shading"):  # the shared shading apart: "rendering" is the depth tests alone
+            return shade_point_samples(ctx.scene, gb, self.t, self.weight, lit)

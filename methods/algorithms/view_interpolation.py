@@ -170,6 +170,7 @@ class ViewInterpolation(Method):
         SELF_TEST,
     )
     build_stages = ("shadow map 0", "shadow map 1", "interpolated maps")
+    render_stages = ("rendering", "shading")
 
     def build(self, ctx: Context) -> None:
         p = self.build_params
@@ -219,6 +220,6 @@ class ViewInterpolation(Method):
             # out of the maps: shadow rays to those positions (counted)
             lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias, self.ids)
             self.info["fallback_points"] = fallback
-            shading = shade_point_samples(ctx.scene, gb, self.positions, self.weights, lit)
             stage.bytes = lit.nbytes
-        return shading
+        with ctx.stage("shading"):  # the shared shading apart: "rendering" is the depth tests alone
+            return shade_point_samples(ctx.scene, gb, self.positions, self.weights, lit)
