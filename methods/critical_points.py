@@ -333,6 +333,32 @@ def pair_by_primitive(cp0: dict, cp1: dict, triangles: int):
     return _lines(cp0, cp1, i0, i1), matched0, matched1
 
 
+def mutual_nearest_rounds(i: np.ndarray, j: np.ndarray, dist: np.ndarray, n0: int, n1: int):
+    """Greedy pairing, nearest first, of candidate pairs ``(i, j)`` at
+    ``dist``: each round pairs the mutual nearest among the points still
+    free (for distinct distances, the same pairs as taking the candidates in
+    order of distance). Returns each side's partner, -1 for none."""
+    partner0 = np.full(n0, -1)
+    partner1 = np.full(n1, -1)
+    while i.size:
+        by_i = np.lexsort((dist, i))
+        first = np.ones(len(by_i), dtype=bool)
+        first[1:] = i[by_i][1:] != i[by_i][:-1]
+        best_j = np.full(n0, -1)
+        best_j[i[by_i][first]] = j[by_i][first]
+        by_j = np.lexsort((dist, j))
+        first = np.ones(len(by_j), dtype=bool)
+        first[1:] = j[by_j][1:] != j[by_j][:-1]
+        best_i = np.full(n1, -1)
+        best_i[j[by_j][first]] = i[by_j][first]
+        mutual = (best_j[i] == j) & (best_i[j] == i)
+        partner0[i[mutual]] = j[mutual]
+        partner1[j[mutual]] = i[mutual]
+        free = (partner0[i] < 0) & (partner1[j] < 0)
+        i, j, dist = i[free], j[free], dist[free]
+    return partner0, partner1
+
+
 def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, block: int = PAIR_BLOCK):
     """Critical lines of the report: map-0 / map-1 points of the same row
     and kind whose 3-D points are within ``tolerance`` cells, paired
@@ -391,24 +417,7 @@ def pair_by_points(cp0: dict, cp1: dict, frame: MapFrame, tolerance: float, bloc
     dist = np.concatenate(cand_d) if cand_d else np.zeros(0)
     order = np.lexsort((j, i))  # the candidates in (i, j) order: ties go the same way as measuring all pairs
     i, j, dist = i[order], j[order], dist[order]
-    partner0 = np.full(n0, -1)
-    partner1 = np.full(n1, -1)
-    while i.size:  # each round pairs the mutual nearest among the free points
-        by_i = np.lexsort((dist, i))
-        first = np.ones(len(by_i), dtype=bool)
-        first[1:] = i[by_i][1:] != i[by_i][:-1]
-        best_j = np.full(n0, -1)
-        best_j[i[by_i][first]] = j[by_i][first]
-        by_j = np.lexsort((dist, j))
-        first = np.ones(len(by_j), dtype=bool)
-        first[1:] = j[by_j][1:] != j[by_j][:-1]
-        best_i = np.full(n1, -1)
-        best_i[j[by_j][first]] = i[by_j][first]
-        mutual = (best_j[i] == j) & (best_i[j] == i)
-        partner0[i[mutual]] = j[mutual]
-        partner1[j[mutual]] = i[mutual]
-        free = (partner0[i] < 0) & (partner1[j] < 0)
-        i, j, dist = i[free], j[free], dist[free]
+    partner0, partner1 = mutual_nearest_rounds(i, j, dist, n0, n1)
     i0 = np.nonzero(partner0 >= 0)[0]
     return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
 

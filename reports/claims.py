@@ -385,6 +385,11 @@ def _most_values(df: pd.DataFrame, value: str, by=("scene", "size")) -> int:
 # --- the claims ---------------------------------------------------------------------------------------------------
 
 
+def _no_resolution_sweep(df: pd.DataFrame) -> Judgement:
+    return not_measured(f"no {PSM} resolution sweep with ≥ {MIN_SWEEP} resolutions (one scene, image size and "
+                        "setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution"))
+
+
 def claim_build_growth(df: pd.DataFrame) -> Judgement:
     found = []
     for label, g in _psm_sweeps(df, "resolution"):
@@ -404,10 +409,7 @@ def claim_build_growth(df: pd.DataFrame) -> Judgement:
         found.append(_group(label, verdict, because, resolutions=res, build_seconds=t, build_bytes=b,
                             build_time_loglog_slope=slope, build_time_rank_correlation=rho,
                             bytes_loglog_slope=loglog_slope(res, b), report_way=is_report_way(g)))
-    if not found:
-        return not_measured(f"no {PSM} resolution sweep with ≥ {MIN_SWEEP} resolutions (one scene, image size "
-                            "and setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution"))
-    return judge_report_way(found, "resolution sweeps")
+    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df)
 
 
 def claim_render_flat_in_resolution(df: pd.DataFrame) -> Judgement:
@@ -426,10 +428,7 @@ def claim_render_flat_in_resolution(df: pd.DataFrame) -> Judgement:
         found.append(_group(label, verdict, because, resolutions=res, render_seconds=t, render_loglog_slope=slope,
                             render_max_over_min=spread, report_way=is_report_way(g),
                             visibility_loglog_slope=loglog_slope(res, per["visibility_s"].to_numpy())))
-    if not found:
-        return not_measured(f"no {PSM} resolution sweep with ≥ {MIN_SWEEP} resolutions (one scene, image size "
-                            "and setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution"))
-    return judge_report_way(found, "resolution sweeps")
+    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df)
 
 
 def claim_render_linear_in_pixels(df: pd.DataFrame) -> Judgement:

@@ -52,30 +52,17 @@ def test_layer_restart_has_no_absolute_unit():
 def _pair_all(cp0, cp1, frame, tolerance):
     """Reference: every pair of one row and kind measured (the quadratic
     form pair_by_points had), nearest in cells, then the same
-    mutual-nearest rounds."""
-    from methods.critical_points import _lines
+    mutual-nearest rounds: what differs is only which pairs are measured."""
+    from methods.critical_points import _lines, mutual_nearest_rounds
     g0 = cp0["row"] * 2 + cp0["kind"]
     g1 = cp1["row"] * 2 + cp1["kind"]
     i, j = np.nonzero(g0[:, None] == g1[None, :])
     dist = np.linalg.norm(cp0["point"][i] - cp1["point"][j], axis=1)
-    dist = dist / frame.texel_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))  # in cells
+    dist = dist / frame.column_size(np.maximum(cp0["depth"][i], cp1["depth"][j]))  # in cells, as pair_by_points
     near = dist <= tolerance
     i, j, dist = i[near], j[near], dist[near]
     n0, n1 = len(g0), len(g1)
-    partner0, partner1 = np.full(n0, -1), np.full(n1, -1)
-    while i.size:
-        best_j, best_i = np.full(n0, -1), np.full(n1, -1)
-        by_i = np.lexsort((dist, i))
-        first = np.r_[True, i[by_i][1:] != i[by_i][:-1]]
-        best_j[i[by_i][first]] = j[by_i][first]
-        by_j = np.lexsort((dist, j))
-        first = np.r_[True, j[by_j][1:] != j[by_j][:-1]]
-        best_i[j[by_j][first]] = i[by_j][first]
-        mutual = (best_j[i] == j) & (best_i[j] == i)
-        partner0[i[mutual]] = j[mutual]
-        partner1[j[mutual]] = i[mutual]
-        free = (partner0[i] < 0) & (partner1[j] < 0)
-        i, j, dist = i[free], j[free], dist[free]
+    partner0, partner1 = mutual_nearest_rounds(i, j, dist, n0, n1)  # the rounds are not what is tested
     i0 = np.nonzero(partner0 >= 0)[0]
     return _lines(cp0, cp1, i0, partner0[i0]), partner0 >= 0, partner1 >= 0
 
