@@ -54,6 +54,11 @@ class ShadingWork:
     specular_segments: int = 0
     specular_evaluations: int = 0
 
+    def add(self, other: "ShadingWork") -> None:
+        self.diffuse_segments += other.diffuse_segments
+        self.specular_segments += other.specular_segments
+        self.specular_evaluations += other.specular_evaluations
+
 
 @dataclass
 class Shading:
@@ -61,6 +66,31 @@ class Shading:
     radiance: np.ndarray  # [P, 3]
     visibility: np.ndarray  # [P], visible (and above-horizon) fraction of the light's length
     work: ShadingWork
+
+    def scale(self, weight: np.ndarray) -> "Shading":
+        """Every quantity times a per-point weight ``[P]``, in place."""
+        self.irradiance *= weight[:, None]
+        self.radiance *= weight[:, None]
+        self.visibility = self.visibility * weight
+        return self
+
+    def add(self, other: "Shading", weight: np.ndarray | None = None) -> "Shading":
+        """``self += weight * other`` per point, in place; the work adds up."""
+        w = np.ones(len(self.visibility)) if weight is None else weight
+        self.irradiance += other.irradiance * w[:, None]
+        self.radiance += other.radiance * w[:, None]
+        self.visibility = self.visibility + other.visibility * w
+        self.work.add(other.work)
+        return self
+
+    def assign(self, points: np.ndarray, other: "Shading") -> "Shading":
+        """Points ``points`` take ``other``'s values (``other`` shades exactly
+        those points, in order), in place; the work adds up."""
+        self.irradiance[points] = other.irradiance
+        self.radiance[points] = other.radiance
+        self.visibility[points] = other.visibility
+        self.work.add(other.work)
+        return self
 
 
 @dataclass(frozen=True)

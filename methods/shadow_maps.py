@@ -48,6 +48,8 @@ SELF_TEST_CHOICES = ("bias", "id")
 SELF_TEST = Param("self_test", "bias", "build", "how a surface avoids shadowing itself: bias (depth "
                   "comparison with the slope-scaled bias) | id (also skip the point's own triangle; "
                   "stores a triangle id per record)", str, choices=SELF_TEST_CHOICES)
+# The depth bias, one definition for every map method (see slope_scaled_bias).
+BIAS = Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0)
 
 
 @dataclass(frozen=True)

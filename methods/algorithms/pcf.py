@@ -14,8 +14,8 @@ from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import SELF_TEST, depth_test, fit_frame, receiver_texel, render_depth_map
-from .point_sampling import shadow_ray_visibility
+from ..shadow_maps import BIAS, SELF_TEST, depth_test, fit_frame, receiver_texel, render_depth_map
+from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
 
@@ -50,7 +50,7 @@ class PercentageCloserFiltering(Method):
               int, minimum=0, maximum=4096),
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
-        Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        BIAS,
         SELF_TEST,
     )
     build_stages = ("shadow map",)
@@ -100,8 +100,4 @@ class PercentageCloserFiltering(Method):
             stage.bytes = fraction.nbytes + taps.nbytes
             stage.detail = {"taps": len(taps)}
         with ctx.stage("shading"):  # the whole light's shading, scaled by the passing fraction
-            full = shade_segments(ctx.scene, gb, Segments.full(gb.count))
-            full.irradiance *= fraction[:, None]
-            full.radiance *= fraction[:, None]
-            full.visibility = full.visibility * fraction
-        return full
+            return shade_segments(ctx.scene, gb, Segments.full(gb.count)).scale(fraction)

@@ -9,59 +9,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import depth_test
-
-# Shadow rays start this far off the surface along its normal, times the
-# largest coordinate Mitsuba sees (its own spawn_ray uses 1 + max |p|; the
-# caster works relative to the scene's centre and the offset is relative to
-# the scene's extent, so translated and scaled copies get the same image),
-# and stop as far short of the light: float32 geometry would otherwise
-# shadow itself.
-RAY_OFFSET = 1e-5
-RAYS_PER_CALL = 1 << 21
-
-
-def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
-    """``lit [P, N]``: whether the light point at ``t`` (``[N]`` or ``[P, N]``)
-    is unoccluded from each G-buffer point."""
-    gb, light = ctx.gbuffer, ctx.scene.light
-    eps = RAY_OFFSET * max(ctx.caster.extent, 1e-30)
-    origin = gb.position + gb.normal * eps
-    samples = t.shape[-1]
-    lit = np.empty((gb.count, samples), dtype=bool)
-    per_call = max(1, RAYS_PER_CALL // max(1, gb.count))
-    targets = light.point(t)  # [N, 3] or [P, N, 3]
-    for k in range(0, samples, per_call):  # P x (a block of samples) rays per Mitsuba call
-        block = targets[..., k:k + per_call, :]
-        d = (block[None] if block.ndim == 2 else block) - origin[:, None, :]
-        dist = np.linalg.norm(d, axis=2)
-        o = np.broadcast_to(origin[:, None, :], d.shape).reshape(-1, 3)
-        occ = ctx.caster.occluded(o, (d / dist[..., None]).reshape(-1, 3), np.maximum(dist - eps, 0.0).reshape(-1))
-        lit[:, k:k + per_call] = ~occ.reshape(dist.shape)
-    return lit
-
-
-def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float,
-                   ids=None) -> tuple[np.ndarray, int]:
-    """``lit [P, N]`` from one depth map per light position (``maps[k]`` at
-    ``positions[k]``); points outside a map get a shadow ray to that position
-    instead. Returns ``lit`` and the number of points that needed a ray.
-    With ``ids[k]``, the triangle per cell of ``maps[k]`` (``self_test =
-    id``), a point's own triangle never shadows it."""
-    gb = ctx.gbuffer
-    lit = np.zeros((gb.count, len(positions)), dtype=bool)
-    outside = np.zeros_like(lit)
-    for k, s in enumerate(positions):  # one depth test per map, vectorized over points
-        lit[:, k], inside = depth_test(frame, maps[k], gb.position, gb.normal, s, bias,
-                                       ids=None if ids is None else ids[k], own=gb.triangle)
-        outside[:, k] = ~inside
-    fallback = np.nonzero(outside.any(axis=1))[0]
-    if fallback.size:
-        sub = Context(ctx.scene, gb.subset(fallback), ctx.caster, ctx.recorder)
-        rays = shadow_ray_visibility(sub, np.asarray(positions))
-        lit[fallback] = np.where(outside[fallback], rays, lit[fallback])
-    return lit, int(fallback.size)
-
+from ..visibility import shadow_ray_visibility
 
 @register
 class PointSampling(Method):

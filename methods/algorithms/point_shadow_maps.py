@@ -14,8 +14,8 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, render_depth_map
-from .point_sampling import map_visibility
+from ..shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, render_depth_map
+from ..visibility import map_visibility
 
 
 @register
@@ -30,7 +30,7 @@ class PointShadowMaps(Method):
               "with shared maps)", str, choices=("uniform", "stratified")),
         Param("seed", 0, "build", "random seed for stratified placement", int, minimum=0),
         Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
-        Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        BIAS,
         SELF_TEST,
     )
     build_stages = ("shadow maps",)

@@ -60,8 +60,8 @@ from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
 from ..segments import Segments, blocks, expand_ranges
 from ..shading import Shading, shade_point_samples, shade_segments
-from ..shadow_maps import SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
-from .point_sampling import shadow_ray_visibility
+from ..shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
+from ..visibility import shadow_ray_visibility
 
 # Share of critical points without a partner in the other map above which
 # the result carries a warning (the two ends see different objects, §5).
@@ -97,7 +97,7 @@ class PolygonalShadowMap(Method):
         Param("storage", "records", "build", "records (depth, 3-D point, id when needed) | compact (the "
               "4-byte integer depth of §5; points recomputed on demand)", str, choices=STORAGES),
         SELF_TEST,
-        Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        BIAS,
         Param("rows", "nearest", "render", "rows between samples: nearest (the row whose cell holds the point) | "
               "interpolate (shade from the two bracketing rows, weighted linearly)", str,
               choices=("nearest", "interpolate")),
@@ -359,26 +359,11 @@ class PolygonalShadowMap(Method):
             shading = None
             for visible, w in zip(visibles, weights):
                 part = shade_segments(scene, gb, visible)
-                if shading is None:
-                    shading = part
-                    shading.irradiance *= w[:, None]
-                    shading.radiance *= w[:, None]
-                    shading.visibility = shading.visibility * w
-                else:
-                    shading.irradiance += part.irradiance * w[:, None]
-                    shading.radiance += part.radiance * w[:, None]
-                    shading.visibility += part.visibility * w
-                    shading.work.diffuse_segments += part.work.diffuse_segments
-                    shading.work.specular_segments += part.work.specular_segments
-                    shading.work.specular_evaluations += part.work.specular_evaluations
+                shading = part.scale(w) if shading is None else shading.add(part, w)
             if fallback_rays_lit is not None:
                 t, lit = fallback_rays_lit
-                rays = shade_point_samples(scene, gb.subset(out), t, np.full(t.shape[1], 1.0 / t.shape[1]), lit)
-                shading.irradiance[out] = rays.irradiance
-                shading.radiance[out] = rays.radiance
-                shading.visibility[out] = rays.visibility
-                shading.work.diffuse_segments += rays.work.diffuse_segments
-                shading.work.specular_evaluations += rays.work.specular_evaluations
+                shading.assign(out, shade_point_samples(scene, gb.subset(out), t,
+                                                        np.full(t.shape[1], 1.0 / t.shape[1]), lit))
             stage.bytes = shading.radiance.nbytes + shading.irradiance.nbytes
         # diagnostic, not timed: points whose count after the last crossing
         # disagrees with the elements in front of them at end 1 (sampling)

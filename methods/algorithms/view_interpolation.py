@@ -28,8 +28,8 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import expand_ranges
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import SELF_TEST, MapFrame, fit_frame, receiver_texel, render_depth_map
-from .point_sampling import map_visibility
+from ..shadow_maps import BIAS, SELF_TEST, MapFrame, fit_frame, receiver_texel, render_depth_map
+from ..visibility import map_visibility
 
 
 def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect: float,
@@ -166,7 +166,7 @@ class ViewInterpolation(Method):
               str, choices=("none", "nearest")),
         Param("connect", 0.05, "build", "neighbouring texels whose depths differ by less than this fraction "
               "are one surface when warping", float, minimum=0.0, maximum=10.0),
-        Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0),
+        BIAS,
         SELF_TEST,
     )
     build_stages = ("shadow map 0", "shadow map 1", "interpolated maps")
