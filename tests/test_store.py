@@ -48,10 +48,10 @@ def _files(entry):
 
 
 def test_method_code_covers_sibling_modules_it_imports():
-    # pcf, point shadow maps and view interpolation use helpers of algorithms/point_sampling.py
+    # pcf, point shadow maps and view interpolation use the shared helpers of methods/visibility.py
     for name in ("pcf", "point_shadow_maps", "view_interpolation"):
         files = set(runner.cell_code(name)[1])
-        assert "methods/algorithms/point_sampling.py" in files, name
+        assert "methods/visibility.py" in files, name
         assert {"methods/run.py", "methods/gbuffer.py", "methods/shading.py", "methods/algorithms/exact.py",
                 "methods/clipping.py", "bench/metrics.py", "methods/__init__.py"} <= files, name
     # a method's key does not depend on methods it does not import
