@@ -206,18 +206,54 @@ def lookup(depth_map: np.ndarray, col: np.ndarray, row: np.ndarray, valid: np.nd
     return stored
 
 
+def receiver_plane_depth(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
+                         tap_c: np.ndarray, tap_r: np.ndarray) -> np.ndarray:
+    """Depth, seen from E(s), of the point's tangent plane where the ray
+    through map position (tap_c, tap_r) meets it: the depth a filter tap
+    away from the point should be compared with (receiver-plane depth bias,
+    Isidoro 2006). Comparing the point's own depth there instead makes a
+    wide filter on a tilted receiver shadow the receiver itself. Where the
+    plane is grazed or behind the light, the change is capped at ``MAX_TAN``
+    times the tap's lateral distance (the same cap as the slope bias's)."""
+    x = frame.x_range[0] + tap_c / frame.resolution * (frame.x_range[1] - frame.x_range[0])
+    y = frame.y_range[0] + tap_r / frame.resolution * (frame.y_range[1] - frame.y_range[0])
+    d = x[:, None] * frame.u + y[:, None] * frame.e + frame.w  # depth component 1
+    origin = frame.light_position(s)
+    num = np.einsum("ij,ij->i", p - origin, normal)
+    den = np.einsum("ij,ij->i", d, normal)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        plane = num / den
+    xp = (p - origin) @ frame.u / depth
+    yp = (p - origin) @ frame.e / depth
+    lateral = depth * np.hypot(x - xp, y - yp)
+    cap = MAX_TAN * lateral
+    plane = np.where(np.isfinite(plane) & (plane > 0), plane, depth)
+    return np.clip(plane, depth - cap, depth + cap)
+
+
 def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np.ndarray, s, bias: float,
-               offset: tuple[float, float] = (0.0, 0.0), ids: np.ndarray | None = None,
-               own: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               offset: tuple = (0.0, 0.0), ids: np.ndarray | None = None,
+               own: np.ndarray | None = None, receiver_plane: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The ordinary shadow-map test of points p against the map of E(s),
-    looked up ``offset`` = (columns, rows) cells away: ``(lit, in_range)``.
-    Taps outside the map count as lit. With the map's ``ids`` and the
-    points' ``own`` triangles, a point's own triangle never shadows it
-    (``self_test = id``); every other record still gets the bias."""
+    looked up ``offset`` = (columns, rows) cells away (scalars or per point):
+    ``(lit, in_range)``. Taps outside the map count as lit. With the map's
+    ``ids`` and the points' ``own`` triangles, a point's own triangle never
+    shadows it (``self_test = id``); every other record still gets the
+    bias. With ``receiver_plane``, a tap compares the depth of the point's
+    tangent plane at the tap cell's centre (``receiver_plane_depth``), not
+    the point's."""
     col, row, depth = frame.project(p, s)
     inside = frame.in_range(col, row, depth)
     tap_c, tap_r = col + offset[0], row + offset[1]
     tap_inside = inside & (tap_c >= 0) & (tap_c < frame.resolution) & (tap_r >= 0) & (tap_r < frame.resolution)
     stored = lookup(depth_map, tap_c, tap_r, tap_inside, ids, own)
-    lit = depth <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
+    compared = depth
+    if receiver_plane and np.any(np.asarray(offset[0]) != 0) | np.any(np.asarray(offset[1]) != 0):
+        with np.errstate(invalid="ignore"):
+            # at the tap cell's centre, where its stored depth was sampled
+            centre_c = np.floor(np.where(tap_inside, tap_c, 0.0)) + 0.5
+            centre_r = np.floor(np.where(tap_inside, tap_r, 0.0)) + 0.5
+            plane = receiver_plane_depth(frame, p, normal, s, np.where(inside, depth, 1.0), centre_c, centre_r)
+            compared = np.where(tap_inside, plane, depth)
+    lit = compared <= stored + slope_scaled_bias(frame, p, normal, s, depth, bias)
     return lit, inside

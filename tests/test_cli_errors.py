@@ -191,8 +191,12 @@ CASES = [
     ("baseline-rel-tol-negative",
      lambda t, m: (["baseline", results(t), "--out", str(t / "b.json"), "--rel-tol", "-1"], ["--rel-tol -1"])),
     ("pcf-samples-without-jitter",
-     lambda t, m: (["render", scene_file(t), "--method", "pcf", "--set", "samples=16", "--out", str(t / "o")],
+     lambda t, m: (["render", scene_file(t), "--method", "pcf", "--set", "kernel=cells", "--set", "samples=16",
+                    "--out", str(t / "o")],
                    ["'pcf'", "'samples'", "needs jitter=true"])),
+    ("pcf-cell-filter-with-light-kernel",
+     lambda t, m: (["render", scene_file(t), "--method", "pcf", "--set", "filter=9", "--out", str(t / "o")],
+                   ["'pcf'", "'filter'", "not read with kernel='light'"])),
     # matrix files
     ("matrix-seed-true", lambda t, m: (["run", matrix_file(t, "seed = true"), "--out", str(t / "o")],
                                        ["m.toml", "truth.seed", "got True"])),
@@ -268,10 +272,15 @@ def test_pcf_samples_apply_only_with_jitter():
     from methods.registry import get_method
 
     pcf = get_method("pcf")
-    assert pcf.resolve_params({"samples": 16, "jitter": True})[1]["samples"] == 16
-    assert pcf.resolve_params({"samples": 0})[1]["samples"] == 0
+    cells = {"kernel": "cells"}
+    assert pcf.resolve_params({**cells, "samples": 16, "jitter": True})[1]["samples"] == 16
+    assert pcf.resolve_params({**cells, "samples": 0})[1]["samples"] == 0
     with pytest.raises(ParameterError, match="samples=16 needs jitter=true"):
-        pcf.resolve_params({"samples": "16"})  # as --set gives it
+        pcf.resolve_params({**cells, "samples": "16"})  # as --set gives it
+    # the light kernel's taps are regular stratum centres without jitter: samples counts them
+    assert pcf.resolve_params({"samples": 16})[1]["samples"] == 16
+    with pytest.raises(ParameterError, match="'filter_size': not read with kernel='cells'"):
+        pcf.resolve_params({**cells, "filter_size": 0.5})
 
 
 @pytest.mark.parametrize("args, words", [

@@ -26,7 +26,7 @@ def _hard(prepared, s, resolution, bias=1.5):
 
 def test_pcf_one_texel_is_a_hard_shadow_map(fig15):
     prepared, _ = fig15
-    r = run_method("pcf", prepared, {"resolution": 128, "filter": 1, "filter_rows": 1})
+    r = run_method("pcf", prepared, {"resolution": 128, "kernel": "cells", "filter": 1, "filter_rows": 1})
     gb = prepared.gbuffer
     lit = _hard(prepared, 0.5, 128)
     lo, hi = horizon_interval(prepared.scene, gb.position, gb.normal)
@@ -38,11 +38,11 @@ def test_pcf_one_texel_is_a_hard_shadow_map(fig15):
 def test_pcf_wider_filter_softens(fig15):
     prepared, exact = fig15
     valid = exact["valid"]
-    v1 = run_method("pcf", prepared, {"filter": 1}).images["visibility"][valid]
-    v9 = run_method("pcf", prepared, {"filter": 9}).images["visibility"][valid]
+    v1 = run_method("pcf", prepared, {"kernel": "cells", "filter": 1}).images["visibility"][valid]
+    v9 = run_method("pcf", prepared, {"kernel": "cells", "filter": 9}).images["visibility"][valid]
     partial = lambda v: np.mean((v > 0) & (v < 1))  # noqa: E731
     assert partial(v1) == 0.0 and partial(v9) > 0.01
-    vj = run_method("pcf", prepared, {"filter": 9, "samples": 16, "jitter": True}).images["visibility"][valid]
+    vj = run_method("pcf", prepared, {"kernel": "cells", "filter": 9, "samples": 16, "jitter": True}).images["visibility"][valid]
     assert np.abs(vj - v9).mean() < 0.05
 
 

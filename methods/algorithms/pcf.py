@@ -2,9 +2,20 @@
 shadow map from the light's centre; a point's shadow value is the fraction
 of depth comparisons that pass over a filter region, elongated along the
 light's direction (the map's columns), and that fraction scales the
-unshadowed shading of the whole light. It does not compute exact penumbrae
-(report §4.1, Fig. 9): the same footprint gives the same penumbra whatever
-the distances. Built as published; the benchmark shows the consequence."""
+unshadowed shading of the whole light.
+
+The filter's length is by default in the light's own terms: a fraction of
+the light's length, in world units in the plane parallel to the light
+through the shaded point, so one setting means one penumbra at every map
+resolution (by similar triangles, the penumbra of an edge at depth
+``d / (1 + filter_size)`` above a point at depth ``d``); ``kernel = cells``
+is Reeves et al.'s fixed count of cells. Each tap is compared with the
+depth of the point's tangent plane there (receiver-plane depth bias,
+Isidoro 2006), so a wide filter does not shadow a tilted receiver itself;
+``receiver_plane = false`` is the original comparison. Either way PCF does
+not compute exact penumbrae (report §4.1, Fig. 9): the same kernel gives
+the same penumbra whatever the blocker's distance; the ``fig09`` scene
+shows it."""
 
 from __future__ import annotations
 
@@ -18,6 +29,10 @@ from ..shadow_maps import BIAS, SELF_TEST, depth_test, fit_frame, receiver_texel
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
+KERNELS = ("light", "cells")
+LIGHT_TAPS = 32  # comparisons along the light kernel when samples = 0
+# the parameters that only one kernel reads: giving one to the other is an error
+KERNEL_ONLY = {"light": ("filter_size",), "cells": ("filter",)}
 
 
 def filter_taps(columns: int, rows: int, samples: int, jitter: bool, seed: int) -> np.ndarray:
@@ -36,20 +51,42 @@ def filter_taps(columns: int, rows: int, samples: int, jitter: bool, seed: int) 
     return np.stack([c, r], axis=1)
 
 
+def light_kernel_taps(samples: int, rows: int, jitter: bool, seed: int) -> np.ndarray:
+    """Tap positions ``[samples * rows, 2]``: along the light's axis as a
+    fraction of the kernel's length in ``[-1/2, 1/2)`` (stratum centres, or
+    one jittered position per stratum), across it in cells (a regular
+    ``rows`` grid)."""
+    k = np.arange(samples)
+    u = (k + (np.random.default_rng(seed).random(samples) if jitter else 0.5)) / samples - 0.5
+    rs = np.arange(rows) - (rows - 1) / 2.0
+    uu, rr = np.meshgrid(u, rs)
+    return np.stack([uu.ravel(), rr.ravel()], axis=1)
+
+
 @register
 class PercentageCloserFiltering(Method):
     name = "pcf"
     title = "percentage-closer filtering"
-    citation = "Reeves, Salesin & Cook 1987; report §4.1, Fig. 9"
+    citation = "Reeves, Salesin & Cook 1987; receiver-plane depth bias: Isidoro 2006; report §4.1, Fig. 9"
     params = (
         Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
-        Param("filter", 9, "render", "filter length in cells along the light's direction", int, minimum=1,
-              maximum=1025),
+        Param("kernel", "light", "render", "light: the filter's length is a fraction of the light's length, in "
+              "world units at the shaded point (the same at every map resolution) | cells: a fixed number of "
+              "map cells, as Reeves et al.", str, choices=KERNELS),
+        Param("filter_size", 1.0, "render", "kernel=light: filter length along the light's axis at the shaded "
+              "point, as a fraction of the light's length L (the penumbra width a blocker at depth "
+              "d / (1 + filter_size) of a point at depth d casts)", float, minimum=0.0, maximum=64.0),
+        Param("filter", 9, "render", "kernel=cells: filter length in cells along the light's direction", int,
+              minimum=1, maximum=1025),
         Param("filter_rows", 1, "render", "filter width in cells across the light", int, minimum=1, maximum=257),
-        Param("samples", 0, "render", "jittered comparisons, with jitter=true only (0: filter x filter_rows)",
+        Param("samples", 0, "render", "comparisons along the light's axis: kernel=light, regular unless jitter "
+              f"(0: {LIGHT_TAPS}); kernel=cells, with jitter=true only (0: filter x filter_rows)",
               int, minimum=0, maximum=4096),
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
+        Param("receiver_plane", True, "render", "compare each tap with the depth of the point's tangent plane "
+              "there (receiver-plane depth bias), not the point's own depth (Reeves et al.'s original), which "
+              "shadows a tilted receiver under a wide filter", bool),
         BIAS,
         SELF_TEST,
     )
@@ -59,13 +96,18 @@ class PercentageCloserFiltering(Method):
     @classmethod
     def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
         build, render = super().resolve_params(given)
-        if render["samples"] and not render["jitter"]:
+        kernel = render["kernel"]
+        other = [name for k, names in KERNEL_ONLY.items() if k != kernel for name in names if name in (given or {})]
+        if other:
+            raise ParameterError(f"method {cls.name!r}, parameter {other[0]!r}: not read with kernel={kernel!r} "
+                                 f"(kernel=light reads filter_size, kernel=cells reads filter)")
+        if kernel == "cells" and render["samples"] and not render["jitter"]:
             # without jitter the taps are the regular filter x filter_rows grid
             # and `samples` would be silently ignored: refuse, do not guess a
             # sub-grid the report never describes
             raise ParameterError(f"method {cls.name!r}, parameter 'samples': samples={render['samples']} needs "
-                                 "jitter=true (without jitter the taps are the regular filter x filter_rows grid; "
-                                 "set samples=0 or jitter=true)")
+                                 "jitter=true with kernel='cells' (without jitter the taps are the regular "
+                                 "filter x filter_rows grid; set samples=0 or jitter=true)")
         return build, render
 
     def build(self, ctx: Context) -> None:
@@ -80,16 +122,32 @@ class PercentageCloserFiltering(Method):
             stage.bytes = self.map.nbytes + id_bytes
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size}
 
-    def render(self, ctx: Context, filter: int, filter_rows: int, samples: int, jitter: bool, seed: int,
-               bias: float) -> Shading:
+    def _tap_offsets(self, ctx: Context, kernel: str, filter_size: float, filter: int, filter_rows: int,
+                     samples: int, jitter: bool, seed: int) -> list[tuple]:
+        """(column, row) offsets in cells per tap: scalars (kernel=cells) or
+        per point (kernel=light: the kernel's world length over the column's
+        width at the point's depth)."""
+        if kernel == "cells":
+            return [(dc, dr) for dc, dr in filter_taps(filter, filter_rows, samples or filter * filter_rows,
+                                                       jitter, seed)]
+        _, _, depth = self.frame.project(ctx.gbuffer.position, CENTRE)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            length_cells = filter_size * self.frame.length / self.frame.column_size(np.maximum(depth, 1e-300))
+        length_cells = np.where(np.isfinite(length_cells), length_cells, 0.0)
+        self.info["filter_cells_median"] = float(np.median(length_cells)) if length_cells.size else 0.0
+        return [(u * length_cells, dr) for u, dr in light_kernel_taps(samples or LIGHT_TAPS, filter_rows, jitter,
+                                                                       seed)]
+
+    def render(self, ctx: Context, kernel: str, filter_size: float, filter: int, filter_rows: int, samples: int,
+               jitter: bool, seed: int, receiver_plane: bool, bias: float) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
-            taps = filter_taps(filter, filter_rows, samples or filter * filter_rows, jitter, seed)
+            taps = self._tap_offsets(ctx, kernel, filter_size, filter, filter_rows, samples, jitter, seed)
             passed = np.zeros(gb.count)
             inside = None
-            for dc, dr in taps:  # over filter taps, vectorized over points
-                lit, inside = depth_test(self.frame, self.map, gb.position, gb.normal, CENTRE, bias, (dc, dr),
-                                         self.ids, gb.triangle)
+            for offset in taps:  # over filter taps, vectorized over points
+                lit, inside = depth_test(self.frame, self.map, gb.position, gb.normal, CENTRE, bias, offset,
+                                         self.ids, gb.triangle, receiver_plane=receiver_plane)
                 passed += lit
             fraction = passed / len(taps)
             outside = np.nonzero(~inside)[0]
@@ -97,7 +155,7 @@ class PercentageCloserFiltering(Method):
                 sub = Context(ctx.scene, gb.subset(outside), ctx.caster, ctx.recorder)
                 fraction[outside] = shadow_ray_visibility(sub, np.array([CENTRE]))[:, 0]
             self.info["fallback_points"] = int(outside.size)
-            stage.bytes = fraction.nbytes + taps.nbytes
+            stage.bytes = fraction.nbytes
             stage.detail = {"taps": len(taps)}
         with ctx.stage("shading"):  # the whole light's shading, scaled by the passing fraction
             return shade_segments(ctx.scene, gb, Segments.full(gb.count)).scale(fraction)
