@@ -502,22 +502,26 @@ def claim_psm_vs_light_buffer(df: pd.DataFrame) -> Judgement:
                "median_ratio_visibility": clean(float(np.median(vis))) if vis else
                "not measured (no separate shading stage)",
                "report_table2_ratio": clean([min(TABLE2_RATIOS), max(TABLE2_RATIOS)])}
+    verdict, where = _ratio_verdict(ratio)
+    because = (f"the median render-time ratio over {len(pairs)} (scene, size, setting) pair(s) is {ratio:.3f}, "
+               f"{where}.")
+    if vis:  # the same rule on the visibility work alone (the shared shading timed apart)
+        vis_verdict, vis_where = _ratio_verdict(float(np.median(vis)))
+        numbers["verdict_visibility"] = vis_verdict
+        because += (f" On visibility time alone (rendering minus the shared shading) the median ratio is "
+                    f"{float(np.median(vis)):.3f}, {vis_where}: {vis_verdict} by the same rule.")
+    return Judgement(verdict, because, numbers)
+
+
+def _ratio_verdict(ratio: float) -> tuple[str, str]:
     low, high = PSM_LB_RATIO - PSM_LB_SLACK, PSM_LB_RATIO + PSM_LB_SLACK
     if low <= ratio <= high:
-        verdict = CONFIRMED
-    elif ratio > PSM_LB_LIMITS[1] or ratio < PSM_LB_LIMITS[0]:
-        verdict = REFUTED
-    else:
-        verdict = INCONCLUSIVE
-    if verdict == CONFIRMED:
-        where = f"within {low:.2f}..{high:.2f}"
-    elif verdict == REFUTED:
-        where = f"above {PSM_LB_LIMITS[1]:g}: the polygonal shadow map is the slower" if ratio > PSM_LB_LIMITS[1] \
-            else f"below {PSM_LB_LIMITS[0]:g}: far faster than the report's 68%"
-    else:
-        where = f"outside {low:.2f}..{high:.2f} but within {PSM_LB_LIMITS[0]:g}..{PSM_LB_LIMITS[1]:g}"
-    return Judgement(verdict, f"the median render-time ratio over {len(pairs)} (scene, size, setting) pair(s) is "
-                              f"{ratio:.3f}, {where}.", numbers)
+        return CONFIRMED, f"within {low:.2f}..{high:.2f}"
+    if ratio > PSM_LB_LIMITS[1]:
+        return REFUTED, f"above {PSM_LB_LIMITS[1]:g}: the polygonal shadow map is the slower"
+    if ratio < PSM_LB_LIMITS[0]:
+        return REFUTED, f"below {PSM_LB_LIMITS[0]:g}: far faster than the report's 68%"
+    return INCONCLUSIVE, f"outside {low:.2f}..{high:.2f} but within {PSM_LB_LIMITS[0]:g}..{PSM_LB_LIMITS[1]:g}"
 
 
 def claim_aliasing_below_200(df: pd.DataFrame) -> Judgement:
@@ -849,8 +853,9 @@ CLAIMS = (
              "rendering time of the light buffer algorithm. The resolution of the light buffer has 36 sections.",
           "§5 / Table 2",
           f"{PSM} (report's setting) against {LIGHT_BUFFER} with sectors=36 on the same scene and image size: "
-          f"median over those pairs of the render_seconds ratio (the visibility-stage ratio beside, where both "
-          f"time their shading apart). Confirmed if within {PSM_LB_RATIO} ± {PSM_LB_SLACK}; refuted if above "
+          f"median over those pairs of the render_seconds ratio (the report's Table 2 times include shading); "
+          f"the same rule is stated on the visibility-stage ratio too (rendering minus the shared shading, where "
+          f"both time it apart: the visibility algorithms alone). Confirmed if within {PSM_LB_RATIO} ± {PSM_LB_SLACK}; refuted if above "
           f"{PSM_LB_LIMITS[1]} (PSM slower) or below {PSM_LB_LIMITS[0]}; inconclusive otherwise. (The report's "
           f"own Table 2 gives {min(TABLE2_RATIOS):.2f}..{max(TABLE2_RATIOS):.2f}.)",
           claim_psm_vs_light_buffer),

@@ -180,6 +180,10 @@ def test_claim5_visibility_ratio_from_the_rendering_stage_when_shading_is_apart(
     assert e["numbers"]["median_ratio_render"] == pytest.approx(0.75)
     assert e["numbers"]["median_ratio_visibility"] == pytest.approx(0.5)
     assert e["verdict"] == CONFIRMED
+    # the same rule stated on visibility time: 0.5 is outside 0.68 +- slack, but not below the lower limit
+    assert e["numbers"]["verdict_visibility"] == INCONCLUSIVE and "visibility time alone" in e["why"]
+    fast = verdict(versus_light_buffer(0.1, shading=1.0), 5)
+    assert fast["numbers"]["verdict_visibility"] == REFUTED and "far faster" in fast["why"]
 
 
 def test_claim5_compares_the_report_way_only():
