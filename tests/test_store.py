@@ -75,7 +75,7 @@ def test_code_hash_changes_with_any_file_in_the_closure(tmp_path, monkeypatch):
     monkeypatch.setattr(ch, "REPO", tmp_path)
     entry = ["methods.algorithms.pcf"]
     before = code_hash(entry)[0]
-    sibling = tmp_path / "methods" / "algorithms" / "point_sampling.py"
+    sibling = tmp_path / "methods" / "visibility.py"  # a module pcf imports
     sibling.write_text(sibling.read_text() + "\n# a change\n")
     assert code_hash(entry)[0] != before
     unrelated = tmp_path / "methods" / "algorithms" / "light_buffer.py"
