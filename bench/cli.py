@@ -146,6 +146,10 @@ def _print_result(record: dict, out: Path) -> None:
         return
     stages = ", ".join(f"{s['name']} {s['seconds']:.3f}s" for s in record["stages"])
     print(f"{record['scene']}: {record['method']} {stages} ({record['triangles']} triangles) -> {out}")
+    if isinstance(record.get("work"), dict):
+        from methods.work import describe
+
+        print(f"  work: {describe(record['work'])}")
     for w in record["warnings"]:
         print(f"  warning: {w}")
 

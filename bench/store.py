@@ -13,6 +13,9 @@ content, the code's hash, the truth's key). One record per identity: a new
 generation overwrites the old, so tables and checks never mix them, and a
 record whose key differs from the one wanted now is stale and recomputed.
 
+A record that ran carries ``work``: the machine-independent work counts of
+its build + render (``methods.work``), and each of its stages its own.
+
 Every record carries ``format`` (``RECORD_FORMAT``), the SHA-256 of its own
 content (``checksum``) and of each array file it names. A record that is
 unreadable, of another format, fails a checksum, or names a missing or
@@ -29,11 +32,15 @@ from pathlib import Path
 import pandas as pd
 
 from methods.atomic import json_bytes, sha256, write_bytes, write_json
+from methods.work import Work
 
-RECORD_FORMAT = 2
+# 3: every record carries ``work``, the machine-independent work counts of
+# its build + render (``methods.work``), and each stage its own; format-2
+# records have none, so they are refused and recomputed, not migrated
+RECORD_FORMAT = 3
 STORE_FORMAT = 2
 JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
-                "image_size", "arrays", "reference_arrays", "code_files")
+                "image_size", "arrays", "reference_arrays", "code_files", "work")
 
 
 class StoreError(ValueError):
@@ -133,6 +140,10 @@ def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tup
     for field, kind in REQUIRED.items():
         if not isinstance(record.get(field), kind):
             return None, f"field {field!r} missing or not a {kind.__name__}"
+    if not record.get("reason"):  # a cell that ran (scored or failed) has its work counts
+        why = _work_problem(record.get("work"))
+        if why:
+            return None, f"field 'work': {why}"
     if record.get("identity") != path.stem:
         return None, f"names identity {record.get('identity')!r}, not its file name"
     if not record.get("reason") and not record.get("failure") and not isinstance(record.get("arrays"), dict):
@@ -141,6 +152,15 @@ def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tup
     if why:
         return None, why
     return record, None
+
+
+def _work_problem(work) -> str | None:
+    """Why a record's ``work`` is not the five work counts, or None."""
+    try:
+        Work.from_dict(work)
+    except ValueError as exc:
+        return str(exc)
+    return None
 
 
 def file_problem(out: Path, ref: dict) -> str | None:

@@ -92,7 +92,8 @@ def timing(runs: list[list]) -> list[dict]:
         w = np.array([r[i].seconds for r in warm]) if warm else np.array([st.seconds])
         out.append({"name": st.name, "cold": st.seconds, "warm_median": float(np.median(w)),
                     "warm_min": float(w.min()), "warm_max": float(w.max()),
-                    "bytes": int(warm[-1][i].bytes if warm else st.bytes), "detail": (warm[-1][i] if warm else st).detail})
+                    "bytes": int(warm[-1][i].bytes if warm else st.bytes), "detail": (warm[-1][i] if warm else st).detail,
+                    "work": (warm[-1][i] if warm else st).work.as_dict()})
     return out
 
 
@@ -131,8 +132,8 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
     results = []
     for render_params in render_settings:
         if method_obj is None:
-            results.append({"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "ran_on": where},
-                            "arrays": None})
+            results.append({"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
+                                       "ran_on": where}, "arrays": None})
             continue
         renders = []
         shading = None
@@ -149,6 +150,7 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
         stages = build_t + render_t
         fields = {
             "reason": None, "stages": stages, "warnings": result.warnings, "info": result.info, "ran_on": where,
+            "work": result.work.as_dict(),  # one build + one render (methods.work), the same cold or warm
             "build_seconds": sum(s["warm_median"] for s in build_t),
             "render_seconds": sum(s["warm_median"] for s in render_t),
             "cold_seconds": sum(s["cold"] for s in stages),

@@ -63,6 +63,7 @@ import numpy as np
 
 from .scene import Light
 from .segments import Segments, complement_of_union
+from .work import count
 
 # Blockers closer to x than BETA_MIN * h (toward the light's line) are
 # ignored: that strip is where the rounding of x onto its own surface and
@@ -87,7 +88,10 @@ def _perpendicular(u: np.ndarray) -> np.ndarray:
 
 def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Occluded light-parameter interval ``[lo, hi]`` of each (point, triangle)
-    pair: ``x [K, 3]``, ``tris [K, 3, 3]``. No occlusion gives ``lo >= hi``."""
+    pair: ``x [K, 3]``, ``tris [K, 3, 3]``. No occlusion gives ``lo >= hi``.
+    Each pair is one ``pair_tests`` work count (``methods.work``), whoever
+    clips: exact clipping, the light buffer, a fallback."""
+    count(pair_tests=len(x))
     u, length = light.axis, light.length
     along, h, v, m, near = _line_plane_frame(light, x)
     d = tris - x[:, None, :]

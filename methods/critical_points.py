@@ -41,6 +41,7 @@ import numpy as np
 from .multilevel_map import MultiLevelMap
 from .segments import blocks, expand_ranges
 from .shadow_maps import MIN_DEPTH, MapFrame
+from .work import count
 
 ENTER, LEAVE = 0, 1
 PAIRINGS = ("report", "primitive")
@@ -179,6 +180,9 @@ def scanline_segments(triangles: np.ndarray, frame: MapFrame) -> dict:
     hi = np.where(all_front | partial, hi, -1)
     lo, hi = np.clip(lo, 0, r - 1).astype(np.int64), np.clip(hi, -1, r - 1).astype(np.int64)
     tri, row = expand_ranges(lo, np.maximum(hi - lo + 1, 0))
+    # each (row plane, triangle) pair tested is a pair test (methods.work): the scan-line
+    # mode's build work, in place of the maps' rays
+    count(pair_tests=len(tri))
     f = qe[tri] - ys[row][:, None] * qw[tri]  # [pairs, 3] signed side of each vertex
     pos = f >= 0.0
     cut = pos.any(axis=1) & ~pos.all(axis=1)

@@ -20,6 +20,7 @@ from .gbuffer import GBuffer
 from .raycast import RayCaster
 from .scene import Scene
 from .shading import Shading
+from .work import Work, count, counting
 
 
 class ParameterError(ValueError):
@@ -68,6 +69,7 @@ class StageRecord:
     seconds: float = 0.0
     bytes: int = 0  # bytes of the data structures this stage keeps
     detail: dict = field(default_factory=dict)  # e.g. the report's 40-byte model beside our layout
+    work: Work = field(default_factory=Work)  # the work counts of this stage alone (methods.work)
 
 
 class StageRecorder:
@@ -79,7 +81,8 @@ class StageRecorder:
         record = StageRecord(name)
         start = time.perf_counter()
         try:
-            yield record
+            with counting(record.work):
+                yield record
         finally:
             record.seconds = time.perf_counter() - start
             self.records.append(record)
@@ -97,6 +100,15 @@ class Context:
 
     def stage(self, name: str):
         return self.recorder.stage(name)
+
+    def count(self, **counts) -> None:
+        """The hook for work counts of a method's own algorithm (``methods.work``):
+        e.g. ``ctx.count(pair_tests=n, crossings=m)``. Rays cast through
+        ``ctx.caster``, texels of the shared map renderers, exact clipping's
+        pair tests and the shared shading's evaluations are counted where
+        they happen: a method counts only what no shared code does for it.
+        ``ctx.count(rays=None)`` says a count cannot be given (not 0)."""
+        count(**counts)
 
 
 class Method(ABC):
@@ -116,6 +128,9 @@ class Method(ABC):
         self.info: dict[str, Any] = {}  # counts worth reporting (fallbacks, holes, ...)
         self.warnings: list[str] = []  # caveats of a result that was still rendered
         self.extra_images: dict[str, np.ndarray] = {}  # per-point arrays saved beside the outputs
+        # the work counts of the last build and render (methods.work), set by methods.run
+        self.build_work = Work()
+        self.render_work = Work()
 
     @classmethod
     def not_applicable(cls, scene: Scene, params: dict) -> str | None:

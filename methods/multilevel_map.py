@@ -25,6 +25,7 @@ import numpy as np
 
 from .raycast import RayCaster
 from .shadow_maps import MapFrame
+from .work import count
 
 STORAGES = ("records", "compact")
 DEPTH_CODE_MAX = np.float64(2 ** 32 - 1)
@@ -90,6 +91,7 @@ def render_multilevel_map(caster: RayCaster, frame: MapFrame, s: float, max_laye
                           storage: str = "records", with_ids: bool = True) -> MultiLevelMap:
     if storage not in STORAGES:
         raise ValueError(f"storage {storage!r} is not one of {STORAGES}")
+    count(texels=frame.resolution ** 2)  # R x R cells written, each with its list; the caster counts the rays
     d = frame.cell_directions()
     origin = frame.light_position(s)
     ray, t, tri, layers = caster.all_hits(origin, d, max_layers)

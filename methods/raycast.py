@@ -1,6 +1,10 @@
 """Ray casting with Mitsuba 3 (``mi.Scene.ray_intersect_preliminary`` /
 ``ray_test``) over the scene's triangles, batched, numpy in and out.
 
+Every ray cast here is counted (``methods.work``: ``rays``), whoever casts
+it, so that a method's ray count needs no code of its own; each layer of
+``all_hits`` is a ray per ray still active.
+
 Mitsuba works in float32. The triangles are handed over relative to the
 centre of their bounding box, so a scene translated far from the origin
 keeps the precision of one near it.
@@ -11,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .mitsuba_backend import mitsuba
+from .work import count
 
 BATCH = 1 << 21  # rays per Mitsuba call: bounds the JIT's buffers
 
@@ -47,6 +52,7 @@ class RayCaster:
         """Nearest hit along each ray: ``(t, triangle, u, v)``; a miss has
         ``triangle == -1`` and ``t == inf``. ``(u, v)`` weigh vertices 1 and 2."""
         n = len(directions)
+        count(rays=n)
         origins = np.broadcast_to(origins, (n, 3))
         t = np.empty(n)
         prim = np.empty(n, dtype=np.int64)
@@ -103,6 +109,7 @@ class RayCaster:
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tmax: np.ndarray) -> np.ndarray:
         """Whether anything is hit along each ray before ``tmax``."""
         n = len(directions)
+        count(rays=n)
         origins = np.broadcast_to(origins, (n, 3))
         out = np.empty(n, dtype=bool)
         for lo in range(0, n, BATCH):

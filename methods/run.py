@@ -15,6 +15,7 @@ from .scene import Scene
 from .occluders import any_possible_occluder
 from .segments import Segments
 from .shading import Shading, ShadingWork, shade_segments
+from .work import Work, counting
 
 
 @dataclass
@@ -51,13 +52,16 @@ class MethodResult:
     reason: str | None = None  # why the method does not apply
     warnings: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
-    work: ShadingWork = field(default_factory=ShadingWork)
+    # the machine-independent counts of the build and render (methods.work); None when it did not apply
+    work: Work | None = None
+    shading_work: ShadingWork = field(default_factory=ShadingWork)  # the shared shading's own breakdown
 
     def summary(self) -> dict:
         return {
             "method": self.method, "params": self.params, "scene": self.scene, "scene_hash": self.scene_hash,
             "stages": [asdict(s) for s in self.stages], "reason": self.reason, "warnings": self.warnings,
-            "info": self.info, "work": asdict(self.work),
+            "info": self.info, "work": None if self.work is None else self.work.as_dict(),
+            "shading_work": asdict(self.shading_work),
         }
 
 
@@ -88,7 +92,10 @@ def build_method(name: str, prepared: Prepared, params: dict | None = None):
         method = Unoccluded(cls, build_params)
         return method, render_params, [], None
     method = cls(**build_params)
-    method.build(ctx)
+    work = Work()
+    with counting(work):  # everything the build does, inside its stages or not (methods.work)
+        method.build(ctx)
+    method.build_work = work
     return method, render_params, recorder.records, None
 
 
@@ -103,6 +110,8 @@ class Unoccluded:
         self.info = {"shadow_work": "skipped: no triangle can lie between a shaded point and the light"}
         self.warnings: list[str] = []
         self.extra_images: dict = {}
+        self.build_work = Work()
+        self.render_work = Work()
 
     def render(self, ctx: Context, **render_params) -> Shading:
         with ctx.stage(self.cls.render_stage):
@@ -113,7 +122,10 @@ def render_method(method, prepared: Prepared, render_params: dict) -> tuple[Shad
     recorder = StageRecorder()
     ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
     method.render_params_used = dict(render_params)
-    shading = method.render(ctx, **render_params)
+    work = Work()
+    with counting(work):  # everything the render does, the shared shading included (methods.work)
+        shading = method.render(ctx, **render_params)
+    method.render_work = work
     return shading, recorder.records
 
 
@@ -137,4 +149,5 @@ def result_from(name: str, method, prepared: Prepared, shading: Shading, records
     scene = prepared.scene
     return MethodResult(name, {**method.build_params, **method.render_params_used}, scene.name,
                         scene.content_hash(), records, images, warnings=list(method.warnings),
-                        info=dict(method.info), work=shading.work)
+                        info=dict(method.info), work=method.build_work.plus(method.render_work),
+                        shading_work=shading.work)

@@ -29,6 +29,7 @@ import numpy as np
 from .gbuffer import GBuffer
 from .scene import Scene
 from .segments import Segments
+from .work import count
 
 # Relative length below which a segment is integrated by 5-point Gauss rule
 # instead of the closed form (whose differences lose ~eps/delta there).
@@ -53,6 +54,13 @@ class ShadingWork:
     diffuse_segments: int = 0
     specular_segments: int = 0
     specular_evaluations: int = 0
+
+    @property
+    def evaluations(self) -> int:
+        """The ``shading_evaluations`` work count (``methods.work``): one per
+        diffuse segment (or seen point light) and one per specular
+        quadrature node (or point-light lobe evaluation)."""
+        return self.diffuse_segments + self.specular_evaluations
 
     def add(self, other: "ShadingWork") -> None:
         self.diffuse_segments += other.diffuse_segments
@@ -294,6 +302,7 @@ def shade_segments(scene: Scene, gb: GBuffer, visible: Segments) -> Shading:
         radiance += kd / np.pi * irradiance
     if shiny.size:
         radiance += ks * ((n_exp + 2.0) / (2.0 * np.pi))[:, None] * spec_geo[:, None] * intensity
+    count(shading_evaluations=work.evaluations)
     return Shading(irradiance, radiance, visibility, work)
 
 
@@ -340,4 +349,5 @@ def shade_point_samples(scene: Scene, gb: GBuffer, t: np.ndarray, weight: np.nda
     intensity = light.intensity[None, :]
     irradiance = irr_geo[:, None] * intensity
     radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi))[:, None] * spec_geo[:, None] * intensity
+    count(shading_evaluations=work.evaluations)
     return Shading(irradiance, radiance, visibility, work)

@@ -25,6 +25,7 @@ import numpy as np
 
 from .interface import Param
 from .raycast import RayCaster
+from .work import count
 
 # Half-angle cap of the maps' field of view (tan 84.3 deg); farther points
 # are out of range.
@@ -171,7 +172,10 @@ def render_depth_map(caster: RayCaster, frame: MapFrame, s: float, with_ids: boo
     """An ordinary shadow map from E(s): planar depth of the first hit per
     cell, ``[R, R]`` float32, ``inf`` where the ray hits nothing. With
     ``with_ids`` also the hit triangle per cell, ``[R, R]`` int32 (``-1``
-    where nothing is hit): ``(depth, ids)``, for ``self_test = id``."""
+    where nothing is hit): ``(depth, ids)``, for ``self_test = id``. Its
+    work counts (``methods.work``): R x R texels, and the caster counts its
+    R x R rays."""
+    count(texels=frame.resolution ** 2)
     d = frame.cell_directions()
     t, tri, _, _ = caster.first_hit(frame.light_position(s), d)
     depth = np.where(tri >= 0, t * (d @ frame.w), np.inf)

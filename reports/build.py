@@ -13,6 +13,7 @@ import pandas as pd
 
 from bench.store import StoreError, StoreView, file_problem, read_store
 from methods.atomic import write_bytes, write_json
+from methods.work import COUNTS as WORK_COUNTS
 from reports.claims import PSM, claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
@@ -60,7 +61,7 @@ def _md_table(header: list[str], rows: list[list]) -> str:
 
 def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
     """Table 1 style, per scene and method: only the stages the method has."""
-    md, csv_rows = [], []
+    md, csv_rows = [WORK_NOTE], []
     for (scene, size), gs in df.groupby(["scene", "size"], sort=True):
         md.append(f"\n### {scene} ({size})\n")
         for method, g in gs.groupby("method", sort=True):
@@ -74,9 +75,10 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
             # Step 1's fallback share, wherever the method records its fallback points
             shares = [_fallback_share(r) for _, r in applicable.iterrows()]
             with_fallback = any(x is not None for x in shares)
+            counts = work_columns(applicable)
             header = ["setting"] + [f"{s} (s)" for s in stages] + ["total (s)", "bytes", f"{err}",
                                                                      "truth noise rmse", ERROR_VIS] + \
-                (["fallback share"] if with_fallback else [])
+                (["fallback share"] if with_fallback else []) + [c.replace("_", " ") for c in counts]
             rows = []
             for i, r in applicable.sort_values("label").iterrows():
                 times = {s["name"]: s["warm_median"] for s in r["stages"]}
@@ -85,16 +87,44 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
                             [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])),
                              _fmt(r.get(err)) + _unresolved_mark(r.get(err), noise, err),
                              _fmt(noise), _fmt(r.get(ERROR_VIS))] +
-                            ([_fmt(_fallback_share(r))] if with_fallback else []))
+                            ([_fmt(_fallback_share(r))] if with_fallback else []) + work_cells(r, counts))
                 csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
                                  **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
                                  "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS),
-                                 "fallback share": _fallback_share(r)})
+                                 "fallback share": _fallback_share(r), **work_csv(r)})
             md.append(f"\n**{method}**\n\n" + _md_table(header, rows))
             warn = [w for ws in applicable["warnings"] for w in ws]
             if warn:
                 md.append(f"\nwarning: {warn[0]}\n")
     return "".join(md), pd.DataFrame(csv_rows)
+
+
+WORK_NOTE = ("\nBeside the times, machine-independent work counts of each cell's build + render (README, \"Work "
+             "counts\"): Mitsuba rays, pair tests, critical-line crossings, texels written, shading evaluations. "
+             "A count that is 0 in every setting of a method is left out of its table; *not counted* marks one "
+             "the method cannot give.\n")
+
+
+def work_columns(cells: pd.DataFrame) -> list[str]:
+    """The work counts (``methods.work``) a method's stage table shows: each
+    count some setting of it did or could not count; a count that is 0 in
+    every setting (none of that work done) is left out, as a stage the
+    method lacks is."""
+    works = [w for w in cells.get("work", pd.Series(dtype=object)) if isinstance(w, dict)]
+    return [c for c in WORK_COUNTS if any(w.get(c) != 0 for w in works)]
+
+
+def work_cells(r, counts: list[str]) -> list[str]:
+    """One row's work counts, exact (thousands separated); ``not counted``
+    where the method could not count it."""
+    work = r.get("work") if isinstance(r.get("work"), dict) else {}
+    return ["not counted" if work.get(c) is None else f"{int(work[c]):,}" for c in counts]
+
+
+def work_csv(r) -> dict:
+    """Every work count of a row for the CSV (empty where not counted)."""
+    work = r.get("work") if isinstance(r.get("work"), dict) else {}
+    return {c: work.get(c) for c in WORK_COUNTS}
 
 
 SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error

@@ -34,12 +34,13 @@ def test_bound_test_sees_a_possible_occluder(base_scene_dict):
 def test_no_specular_work_where_ks_is_zero(base_scene_dict):
     d = add_decoy(base_scene_dict)
     r = run_method("exact", prepare(scene_from_dict(d)))
-    assert r.work.specular_segments == 0 and r.work.specular_evaluations == 0 and r.work.diffuse_segments > 0
+    w = r.shading_work
+    assert w.specular_segments == 0 and w.specular_evaluations == 0 and w.diffuse_segments > 0
     d["materials"]["floor"] = {"kd": [0.5, 0.5, 0.5], "ks": [0.2, 0.2, 0.2], "n": 20.0}
     r = run_method("exact", prepare(scene_from_dict(d)))
-    assert r.work.specular_segments > 0
+    assert r.shading_work.specular_segments > 0
     p = run_method("point_sampling", prepare(scene_from_dict(d)))
-    assert p.work.specular_evaluations > 0
+    assert p.shading_work.specular_evaluations > 0
 
 
 def test_unapplicable_stage_columns_absent():

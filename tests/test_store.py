@@ -536,3 +536,65 @@ def test_cells_a_matrix_no_longer_has_are_removed(small, tmp_path, capsys):
     assert "removed 1 record(s)" in capsys.readouterr().err
     view = read_store(out)
     assert view.complete and len(view.records) == 2 and len(list((out / "arrays").glob("*.npz"))) == 3
+
+
+def test_work_counts_round_trip_through_the_store(small, tmp_path):
+    import pandas as pd
+
+    from methods.run import prepare, run_method
+    from methods.scene_file import load_scene
+
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    records = read_store(out).records
+    assert len(records) == len(small.cells)
+    prepared = prepare(load_scene(REPO / "scenes" / "fig15.toml").with_resolution(16, 16))
+    for r in records:
+        # the stored counts are the counts of the same cell computed here, and its stages' sum
+        assert r["work"] == run_method(r["method"], prepared, r["params"]).work.as_dict()
+        for name, value in r["work"].items():
+            assert sum(s["work"][name] for s in r["stages"]) == value
+        if r["method"] == "point_sampling":
+            with np.load(out / r["arrays"]["file"]) as z:
+                assert r["work"]["rays"] == int(z["valid"].sum()) * r["params"]["points"]
+    table = pd.read_csv(out / "results.csv")
+    assert sorted(json.loads(w)["rays"] for w in table["work"]) == sorted(r["work"]["rays"] for r in records)
+    assert main(["report", str(out)]) == 0
+    stages = pd.read_csv(out / "report" / "table1_stages.csv")
+    assert sorted(stages["pair_tests"]) == sorted(r["work"]["pair_tests"] for r in records)
+    index = (out / "report" / "index.md").read_text()
+    assert "| pair tests | shading evaluations |" in index  # exact: no rays, no texels, no crossings
+    assert "| rays | shading evaluations |" in index  # point sampling
+
+
+def test_format_2_records_without_work_are_refused_then_recomputed(small, tmp_path, capsys):
+    from bench.store import _body_checksum
+
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    path = sorted((out / "records").glob("*.json"))[0]
+    record = json.loads(path.read_text())
+    del record["work"]  # what the previous penumbra wrote: no work counts, format 2, a sound checksum
+    for st in record["stages"]:
+        del st["work"]
+    record["format"] = 2
+    record["checksum"] = _body_checksum(record)
+    path.write_text(json.dumps(record))
+    view = read_store(out)
+    assert any(f"record format 2 (this penumbra reads {RECORD_FORMAT})" in why for _, why in view.skipped)
+    runner.run_matrix(small, out)
+    assert "removed 1 record(s) of an older format" in capsys.readouterr().err
+    records = read_store(out).records
+    assert len(records) == len(small.cells) and all(isinstance(r["work"], dict) for r in records)
+
+
+def test_a_record_with_malformed_work_counts_is_not_valid(small, tmp_path):
+    from bench.store import write_record
+
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    record = read_store(out).records[0]
+    record["work"]["rays"] = -3
+    write_record(out, record)  # a valid checksum over counts no run can produce
+    view = read_store(out)
+    assert any("field 'work'" in why and "'rays' must be an integer >= 0" in why for _, why in view.skipped)

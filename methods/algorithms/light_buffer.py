@@ -19,6 +19,7 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments, complement_of_union, expand_ranges
 from ..shading import Shading, shade_segments
+from ..work import count as count_work
 
 # Angular slack on each side of a triangle's span: sector lookups of points
 # exactly on a boundary never miss a candidate to rounding.
@@ -41,7 +42,9 @@ def angles(light, points: np.ndarray) -> np.ndarray:
 
 
 def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR candidate lists: ``offsets [S+1]``, ``triangle ids``."""
+    """CSR candidate lists: ``offsets [S+1]``, ``triangle ids``. The
+    buffer's cells are its sectors: ``S`` texels written (``methods.work``)."""
+    count_work(texels=sectors)
     _, e1, e2 = axis_frame(light)
     rel = triangles - light.end0  # [T, 3, 3]
     px, py = rel @ e1, rel @ e2  # projection along the axis, [T, 3]

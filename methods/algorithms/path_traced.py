@@ -19,6 +19,21 @@ from ..registry import register
 from ..shading import Shading, ShadingWork
 
 
+def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
+    """The Mitsuba rays one ``render_truth`` casts, from the estimator's
+    code (``reference.truth``): one check ray per pixel before sampling,
+    then per sample (a lane) of the ``stratified`` estimator one primary ray
+    (``ray_intersect``) and, on the lanes that hit a surface (``hit``, per
+    pixel: a pixel's lanes share its centre's ray), two shadow rays
+    (``ray_test`` for the radiance and for the visibility). None for
+    ``independent``: Mitsuba's ``direct`` integrator casts its rays (BSDF
+    sampling's among them) where they cannot be counted."""
+    if estimator != "stratified":
+        return None
+    pixels = int(hit.size)
+    return pixels + spp * pixels + 2 * spp * int(np.count_nonzero(hit))
+
+
 @register
 class PathTraced(Method):
     name = "path_traced"
@@ -53,6 +68,9 @@ class PathTraced(Method):
                               radiance=flat["radiance"][gb.pixel].astype(np.float64),
                               visibility=flat["visibility"][gb.pixel].astype(np.float64), work=ShadingWork())
             stage.detail = {"samples": int(spp) * gb.count, "shadow_rays": 2 * int(spp) * gb.count}
+            # work counts (methods.work): not through ctx.caster, so counted here; its shading is
+            # Mitsuba's BSDF evaluations inside the kernels, not the shared shading's: not counted
+            ctx.count(rays=mitsuba_rays(estimator, spp, truth.valid), shading_evaluations=None)
             stage.bytes = int(sum(v.nbytes for v in truth.mean.values()))
         self.info["estimator"] = estimator
         return shading

@@ -355,6 +355,10 @@ class PolygonalShadowMap(Method):
                 weights.append(w)
             stage.bytes = sum(v.nbytes for v in visibles)
             stage.detail = dict(self._work)
+            # the method's own work counts (methods.work); its fallback rays and exact-fallback
+            # pairs are counted where they are cast and clipped
+            ctx.count(pair_tests=self._work["step2_pairs"] + self._work["line_tests"],
+                      crossings=self._work["crossings"])
         with ctx.stage("shading") as stage:
             shading = None
             for visible, w in zip(visibles, weights):

@@ -204,6 +204,7 @@ class ViewInterpolation(Method):
                     depth, ids = fill_holes(depth, covered, ids)
                 maps.append(depth.astype(np.float32))
                 map_ids.append(ids)
+                ctx.count(texels=depth.size)  # one morphed map written (methods.work)
             if p["quadrature"] == "midpoint":
                 self.maps, self.ids = maps, (map_ids if with_ids else None)
             else:
