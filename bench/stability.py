@@ -96,6 +96,8 @@ CASES = [
          "curved_long_light", "applicability"),
     Case("16", "a light whose end maps see different objects", "methods that do not apply say so",
          "long_light_posts", "applicability"),
+    Case("17", "overlapping blockers at different depths", "equals exact clipping (one average blocker "
+         "depth, as PCSS takes, is wrong for both)", "crossed_depths", "exact"),
 ]
 
 

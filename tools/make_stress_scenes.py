@@ -119,4 +119,12 @@ scene("long_light_posts", "16: a light long enough that its end maps see differe
        {"type": "box", "center": (2.2, 0, 0.9), "size": (0.3, 0.3, 1.8), "material": "blocker"},
        quad([[-0.3, -0.3, 0.8], [0.3, -0.3, 0.8], [0.3, 0.3, 0.8], [-0.3, 0.3, 0.8]])],
       light=((-4, 0, 1.6), (4, 0, 1.6)))
+scene("crossed_depths", "17: overlapping blockers at different depths: a narrow high bar across the light (0.4 "
+      "below it) crossing over a wide low plate along it (0.4 above the floor), a plus sign in plan; where a "
+      "point's row holds both, one average blocker depth (PCSS) is wrong for both (each alone: PCSS visibility "
+      "error 0.002 and 0.012 at 48x48, both: 0.136).",
+      [floor(), quad([[-0.15, -0.8, 1.6], [0.15, -0.8, 1.6], [0.15, 0.8, 1.6], [-0.15, 0.8, 1.6]],
+                     name="high bar across the light"),
+       quad([[-0.7, -0.5, 0.4], [0.7, -0.5, 0.4], [0.7, 0.5, 0.4], [-0.7, 0.5, 0.4]],
+            name="low plate along the light")], fov=25.0)
 print("wrote", len(list(OUT.glob("*.toml"))), "scenes to", OUT)
