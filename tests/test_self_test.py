@@ -14,7 +14,7 @@ from conftest import BASE_SCENE, SCENES, add_decoy
 
 # (method, extra parameters): every method that tests points against depth maps
 # (polygonal_shadow_map gets the parameter in its own rewrite)
-MAP_METHODS = [("pcf", {}), ("point_shadow_maps", {"points": 4}), ("view_interpolation", {}),
+MAP_METHODS = [("pcf", {}), ("pcss", {}), ("point_shadow_maps", {"points": 4}), ("view_interpolation", {}),
                ("view_interpolation", {"holes": "nearest"})]
 
 

@@ -1,0 +1,201 @@
+"""Percentage-closer soft shadows (Fernando 2005, "Percentage-closer soft
+shadows", SIGGRAPH sketch), adapted to a line light: PCF whose filter width
+follows the penumbra width estimated, per point, from the average depth of
+the blockers that a search over the map finds. Not in the report; the
+filtering method most used today.
+
+One ordinary depth map from the light's centre C, in the shared
+light-aligned frame (``methods/shadow_maps.py``): depth ``(p - C) . w``,
+columns along the light's axis u, rows across it. The light lies in the
+plane depth = 0, from ``-l/2`` to ``+l/2`` along u about C.
+
+Geometry, in the plane of a point x and the light's line. That plane is x's
+map row (a row is a plane through the light's line), so every blocker of x
+lies in x's own row: the search and the filter take one row, x's own (a
+line light has no width; a wider row footprint could only add cells that
+cannot block x, and a shadow edge parallel to the light is hard). Let x sit
+at depth ``d_r`` and along-axis coordinate a (relative to C). The ray from
+the light point ``e`` (along-axis coordinate, ``|e| <= l/2``) to x crosses
+depth d at ``e + (d / d_r)(a - e)``, seen from C at the map's tangent
+coordinate
+
+    X(e, d) = a / d_r + e (1/d - 1/d_r).
+
+So at depth d the light's projection through x, as the map sees it, is an
+interval of columns centred on x's own column, of tangent width
+``l (1/d - 1/d_r)``; a blocker at depth d occludes the light points e whose
+X(e, d) it covers, and the covered share of that interval is the occluded
+share of the light (exactly, for a blocker at one depth).
+
+1. **Blocker search.** A blocker of x is nearer than x, and no nearer than
+   the nearest record of x's row, ``d_near`` (per row, kept with the map: 4
+   bytes per row). The interval above widens as d falls, so the one at
+   ``d_near`` holds every cell that can block x: half-width
+   ``l/2 (1/d_near - 1/d_r)`` in tangent, in cells times ``R / (x1 - x0)``
+   (the search region of Fernando's PCSS, sized by similar triangles from the
+   light and the nearest possible blocker instead of a camera near plane).
+   Cut to the map's columns (nothing is known beyond them), it gets
+   ``search_samples`` taps, stratified along the columns. The taps that the
+   shared depth test finds in shadow (the same bias and comparison as the
+   filter's) are blockers, and the depths they read are averaged: ``d_b``.
+   No blocker (or ``d_near`` not nearer than x by the bias, so that nothing
+   in the row can lie between x and the light): fully lit, no filter.
+2. **Penumbra width** along the light's axis, from similar triangles between
+   the light, the blocker and the receiver at depth ``d_r``:
+   ``w = l (d_r - d_b) / d_b`` (the distance x moves along u while the
+   blocker's edge sweeps the whole light across its view), in map cells at
+   x: ``w / column_size(d_r)`` = ``l (1/d_b - 1/d_r) R / (x1 - x0)``, the
+   interval above at the blocker's depth.
+3. **Filter.** PCF with ``filter_samples`` taps over that width along the
+   columns, centred on x's column (stratified, seeded); the passing fraction
+   scales the unshadowed shading of the whole light, as in ``pcf``. Taps
+   beyond the map count as lit (the shared depth test).
+
+Every tap, search and filter, compares the stored depth with the depth of
+x's tangent plane at the tap cell's centre (``receiver_plane = true``, the
+receiver-plane depth bias of Isidoro 2006, as ``pcf`` does by default), not
+with x's own depth (``false``, Fernando's original): the slope-scaled bias
+is sized for one cell and the taps reach tens of cells away, so under a
+light tilted against a receiver, whose depth then changes along its row,
+the original comparison finds the receiver's own cells as blockers and the
+receiver shadows itself. Where the receiver is parallel to the light (the
+report's floors) the two give the same image.
+
+For a blocker at one depth in x's row (a knife edge, any plate parallel to
+the light) the filter is then the exact visible fraction, up to half a cell
+and one tap's stratum (tested per point). Points outside the map get a hard
+shadow ray from the centre (counted). Built as published but for the
+receiver-plane comparison, with its known failures, which the benchmark shows:
+
+- overlapping blockers at different depths in one row get one average depth
+  that is wrong for both (stability case 17, fig19c, fig21);
+- the centre's map sees a blocker's faces towards the centre only (a box's
+  top and back), so their average depth can be far from the silhouette that
+  shadows x: too wide a filter, the umbra lost, the contact shadow leaking
+  as in ``pcf`` (stability case 5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..interface import Context, Method, Param
+from ..registry import register
+from ..segments import Segments
+from ..shading import Shading, shade_segments
+from ..shadow_maps import (BIAS, SELF_TEST, depth_test, fit_frame, lookup, receiver_texel, render_depth_map,
+                           slope_scaled_bias)
+from ..visibility import shadow_ray_visibility
+
+CENTRE = 0.5
+# seed streams of the two tap patterns: changing one count leaves the other's taps alone
+SEARCH_STREAM, FILTER_STREAM = 0, 1
+
+
+def stratified(samples: int, seed: int, stream: int) -> np.ndarray:
+    """``samples`` positions in [0, 1), one uniformly jittered in each of
+    ``samples`` equal strata, the same for every point (seeded)."""
+    rng = np.random.default_rng([seed, stream])
+    return (np.arange(samples) + rng.random(samples)) / samples
+
+
+@register
+class PercentageCloserSoftShadows(Method):
+    name = "pcss"
+    title = "percentage-closer soft shadows"
+    citation = "Fernando 2005 (SIGGRAPH sketch); not in the report"
+    params = (
+        Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
+        Param("search_samples", 16, "render", "blocker-search taps along the light's direction, over the "
+              "light's projection at the row's nearest depth", int, minimum=1, maximum=4096),
+        Param("filter_samples", 32, "render", "PCF taps along the light's direction over the estimated "
+              "penumbra width", int, minimum=1, maximum=4096),
+        Param("seed", 0, "render", "seed of the stratified tap positions", int, minimum=0),
+        Param("receiver_plane", True, "render", "compare each search and filter tap with the depth of the point's "
+              "tangent plane there (receiver-plane depth bias, as pcf), not the point's own depth (Fernando's "
+              "original), which shadows a receiver tilted along the light under a filter tens of cells wide",
+              bool),
+        BIAS,
+        SELF_TEST,
+    )
+    build_stages = ("shadow map",)
+    render_stages = ("rendering", "shading")
+
+    def build(self, ctx: Context) -> None:
+        with ctx.stage("shadow map") as stage:
+            self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, self.build_params["resolution"])
+            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
+            if self.build_params["self_test"] == "id":
+                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE, with_ids=True)
+            else:
+                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE), None
+            # the nearest record of each row: no blocker of a point in that row is nearer (inf: empty row)
+            self.row_nearest = self.map.min(axis=1)
+            id_bytes = 0 if self.ids is None else self.ids.nbytes
+            stage.bytes = self.map.nbytes + id_bytes + self.row_nearest.nbytes
+            stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size,
+                            "row_nearest_bytes": self.row_nearest.nbytes}
+
+    def render(self, ctx: Context, search_samples: int, filter_samples: int, seed: int, receiver_plane: bool,
+               bias: float) -> Shading:
+        gb, frame = ctx.gbuffer, self.frame
+        res = frame.resolution
+        cells_per_tangent = res / (frame.x_range[1] - frame.x_range[0])
+        length = frame.length
+        with ctx.stage(self.render_stage) as stage:
+            col, row, depth = frame.project(gb.position, CENTRE)
+            inside = frame.in_range(col, row, depth)
+            fraction = np.ones(gb.count)
+            pts = np.nonzero(inside)[0]
+            c, r, d = col[pts], row[pts], depth[pts]
+            own = gb.triangle[pts]
+            margin = slope_scaled_bias(frame, gb.position[pts], gb.normal[pts], CENTRE, d, bias)
+            near = self.row_nearest[np.clip(np.floor(r).astype(np.int64), 0, res - 1)].astype(np.float64)
+            # a blocker must be nearer than the point by the bias; where the row holds none, nothing to search
+            search = np.nonzero(near < d - margin)[0]
+            c_s, r_s, d_s = c[search], r[search], d[search]
+            p_s, n_s = gb.position[pts[search]], gb.normal[pts[search]]
+            own_s = None if self.ids is None else own[search]
+            half = 0.5 * length * (1.0 / near[search] - 1.0 / d_s) * cells_per_tangent
+            lo = np.maximum(c_s - half, 0.0)
+            hi = np.minimum(c_s + half, float(res))
+            depth_sum = np.zeros(len(search))
+            blockers = np.zeros(len(search), dtype=np.int64)
+            valid = np.ones(len(search), dtype=bool)
+            for t in stratified(search_samples, seed, SEARCH_STREAM):  # over taps, vectorized over points
+                offset = lo + t * (hi - lo) - c_s
+                # a blocker is a tap the shared depth test finds in shadow; its depth, the record it read
+                lit, _ = depth_test(frame, self.map, p_s, n_s, CENTRE, bias, (offset, 0.0), self.ids, own_s,
+                                    receiver_plane=receiver_plane)
+                stored = lookup(self.map, c_s + offset, r_s, valid, self.ids, own_s)
+                depth_sum += np.where(lit, 0.0, stored)
+                blockers += ~lit
+            found = np.nonzero(blockers)[0]
+            blocker_depth = depth_sum[found] / blockers[found]
+            shadowed = pts[search[found]]  # G-buffer indices of the points with blockers
+            d_f = d_s[found]
+            # penumbra width along the light's axis at the receiver, then in map cells at x
+            width_world = length * (d_f - blocker_depth) / blocker_depth
+            width_cells = width_world / frame.column_size(d_f)
+            passed = np.zeros(len(found))
+            p_f, n_f = gb.position[shadowed], gb.normal[shadowed]
+            own_f = None if self.ids is None else gb.triangle[shadowed]
+            for t in stratified(filter_samples, seed, FILTER_STREAM):  # over taps, vectorized over points
+                lit, _ = depth_test(frame, self.map, p_f, n_f, CENTRE, bias, ((t - 0.5) * width_cells, 0.0),
+                                    self.ids, own_f, receiver_plane=receiver_plane)
+                passed += lit
+            fraction[shadowed] = passed / filter_samples
+            outside = np.nonzero(~inside)[0]
+            if outside.size:  # out of the map: a hard shadow ray from the centre (counted)
+                sub = Context(ctx.scene, gb.subset(outside), ctx.caster, ctx.recorder)
+                fraction[outside] = shadow_ray_visibility(sub, np.array([CENTRE]))[:, 0]
+            counts = {"search_points": int(len(search)), "search_taps": int(len(search) * search_samples),
+                      "blocker_points": int(len(found)), "filter_taps": int(len(found) * filter_samples),
+                      "fallback_points": int(outside.size),
+                      "mean_filter_cells": float(width_cells.mean()) if len(found) else 0.0}
+            self.info.update(counts)
+            stage.bytes = int(fraction.nbytes + depth_sum.nbytes + blockers.nbytes + width_cells.nbytes
+                              + (search_samples + filter_samples) * 8)
+            stage.detail = counts
+        with ctx.stage("shading"):  # the whole light's shading, scaled by the passing fraction
+            return shade_segments(ctx.scene, gb, Segments.full(gb.count)).scale(fraction)
