@@ -51,6 +51,11 @@ SELF_TEST = Param("self_test", "bias", "build", "how a surface avoids shadowing 
                   "stores a triangle id per record)", str, choices=SELF_TEST_CHOICES)
 # The depth bias, one definition for every map method (see slope_scaled_bias).
 BIAS = Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0)
+# The filtering methods' tap comparison (see receiver_plane_depth), one
+# definition for pcf and pcss.
+RECEIVER_PLANE = Param("receiver_plane", True, "render", "compare each filter tap with the depth of the point's "
+                       "tangent plane there (receiver-plane depth bias, Isidoro 2006), not the point's own depth "
+                       "(the original), which shadows a tilted receiver under a wide filter", bool)
 
 
 @dataclass(frozen=True)

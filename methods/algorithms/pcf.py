@@ -25,7 +25,8 @@ from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import BIAS, SELF_TEST, depth_test, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, depth_test, fit_frame, receiver_texel,
+                           render_depth_map)
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -84,9 +85,7 @@ class PercentageCloserFiltering(Method):
               int, minimum=0, maximum=4096),
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
-        Param("receiver_plane", True, "render", "compare each tap with the depth of the point's tangent plane "
-              "there (receiver-plane depth bias), not the point's own depth (Reeves et al.'s original), which "
-              "shadows a tilted receiver under a wide filter", bool),
+        RECEIVER_PLANE,
         BIAS,
         SELF_TEST,
     )

@@ -83,8 +83,8 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import (BIAS, SELF_TEST, depth_test, fit_frame, lookup, receiver_texel, render_depth_map,
-                           slope_scaled_bias)
+from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, depth_test, fit_frame, lookup, receiver_texel,
+                           render_depth_map, slope_scaled_bias)
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -111,10 +111,7 @@ class PercentageCloserSoftShadows(Method):
         Param("filter_samples", 32, "render", "PCF taps along the light's direction over the estimated "
               "penumbra width", int, minimum=1, maximum=4096),
         Param("seed", 0, "render", "seed of the stratified tap positions", int, minimum=0),
-        Param("receiver_plane", True, "render", "compare each search and filter tap with the depth of the point's "
-              "tangent plane there (receiver-plane depth bias, as pcf), not the point's own depth (Fernando's "
-              "original), which shadows a receiver tilted along the light under a filter tens of cells wide",
-              bool),
+        RECEIVER_PLANE,
         BIAS,
         SELF_TEST,
     )
