@@ -11,8 +11,9 @@ import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-DEFAULT_SCENES = REPO / "scenes"
+from methods.paths import REPO_ROOT
+
+DEFAULT_SCENES = REPO_ROOT / "scenes"
 
 
 class CliError(Exception):
@@ -213,7 +214,7 @@ def _paper_truth() -> dict:
     import tomllib
 
     try:
-        truth = tomllib.loads((REPO / "bench" / "matrices" / "paper.toml").read_text()).get("truth", {})
+        truth = tomllib.loads((REPO_ROOT / "bench" / "matrices" / "paper.toml").read_text()).get("truth", {})
     except (OSError, ValueError):
         truth = {}
     return {"spp": int(truth.get("spp", 2048)), "estimator": str(truth.get("estimator", "stratified"))}
@@ -224,7 +225,7 @@ def cmd_reference(args) -> int:
     from reference.cache import get_truth
 
     from methods.atomic import write_json, write_npz, write_png
-    from .output import auto_exposure, tonemap
+    from .tonemap import auto_exposure, tonemap
     from .progress import Progress
     from .provenance import provenance
 

@@ -27,8 +27,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-MATRICES = REPO / "bench" / "matrices"
+from methods.paths import REPO_ROOT
+
+MATRICES = REPO_ROOT / "bench" / "matrices"
 MAX_REPEATS = 1000  # a median of more warm runs says nothing new; a typo should not run for days
 
 
@@ -79,10 +80,10 @@ def _is_int(value) -> bool:
 
 
 def resolve_scene(name: str, source: str, key: str) -> str:
-    candidates = [REPO / "scenes" / f"{name}.toml", REPO / name, Path(name)]
+    candidates = [REPO_ROOT / "scenes" / f"{name}.toml", REPO_ROOT / name, Path(name)]
     for c in candidates:
         if c.is_file():
-            return str(c.resolve().relative_to(REPO)) if c.resolve().is_relative_to(REPO) else str(c.resolve())
+            return str(c.resolve().relative_to(REPO_ROOT)) if c.resolve().is_relative_to(REPO_ROOT) else str(c.resolve())
     raise MatrixError(source, key, f"no scene {name!r} (looked for scenes/{name}.toml and the path itself)")
 
 

@@ -4,26 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from methods.atomic import write_json, write_npz, write_png
 from .provenance import provenance
-
-
-def srgb(linear: np.ndarray) -> np.ndarray:
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-
-
-def auto_exposure(radiance: np.ndarray, valid: np.ndarray) -> float:
-    """Scale that puts the 99th percentile of the brightest channel at 0.9."""
-    values = radiance[valid].max(axis=-1) if valid.any() else np.zeros(1)
-    top = float(np.percentile(values, 99)) if values.size else 0.0
-    return 0.9 / top if top > 0 else 1.0
-
-
-def tonemap(radiance: np.ndarray, exposure: float) -> np.ndarray:
-    return srgb(radiance * exposure)
+from .tonemap import auto_exposure, tonemap
 
 
 def render_code(method: str) -> str:

@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from methods.paths import REPO_ROOT
 from methods.registry import available, get_method
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
@@ -23,8 +24,7 @@ from methods.scene_file import load_scene
 from methods.atomic import write_bytes, write_json
 from .progress import Progress
 
-REPO = Path(__file__).resolve().parent.parent
-STRESS = REPO / "scenes" / "stress"
+STRESS = REPO_ROOT / "scenes" / "stress"
 ANALYTIC_TOL = 1e-6  # visibility, and relative radiance, for exact-class methods
 TRANSFORMS = (("translate 1e3", 1.0, (1e3, -1e3, 1e3)), ("translate 1e4", 1.0, (1e4, 1e4, -1e4)),
               ("scale 1e-3", 1e-3, (0.0, 0.0, 0.0)), ("scale 1e3", 1e3, (0.0, 0.0, 0.0)))
@@ -104,7 +104,7 @@ CASES = [
 def _scene(case: Case):
     path = STRESS / f"{case.scene}.toml"
     if not path.is_file():
-        path = REPO / "scenes" / f"{case.scene}.toml"
+        path = REPO_ROOT / "scenes" / f"{case.scene}.toml"
     scene = load_scene(path)
     if case.kind == "transform":
         scene = scene.with_resolution(48, 48)

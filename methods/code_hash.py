@@ -20,7 +20,8 @@ import ast
 import hashlib
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+from methods.paths import REPO_ROOT
+
 PACKAGES = ("methods", "bench", "reference", "reports")
 
 
@@ -28,7 +29,7 @@ def _module_file(name: str) -> Path | None:
     parts = name.split(".")
     if parts[0] not in PACKAGES:
         return _outside.get(name)
-    base = REPO.joinpath(*parts)
+    base = REPO_ROOT.joinpath(*parts)
     if (base / "__init__.py").is_file():
         return base / "__init__.py"
     if base.with_suffix(".py").is_file():
@@ -104,7 +105,7 @@ def code_hash(entry: list[str] | tuple[str, ...], also: tuple[str, ...] = ()) ->
     h = hashlib.sha256()
     rel = []
     for f in files:
-        r = f.resolve().relative_to(REPO).as_posix() if f.resolve().is_relative_to(REPO) else f.name
+        r = f.resolve().relative_to(REPO_ROOT).as_posix() if f.resolve().is_relative_to(REPO_ROOT) else f.name
         rel.append(r)
         h.update(r.encode() + b"\0")
         h.update(f.read_bytes())

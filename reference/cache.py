@@ -32,12 +32,12 @@ import numpy as np
 from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from methods.code_hash import code_hash
 from methods.mitsuba_backend import versions
+from methods.paths import REPO_ROOT
 from methods.scene import Scene
 
 from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
 
-REPO = Path(__file__).resolve().parent.parent
-DEFAULT_CACHE = REPO / "cache" / "reference"
+DEFAULT_CACHE = REPO_ROOT / "cache" / "reference"
 # no write of an entry takes this long: older temp files are a killed writer's
 STALE_TEMP_SECONDS = 3600.0
 

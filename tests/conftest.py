@@ -1,15 +1,14 @@
 import copy
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
 from methods.gbuffer import GBuffer
+from methods.paths import REPO_ROOT as REPO
 from methods.scene import Light, Material, Scene, Camera, SceneObject
 
-REPO = Path(__file__).resolve().parent.parent
 
 # Hypothesis profiles, chosen by the environment variable HYPOTHESIS_PROFILE:
 # - "deterministic" (the default, used by the README's command and CI): the

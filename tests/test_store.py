@@ -72,7 +72,7 @@ def test_code_hash_changes_with_any_file_in_the_closure(tmp_path, monkeypatch):
 
     for pkg in ("methods", "reference", "bench", "reports"):
         shutil.copytree(REPO / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(ch, "REPO", tmp_path)
+    monkeypatch.setattr(ch, "REPO_ROOT", tmp_path)
     entry = ["methods.algorithms.pcf"]
     before = code_hash(entry)[0]
     sibling = tmp_path / "methods" / "visibility.py"  # a module pcf imports

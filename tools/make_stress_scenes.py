@@ -2,9 +2,9 @@
 the files are committed). Each scene's correct result is stated in
 bench/stability.py beside its case."""
 
-from pathlib import Path
+from methods.paths import REPO_ROOT
 
-OUT = Path(__file__).resolve().parent.parent / "scenes" / "stress"
+OUT = REPO_ROOT / "scenes" / "stress"
 FLOOR = [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]]
 
 

@@ -20,13 +20,12 @@ import numpy as np
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.truth import render_truth
-
-from ..matrix import REPO
+from methods.paths import REPO_ROOT
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scene", default=str(REPO / "scenes" / "fig15.toml"))
+    ap.add_argument("--scene", default=str(REPO_ROOT / "scenes" / "fig15.toml"))
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--spp", type=int, default=2048, help="32 batches; multijitter needs a cube per batch (2048 = 32 x 4^3)")
     args = ap.parse_args(argv)

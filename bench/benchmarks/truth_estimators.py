@@ -18,8 +18,8 @@ from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.stats import pixel_test
 from reference.truth import render_truth
+from methods.paths import REPO_ROOT
 
-from ..matrix import REPO
 
 ESTIMATORS = (
     ("independent / independent sampler", {"estimator": "independent"}),
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|---|")
     for size in args.sizes:
         for name in args.scenes:
-            scene = load_scene(REPO / "scenes" / f"{name}.toml").with_resolution(size, size)
+            scene = load_scene(REPO_ROOT / "scenes" / f"{name}.toml").with_resolution(size, size)
             exact = run_method("exact", prepare(scene)).images
             for label, kw in ESTIMATORS:
                 truth = render_truth(scene, args.spp, 0, **kw)

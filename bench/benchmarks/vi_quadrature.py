@@ -19,8 +19,7 @@ import numpy as np
 from methods.registry import get_method
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
-
-from ..matrix import REPO
+from methods.paths import REPO_ROOT
 
 
 def lit_error(img: dict, exact: dict, lit: np.ndarray) -> float:
@@ -38,7 +37,7 @@ def main(argv=None) -> int:
     rules = list(quad.choices) if quad else [None]  # None: this checkout has one fixed rule
     print("| scene | K | rule | lit irradiance error | visibility RMSE |\n|---|---|---|---|---|")
     for name in args.scenes:
-        prepared = prepare(load_scene(REPO / "scenes" / f"{name}.toml").with_resolution(args.size, args.size))
+        prepared = prepare(load_scene(REPO_ROOT / "scenes" / f"{name}.toml").with_resolution(args.size, args.size))
         exact = run_method("exact", prepared).images
         valid = exact["valid"]
         lit = valid & (exact["visibility"] >= 1.0)
