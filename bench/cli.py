@@ -355,7 +355,8 @@ def cmd_methods(args) -> int:
 
     for name, cls in available().items():
         stages = ", ".join([*cls.build_stages, *cls.render_stages])
-        print(f"{name}: {cls.title} [{cls.citation}]\n  stages: {stages}")
+        print(f"{name}: {cls.title} [{cls.citation}]\n  stages: {stages}\n  quality parameter: "
+              f"{cls.quality_param or 'none'}")
         for p in cls.params:
             print(f"  --set {p.name}=<{p.type.__name__}> ({p.kind}, default {p.default!r}): {p.doc}")
     return 0

@@ -26,14 +26,15 @@ from pathlib import Path
 
 from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from methods.code_hash import code_hash
-from methods.registry import get_method
+from methods.registry import describe as method_registry, get_method
 from methods.scene_file import load_scene
 
 from . import metrics as metric_registry
 from . import store
-from .matrix import REPO, Cell, Matrix
+from .matrix import Cell, Matrix
 from .progress import Progress
 from .provenance import provenance
+from methods.paths import REPO_ROOT
 
 # What runs to make a cell's numbers besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound), exact clipping (the
@@ -131,6 +132,7 @@ def run_matrix(matrix: Matrix, out: Path, force: bool = False, executor=None) ->
                                                          "provenance": provenance(), "cells": len(matrix.cells),
                                                          "executor": executor.describe()})
         write_json(out / "metrics.json", metric_registry.registry())
+        write_json(out / "methods.json", method_registry())  # the report reads methods from here, never from code
         dropped = store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
         if dropped:
             _say(f"{out}: removed {dropped} record(s) of cells matrix {matrix.name} no longer has")
@@ -171,7 +173,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     by_scene = groupby(matrix.cells, key=lambda c: (c.scene_path, c.image_size, c.spp_or(matrix.spp)))
     for (scene_path, size, spp), scene_cells in by_scene:
         scene_cells = list(scene_cells)
-        scene = load_scene(REPO / scene_path if not Path(scene_path).is_absolute() else scene_path)
+        scene = load_scene(REPO_ROOT / scene_path if not Path(scene_path).is_absolute() else scene_path)
         if size:
             scene = scene.with_resolution(size, size)
         settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator) if spp else None

@@ -121,6 +121,11 @@ class Method(ABC):
     # the render stages in order: the rendering stage, then any stage timed apart (e.g. the shared shading)
     render_stages: ClassVar[tuple[str, ...]] = ("rendering",)
     analytic: ClassVar[bool] = False  # exact visible segments (to rounding), not an approximation
+    # The parameter that trades time for accuracy (map resolution, light points, spp, ...), or None for a
+    # method without one (exact clipping). Reports sort a method's settings by it, join its points in its
+    # order on error-against-time plots and sweep it on convergence plots; it must name one of ``params``
+    # (checked at registration) and be numeric.
+    quality_param: ClassVar[str | None] = None
 
     def __init__(self, **build_params):
         self.build_params = build_params

@@ -19,6 +19,10 @@ def register(cls: type[Method]) -> type[Method]:
     names = [p.name for p in cls.params]
     if len(set(names)) != len(names):
         raise RuntimeError(f"method {cls.name!r} declares a parameter twice")
+    quality = cls.param_map().get(cls.quality_param) if cls.quality_param is not None else None
+    if cls.quality_param is not None and (quality is None or quality.type not in (int, float)):
+        raise RuntimeError(f"method {cls.name!r}: quality_param {cls.quality_param!r} is not one of its numeric "
+                           f"parameters ({', '.join(names) or 'none'})")
     _REGISTRY[cls.name] = cls
     return cls
 
@@ -44,3 +48,15 @@ def get_method(name: str) -> type[Method]:
     if name not in methods:
         raise ParameterError(f"unknown method {name!r} (available: {', '.join(methods)})")
     return methods[name]
+
+
+def describe() -> dict[str, dict]:
+    """The registry as data, for readers that must not import method code
+    (``methods.json`` in every result store, read by ``reports``): per method
+    its title, citation, stages, quality parameter and parameters."""
+    return {name: {"title": cls.title, "citation": cls.citation, "quality_param": cls.quality_param,
+                   "analytic": cls.analytic, "build_stages": list(cls.build_stages),
+                   "render_stages": list(cls.render_stages),
+                   "params": {p.name: {"default": p.default, "kind": p.kind, "type": p.type.__name__, "doc": p.doc}
+                              for p in cls.params}}
+            for name, cls in available().items()}

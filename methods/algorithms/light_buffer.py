@@ -72,6 +72,7 @@ def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray
 @register
 class LightBuffer(Method):
     name = "light_buffer"
+    quality_param = "sectors"
     title = "linear light buffer"
     citation = "Poulin & Amanatides 1990; report §3.2, Table 2"
     analytic = True

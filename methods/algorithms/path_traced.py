@@ -37,6 +37,7 @@ def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
 @register
 class PathTraced(Method):
     name = "path_traced"
+    quality_param = "spp"
     title = "Mitsuba path tracing (the truth's estimator at low spp)"
     citation = "Mitsuba 3 (Jakob et al. 2022); not in the report"
     params = (

@@ -14,6 +14,7 @@ from ..visibility import shadow_ray_visibility
 @register
 class PointSampling(Method):
     name = "point_sampling"
+    quality_param = "points"
     render_stages = ("rendering", "shading")
     title = "point sampling (shadow rays)"
     citation = "Verbeck & Greenberg 1984; report §2.1, §4.1"

@@ -21,6 +21,7 @@ from ..visibility import map_visibility
 @register
 class PointShadowMaps(Method):
     name = "point_shadow_maps"
+    quality_param = "points"
     title = "point sampling (one shadow map per point)"
     citation = "accumulated shadow maps (Haeberli & Akeley 1990; Heckbert & Herf 1997); report §4.1"
     params = (

@@ -79,6 +79,7 @@ DEFAULT_TOLERANCE = 2.0
 @register
 class PolygonalShadowMap(Method):
     name = "polygonal_shadow_map"
+    quality_param = "resolution"
     title = "polygonal shadow map"
     citation = "report §4 (this method); Table 1"
     params = (

@@ -152,6 +152,7 @@ def light_positions(n: int, quadrature: str) -> tuple[np.ndarray, np.ndarray]:
 @register
 class ViewInterpolation(Method):
     name = "view_interpolation"
+    quality_param = "views"
     title = "view interpolation"
     citation = "Chen & Williams 1993; report §4.1 (the hole problem), Fig. 21"
     params = (
