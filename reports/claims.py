@@ -90,6 +90,32 @@ HIGH_RESOLUTION, RISE_TOLERANCE, MONOTONE_SWEEP = 1000, 0.05, 5  # claim 12
 TT_SPEEDUP, TT_SLACK, TT_FAIL = 10.0, 0.15, 5.0  # claim 13
 
 
+@dataclass(frozen=True)
+class ClaimSetup:
+    """What the claims are measured on, by name: the methods, scenes and the
+    one setting of the report's tables that a claim compares with. The
+    defaults are this project's (``scenes/`` and ``bench/matrices/paper.toml``);
+    a store with other names passes its own to ``evaluate``."""
+
+    psm: str = PSM
+    light_buffer: str = LIGHT_BUFFER
+    light_buffer_sectors: int = 36  # claims 5 and 13: Table 2's light buffer has 36 sections
+    view_interpolation: str = VIEW_INTERPOLATION
+    tanaka_takahashi: str = TANAKA_TAKAHASHI
+    complexity_families: tuple[str, ...] = COMPLEXITY_FAMILIES  # claim 4: scenes named <family>_<n>
+    alias_image_size: tuple[int, int] = (256, 256)  # claim 6: "for a 256*256 (pixels) image"
+    curved_scene: str = "fig20"  # claim 8: a curved blocker ...
+    flat_scene: str = "fig20_flat"  # ... a flat one of the same cross-section ...
+    box_scene: str = "fig20_box"  # ... and a box of the same extent
+    long_light_prefix: str = "light_length_"  # claim 9: scenes whose info records light_length
+    crossed_scene: str = "fig19c"  # claim 10: Figure 19(c)
+    comparison_scenes: tuple[str, ...] = REPORT_SCENES  # claim 10: the scenes it is compared with
+    holes_scene: str = "fig21"  # claim 11: Figure 21
+
+
+SETUP = ClaimSetup()
+
+
 @dataclass
 class Judgement:
     verdict: str
@@ -103,7 +129,7 @@ class Claim:
     claim: str  # the report's words
     source: str
     rule: str
-    judge: Callable[[pd.DataFrame], Judgement]
+    judge: Callable[[pd.DataFrame, "ClaimSetup"], Judgement]
 
 
 def not_measured(missing: str, **numbers) -> Judgement:
@@ -113,10 +139,11 @@ def not_measured(missing: str, **numbers) -> Judgement:
 # --- the table ---------------------------------------------------------------------------------------------------
 
 
-def prepare(cells: pd.DataFrame) -> pd.DataFrame:
+def prepare(cells: pd.DataFrame, s: ClaimSetup = SETUP) -> pd.DataFrame:
     """The scored cells (no reason, no failure), with the columns every claim
     reads made uniform: ``params``/``info`` dicts, ``stages`` lists, a
-    ``size`` label, and ``setting``: the params with PSM defaults filled in."""
+    ``size`` label, and ``setting``: the params with the polygonal shadow
+    map's defaults (``PSM_DEFAULTS``) filled in for ``s.psm``'s cells."""
     df = cells.copy()
     for column, kind in (("params", dict), ("info", dict), ("stages", list)):
         values = df[column] if column in df else pd.Series([None] * len(df), index=df.index, dtype=object)
@@ -128,8 +155,8 @@ def prepare(cells: pd.DataFrame) -> pd.DataFrame:
         if column not in df:
             df[column] = np.nan
     if "size" not in df:
-        df["size"] = [f"{s[0]}x{s[1]}" for s in df["image_size"]]
-    df["setting"] = [{**PSM_DEFAULTS, **p} if m == PSM else dict(p) for m, p in zip(df["method"], df["params"])]
+        df["size"] = [f"{w}x{h}" for w, h in df["image_size"]]
+    df["setting"] = [{**PSM_DEFAULTS, **p} if m == s.psm else dict(p) for m, p in zip(df["method"], df["params"])]
     return df
 
 
@@ -364,9 +391,9 @@ def judge_median_ratio(found: list[dict], noun: str, confirm: float, refute: flo
                      {"groups": found, f"median_{key}": clean(median)})
 
 
-def _psm_sweeps(df: pd.DataFrame, value: str, by=("scene", "size")) -> list[tuple[str, pd.DataFrame]]:
-    """PSM groups (one ``by`` and setting) with ≥ MIN_SWEEP values of ``value``."""
-    psm = with_timings(with_param(method_cells(df, PSM), "resolution"))
+def _psm_sweeps(df: pd.DataFrame, value: str, by=("scene", "size"), s: ClaimSetup = SETUP) -> list[tuple[str, pd.DataFrame]]:
+    """Polygonal-shadow-map groups (one ``by`` and setting) with ≥ MIN_SWEEP values of ``value``."""
+    psm = with_timings(with_param(method_cells(df, s.psm), "resolution"))
     out = []
     for label, g in groups(psm, by, without=(value,) if value == "resolution" else ()):
         if g[value].dropna().nunique() >= MIN_SWEEP:
@@ -374,10 +401,10 @@ def _psm_sweeps(df: pd.DataFrame, value: str, by=("scene", "size")) -> list[tupl
     return out
 
 
-def _most_values(df: pd.DataFrame, value: str, by=("scene", "size")) -> int:
-    """The most distinct values of ``value`` in one PSM group: what a
+def _most_values(df: pd.DataFrame, value: str, by=("scene", "size"), s: ClaimSetup = SETUP) -> int:
+    """The most distinct values of ``value`` in one polygonal-shadow-map group: what a
     sweep too short to fit did reach."""
-    psm = with_param(method_cells(df, PSM), "resolution")
+    psm = with_param(method_cells(df, s.psm), "resolution")
     without = (value,) if value == "resolution" else ()
     return max((int(g[value].dropna().nunique()) for _, g in groups(psm, by, without)), default=0)
 
@@ -385,14 +412,14 @@ def _most_values(df: pd.DataFrame, value: str, by=("scene", "size")) -> int:
 # --- the claims ---------------------------------------------------------------------------------------------------
 
 
-def _no_resolution_sweep(df: pd.DataFrame) -> Judgement:
-    return not_measured(f"no {PSM} resolution sweep with ≥ {MIN_SWEEP} resolutions (one scene, image size and "
-                        "setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution"))
+def _no_resolution_sweep(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    return not_measured(f"no {s.psm} resolution sweep with ≥ {MIN_SWEEP} resolutions (one scene, image size and "
+                        "setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution", s=s))
 
 
-def claim_build_growth(df: pd.DataFrame) -> Judgement:
+def claim_build_growth(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "resolution"):
+    for label, g in _psm_sweeps(df, "resolution", s=s):
         per = per_value(g, "resolution", ["build_s", "build_bytes"])
         res, t, b = per.index.to_numpy(float), per["build_s"].to_numpy(), per["build_bytes"].to_numpy()
         slope, rho = loglog_slope(res, t), rank_correlation(res, t)
@@ -409,12 +436,12 @@ def claim_build_growth(df: pd.DataFrame) -> Judgement:
         found.append(_group(label, verdict, because, resolutions=res, build_seconds=t, build_bytes=b,
                             build_time_loglog_slope=slope, build_time_rank_correlation=rho,
                             bytes_loglog_slope=loglog_slope(res, b), report_way=is_report_way(g)))
-    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df)
+    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df, s)
 
 
-def claim_render_flat_in_resolution(df: pd.DataFrame) -> Judgement:
+def claim_render_flat_in_resolution(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "resolution"):
+    for label, g in _psm_sweeps(df, "resolution", s=s):
         per = per_value(g, "resolution", ["render_seconds", "visibility_s"])
         res, t = per.index.to_numpy(float), per["render_seconds"].to_numpy()
         slope, spread = loglog_slope(res, t), float(t.max() / t.min()) if t.min() > 0 else np.nan
@@ -428,12 +455,12 @@ def claim_render_flat_in_resolution(df: pd.DataFrame) -> Judgement:
         found.append(_group(label, verdict, because, resolutions=res, render_seconds=t, render_loglog_slope=slope,
                             render_max_over_min=spread, report_way=is_report_way(g),
                             visibility_loglog_slope=loglog_slope(res, per["visibility_s"].to_numpy())))
-    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df)
+    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df, s)
 
 
-def claim_render_linear_in_pixels(df: pd.DataFrame) -> Judgement:
+def claim_render_linear_in_pixels(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "pixels_total", by=("scene",)):
+    for label, g in _psm_sweeps(df, "pixels_total", by=("scene",), s=s):
         per = per_value(g, "pixels_total", ["render_seconds"])
         px, t = per.index.to_numpy(float), per["render_seconds"].to_numpy()
         per_pixel, intercept, r2 = linear_fit(px, t)
@@ -448,14 +475,14 @@ def claim_render_linear_in_pixels(df: pd.DataFrame) -> Judgement:
         found.append(_group(label, verdict, because, pixels=px, render_seconds=t, microseconds_per_pixel=per_pixel * 1e6,
                             intercept_seconds=intercept, r2=r2, loglog_slope=slope, report_way=is_report_way(g)))
     if not found:
-        return not_measured(f"no {PSM} image-size sweep with ≥ {MIN_SWEEP} sizes (one scene and setting)",
-                            most_sizes_in_a_sweep=_most_values(df, "pixels_total", by=("scene",)))
+        return not_measured(f"no {s.psm} image-size sweep with ≥ {MIN_SWEEP} sizes (one scene and setting)",
+                            most_sizes_in_a_sweep=_most_values(df, "pixels_total", by=("scene",), s=s))
     return judge_report_way(found, "image-size sweeps")
 
 
-def claim_render_flat_in_complexity(df: pd.DataFrame) -> Judgement:
-    psm = method_cells(df, PSM)
-    family = psm["scene"].map(lambda name: next((f for f in COMPLEXITY_FAMILIES if name.startswith(f + "_")), None))
+def claim_render_flat_in_complexity(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = method_cells(df, s.psm)
+    family = psm["scene"].map(lambda name: next((f for f in s.complexity_families if name.startswith(f + "_")), None))
     psm = with_timings(psm.assign(family=family)[family.notna()])
     found = []
     for label, g in groups(psm, ("family", "size")):
@@ -472,18 +499,18 @@ def claim_render_flat_in_complexity(df: pd.DataFrame) -> Judgement:
                             visibility_seconds=per["visibility_s"].to_numpy(), render_loglog_slope=whole,
                             visibility_loglog_slope=visibility, report_way=is_report_way(g)))
     if not found:
-        return not_measured(f"no {PSM} cells on ≥ {MIN_SWEEP} scenes of one family ({', '.join(f + '_*' for f in COMPLEXITY_FAMILIES)}) spanning "
+        return not_measured(f"no {s.psm} cells on ≥ {MIN_SWEEP} scenes of one family ({', '.join(f + '_*' for f in s.complexity_families)}) spanning "
                             f"≥ {COMPLEXITY_RANGE:g}x in triangles (one image size and setting)")
     return judge_report_way(found, "complexity sweeps")
 
 
-def _light_buffer_36(df: pd.DataFrame) -> pd.DataFrame:
-    lb = with_timings(method_cells(df, LIGHT_BUFFER))
-    return lb[[s.get("sectors") == 36 for s in lb["setting"]]] if len(lb) else lb
+def _light_buffer_table2(df: pd.DataFrame, s: ClaimSetup = SETUP) -> pd.DataFrame:
+    lb = with_timings(method_cells(df, s.light_buffer))
+    return lb[[x.get("sectors") == s.light_buffer_sectors for x in lb["setting"]]] if len(lb) else lb
 
 
-def claim_psm_vs_light_buffer(df: pd.DataFrame) -> Judgement:
-    psm, lb = with_timings(report_way(method_cells(df, PSM))), _light_buffer_36(df)
+def claim_psm_vs_light_buffer(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm, lb = with_timings(report_way(method_cells(df, s.psm))), _light_buffer_table2(df, s)
     pairs = []
     for label, g in groups(psm, ("scene", "size")):
         other = lb[(lb["scene"] == g["scene"].iloc[0]) & (lb["size"] == g["size"].iloc[0])]
@@ -494,7 +521,7 @@ def claim_psm_vs_light_buffer(df: pd.DataFrame) -> Judgement:
                       "ratio_render": g["render_seconds"].median() / other["render_seconds"].median(),
                       "ratio_visibility": g["visibility_s"].median() / other["visibility_s"].median()})
     if not pairs:
-        return not_measured(f"no {PSM} (report's setting) and {LIGHT_BUFFER} with sectors=36 on the same scene and "
+        return not_measured(f"no {s.psm} (report's setting) and {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and "
                             "image size")
     ratio = float(np.median([p["ratio_render"] for p in pairs]))
     vis = [p["ratio_visibility"] for p in pairs if math.isfinite(p["ratio_visibility"])]
@@ -524,9 +551,9 @@ def _ratio_verdict(ratio: float) -> tuple[str, str]:
     return INCONCLUSIVE, f"outside {low:.2f}..{high:.2f} but within {PSM_LB_LIMITS[0]:g}..{PSM_LB_LIMITS[1]:g}"
 
 
-def claim_aliasing_below_200(df: pd.DataFrame) -> Judgement:
-    psm = with_param(scored(method_cells(df, PSM)), "resolution")
-    psm = psm[[list(s) == [256, 256] for s in psm["image_size"]]] if len(psm) else psm
+def claim_aliasing_below_200(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = with_param(scored(method_cells(df, s.psm)), "resolution")
+    psm = psm[[list(x) == list(s.alias_image_size) for x in psm["image_size"]]] if len(psm) else psm
     found = []
     for label, g in groups(psm, ("scene", "size"), without=("resolution",)):
         per = per_value(g, "resolution", [ERROR])[ERROR]
@@ -547,7 +574,7 @@ def claim_aliasing_below_200(df: pd.DataFrame) -> Judgement:
                             resolution_at_or_above=int(at.index[0]), error_at_or_above=at.iloc[0], ratio=ratio,
                             fall_above=above, knee=knee, report_way=is_report_way(g)))
     if not found:
-        return not_measured(f"no {PSM} cells on 256x256 images at map resolutions both below and at/above "
+        return not_measured(f"no {s.psm} cells on {s.alias_image_size[0]}x{s.alias_image_size[1]} images at map resolutions both below and at/above "
                             f"{ALIAS_RESOLUTION} (one scene and setting)")
     return judge_report_way(found, "scenes", judge_aliasing)
 
@@ -573,8 +600,8 @@ def judge_aliasing(mine: list[dict], noun: str) -> Judgement:
     return judged
 
 
-def claim_memory_500(df: pd.DataFrame) -> Judgement:
-    psm = with_param(method_cells(df, PSM), "resolution")
+def claim_memory_500(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = with_param(method_cells(df, s.psm), "resolution")
     cells = []
     for _, r in psm[psm["resolution"] == MEMORY_RESOLUTION].iterrows():
         detail = (stage_named(r["stages"], "shadow map 0") or {}).get("detail") or {}
@@ -585,7 +612,7 @@ def claim_memory_500(df: pd.DataFrame) -> Judgement:
                       "bytes_report_40": detail.get("bytes_report_40", 40 * detail["records"]),
                       "bytes_ours": detail.get("bytes_ours")})
     if not cells:
-        return not_measured(f"no {PSM} cell at resolution {MEMORY_RESOLUTION} with the 'shadow map 0' stage's "
+        return not_measured(f"no {s.psm} cell at resolution {MEMORY_RESOLUTION} with the 'shadow map 0' stage's "
                             "record counts")
     numbers = {"maps": clean(cells), "threshold_bytes": MEMORY_BYTES}
     premise = [c for c in cells if c["records_per_cell"] > 1]
@@ -618,10 +645,11 @@ def _error_by_group(cells: pd.DataFrame) -> dict[tuple, pd.Series]:
     return out
 
 
-def claim_curved_surfaces(df: pd.DataFrame) -> Judgement:
-    psm = scored(method_cells(df, PSM))
-    curved, flat = _error_by_group(psm[psm["scene"] == "fig20"]), _error_by_group(psm[psm["scene"] == "fig20_flat"])
-    box = _error_by_group(psm[psm["scene"] == "fig20_box"])
+def claim_curved_surfaces(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = scored(method_cells(df, s.psm))
+    curved = _error_by_group(psm[psm["scene"] == s.curved_scene])
+    flat = _error_by_group(psm[psm["scene"] == s.flat_scene])
+    box = _error_by_group(psm[psm["scene"] == s.box_scene])
     found = []
     for key in sorted(set(curved) & set(flat)):
         c, f = curved[key], flat[key]
@@ -642,7 +670,7 @@ def claim_curved_surfaces(df: pd.DataFrame) -> Judgement:
                             unmatched_share_box=unmatched_share(b["info"], b["stages"]) if b is not None else None,
                             report_way=all(setting.get(k) == v for k, v in PSM_DEFAULTS.items())))
     if not found:
-        return not_measured(f"no {PSM} cells on both fig20 and fig20_flat at the same setting")
+        return not_measured(f"no {s.psm} cells on both {s.curved_scene} and {s.flat_scene} at the same setting")
     judged = judge_report_way(found, "settings")
     boxes = [g["box_over_flat"] for g in judged.numbers.get("groups", []) if g.get("box_over_flat") is not None]
     if judged.verdict == CONFIRMED and boxes and min(boxes) >= CURVED_FACTOR:
@@ -652,9 +680,9 @@ def claim_curved_surfaces(df: pd.DataFrame) -> Judgement:
     return judged
 
 
-def claim_long_lights(df: pd.DataFrame) -> Judgement:
-    psm = scored(method_cells(df, PSM))
-    psm = psm[psm["scene"].str.startswith("light_length_")]
+def claim_long_lights(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = scored(method_cells(df, s.psm))
+    psm = psm[psm["scene"].str.startswith(s.long_light_prefix)]
     psm = psm.assign(light_length=[i.get("light_length", np.nan) for i in psm["info"]],
                      unmatched=[unmatched_share(i, s) for i, s in zip(psm["info"], psm["stages"])])
     found, controls = [], []
@@ -673,7 +701,7 @@ def claim_long_lights(df: pd.DataFrame) -> Judgement:
             controls.append((g["size"].iloc[0], _group(label, "control", f"error grows {_g(growth)}x", **entry),
                              growth))
     if not found:
-        return not_measured(f"no {PSM} cells (the method's default setting) on ≥ {MIN_SWEEP} light_length_* "
+        return not_measured(f"no {s.psm} cells (the method's default setting) on ≥ {MIN_SWEEP} {s.long_light_prefix}* "
                             "scenes with info['light_length'] (one image size)")
     judged_groups = []
     for label, g, entry in found:
@@ -693,12 +721,12 @@ def claim_long_lights(df: pd.DataFrame) -> Judgement:
     return judge_groups(judged_groups, "length sweeps")
 
 
-def claim_crossed_orders(df: pd.DataFrame) -> Judgement:
-    psm = report_way(scored(method_cells(df, PSM)))
-    psm = psm[psm["scene"].isin(("fig19c",) + REPORT_SCENES)]
+def claim_crossed_orders(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    psm = report_way(scored(method_cells(df, s.psm)))
+    psm = psm[psm["scene"].isin((s.crossed_scene,) + tuple(s.comparison_scenes))]
     found, missing_count = [], False
     for label, g in groups(psm, ("size",)):
-        crossed, others = g[g["scene"] == "fig19c"], g[g["scene"].isin(REPORT_SCENES)]
+        crossed, others = g[g["scene"] == s.crossed_scene], g[g["scene"].isin(s.comparison_scenes)]
         if crossed.empty or others["scene"].nunique() < MIN_SWEEP:
             continue
         pairs = crossed["info"].iloc[0].get("crossed_line_pairs")
@@ -707,26 +735,26 @@ def claim_crossed_orders(df: pd.DataFrame) -> Judgement:
             continue
         e, median = float(crossed[ERROR].median()), float(others[ERROR].median())
         ratio = safe_ratio(e, median)
-        because = f"{int(pairs)} crossed line pairs; fig19c error {_g(e)} is {_g(ratio)}x the median " \
+        because = f"{int(pairs)} crossed line pairs; {s.crossed_scene} error {_g(e)} is {_g(ratio)}x the median " \
                   f"{_g(median)} of {others['scene'].nunique()} other report scenes"
         if pairs <= 0:
             verdict = INCONCLUSIVE
         else:
             verdict = CONFIRMED if ratio <= CROSSED_FACTOR else REFUTED if ratio > CROSSED_FAIL else INCONCLUSIVE
-        found.append(_group(label, verdict, because, crossed_line_pairs=pairs, error_fig19c=e,
+        found.append(_group(label, verdict, because, crossed_line_pairs=pairs, error_crossed=e,
                             median_error_others=median, ratio=ratio, others=sorted(others["scene"].unique())))
     if not found:
-        return not_measured(f"no {PSM} cells (report's setting) on fig19c recording info['crossed_line_pairs'] "
-                            f"beside ≥ {MIN_SWEEP} of {', '.join(REPORT_SCENES)} at the same setting"
+        return not_measured(f"no {s.psm} cells (report's setting) on {s.crossed_scene} recording info['crossed_line_pairs'] "
+                            f"beside ≥ {MIN_SWEEP} of {', '.join(s.comparison_scenes)} at the same setting"
                             if missing_count else
-                            f"no {PSM} cells (report's setting) on fig19c beside ≥ {MIN_SWEEP} of "
-                            f"{', '.join(REPORT_SCENES)} at the same setting")
+                            f"no {s.psm} cells (report's setting) on {s.crossed_scene} beside ≥ {MIN_SWEEP} of "
+                            f"{', '.join(s.comparison_scenes)} at the same setting")
     return judge_groups(found, "settings")
 
 
-def claim_holes(df: pd.DataFrame) -> Judgement:
-    scene = scored(df[df["scene"] == "fig21"])
-    psm, vi = report_way(method_cells(scene, PSM)), method_cells(scene, VIEW_INTERPOLATION)
+def claim_holes(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    scene = scored(df[df["scene"] == s.holes_scene])
+    psm, vi = report_way(method_cells(scene, s.psm)), method_cells(scene, s.view_interpolation)
     found = []
     for size in sorted(set(psm["size"]) & set(vi["size"])):
         e_psm = float(psm[psm["size"] == size][ERROR].median())
@@ -738,13 +766,13 @@ def claim_holes(df: pd.DataFrame) -> Judgement:
             verdict, because = INCONCLUSIVE, "no view-interpolation cell has holes"
         else:
             verdict = CONFIRMED if e_psm < holed.min() else REFUTED if e_psm >= np.median(holed) else INCONCLUSIVE
-            because = f"PSM error {_g(e_psm)} against {_g(holed.min())}..{_g(holed.max())} for the " \
+            because = f"{s.psm} error {_g(e_psm)} against {_g(holed.min())}..{_g(holed.max())} for the " \
                       f"{holed.size} view-interpolation cell(s) with holes"
-        found.append(_group(f"fig21 {size}", verdict, because, psm_error=e_psm, view_interpolation_errors=errors,
+        found.append(_group(f"{s.holes_scene} {size}", verdict, because, psm_error=e_psm, view_interpolation_errors=errors,
                             view_interpolation_hole_texels=holes,
-                            view_interpolation_views=[s.get("views") for s in v["setting"]]))
+                            view_interpolation_views=[x.get("views") for x in v["setting"]]))
     if not found:
-        return not_measured(f"no {PSM} (report's setting) and {VIEW_INTERPOLATION} cells on fig21 at the same "
+        return not_measured(f"no {s.psm} (report's setting) and {s.view_interpolation} cells on {s.holes_scene} at the same "
                             "image size")
     return judge_groups(found, "image sizes")
 
@@ -761,9 +789,9 @@ def _rises(res: np.ndarray, err: np.ndarray) -> list[dict]:
     return out
 
 
-def claim_higher_resolution_artifacts(df: pd.DataFrame) -> Judgement:
+def claim_higher_resolution_artifacts(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(scored(df), "resolution"):
+    for label, g in _psm_sweeps(scored(df), "resolution", s=s):
         per = per_value(g, "resolution", [ERROR])
         res, err = per.index.to_numpy(float), per[ERROR].to_numpy()
         if res.max() < HIGH_RESOLUTION:
@@ -772,13 +800,13 @@ def claim_higher_resolution_artifacts(df: pd.DataFrame) -> Judgement:
         found.append({"group": label, "resolutions": clean(res), "errors": clean(err), "rises": rises,
                       "report_way": is_report_way(g)})
     if not found:
-        psm = with_param(method_cells(df, PSM), "resolution")
-        return not_measured(f"no {PSM} resolution sweep with ≥ {MIN_SWEEP} resolutions reaching {HIGH_RESOLUTION}",
+        psm = with_param(method_cells(df, s.psm), "resolution")
+        return not_measured(f"no {s.psm} resolution sweep with ≥ {MIN_SWEEP} resolutions reaching {HIGH_RESOLUTION}",
                             highest_resolution=clean(psm["resolution"].max()) if len(psm) else None)
     mine = [g for g in found if g.pop("report_way")]  # the report's claim about its own method decides
     others = [g for g in found if g not in mine]
     if not mine:
-        return not_measured(f"no {PSM} resolution sweep reaching {HIGH_RESOLUTION} with the report's own setting",
+        return not_measured(f"no {s.psm} resolution sweep reaching {HIGH_RESOLUTION} with the report's own setting",
                             other_settings=others)
     numbers = {"sweeps": mine, "other_settings": others}
     found = mine
@@ -795,10 +823,10 @@ def claim_higher_resolution_artifacts(df: pd.DataFrame) -> Judgement:
                                    "resolutions.", numbers)
 
 
-def claim_tanaka_takahashi(df: pd.DataFrame) -> Judgement:
-    tt, lb = method_cells(df, TANAKA_TAKAHASHI), _light_buffer_36(df)
+def claim_tanaka_takahashi(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+    tt, lb = method_cells(df, s.tanaka_takahashi), _light_buffer_table2(df, s)
     if tt.empty:
-        return not_measured(f"no {TANAKA_TAKAHASHI} records")
+        return not_measured(f"no {s.tanaka_takahashi} records")
     pairs = []
     for (scene, size), g in tt.groupby(["scene", "size"]):
         other = lb[(lb["scene"] == scene) & (lb["size"] == size)]
@@ -807,7 +835,7 @@ def claim_tanaka_takahashi(df: pd.DataFrame) -> Judgement:
                           g["render_seconds"].median(), "speedup_total": other["total_seconds"].median() /
                           g["total_seconds"].median() if "total_seconds" in g else np.nan})
     if not pairs:
-        return not_measured(f"no {LIGHT_BUFFER} with sectors=36 on a scene and size {TANAKA_TAKAHASHI} ran on")
+        return not_measured(f"no {s.light_buffer} with sectors={s.light_buffer_sectors} on a scene and size {s.tanaka_takahashi} ran on")
     speed = float(np.median([p["speedup_render"] for p in pairs]))
     numbers = {"pairs": clean(pairs), "median_speedup_render": clean(speed)}
     least = TT_SPEEDUP * (1 - TT_SLACK)
@@ -816,125 +844,131 @@ def claim_tanaka_takahashi(df: pd.DataFrame) -> Judgement:
                               f"{len(pairs)} scene/size pair(s).", numbers)
 
 
-CLAIMS = (
-    Claim(1, "The computational time and required memory for constructing the shadow maps and polygonal shadow "
-             "maps are proportional to their resolutions.", "§5 / Table 1",
-          f"Per {PSM} resolution sweep (one scene, image size and setting, ≥ {MIN_SWEEP} resolutions; build = sum "
-          f"of the build stages' warm medians and bytes): confirmed if the bytes rise at every step, with a log-log "
-          f"slope ≥ {GROW_SLOPE}, and the build time's rank correlation with resolution is ≥ {GROW_RANK} and its "
-          f"log-log slope ≥ {GROW_SLOPE} (\"proportional\" to the R² cells: Table 1's slope is 2.04; fixed costs "
-          f"lower it at small maps); refuted if the bytes do not grow over the sweep or the time's slope is ≤ "
-          f"{NO_GROWTH_SLOPE}; inconclusive otherwise. All sweeps confirm: confirmed; any refutes: refuted. "
-          + REPORT_WAY_RULE,
-          claim_build_growth),
-    Claim(2, "Table 1: the rendering time is 17.26-19.45 s at every map resolution from 100 to 500 (the report's "
-             "column of rendering times, flat while the build times grow 27-fold)", "§4.5 / Table 1",
-          f"Per {PSM} resolution sweep (≥ {MIN_SWEEP} resolutions): log-log slope of render_seconds against "
-          f"resolution. Confirmed if |slope| ≤ {NO_GROWTH_SLOPE}; refuted if |slope| > {RISE_SLOPE} and max/min "
-          f"render time > {TIMING_SLACK} (beyond timing noise); inconclusive otherwise. All sweeps confirm: "
-          "confirmed; any refutes: refuted. The visibility stage's slope is given beside. " + REPORT_WAY_RULE,
-          claim_render_flat_in_resolution),
-    Claim(3, "the rendering time of shadows is linear in the resolution of the image", "§5 / Table 2",
-          f"Per {PSM} image-size sweep (one scene and setting, ≥ {MIN_SWEEP} sizes): least-squares line of "
-          f"render_seconds against pixels_total and log-log slope. Confirmed if R² ≥ {LINEAR_R2} and the slope is "
-          f"in {LINEAR_SLOPE[0]}..{LINEAR_SLOPE[1]}; refuted if R² < {LINEAR_R2_FAIL} or the slope is outside "
-          f"{LINEAR_SLOPE_FAIL[0]}..{LINEAR_SLOPE_FAIL[1]}; inconclusive otherwise. " + REPORT_WAY_RULE,
-          claim_render_linear_in_pixels),
-    Claim(4, "The obvious advantage is the rendering time is independent from the scene complexity.",
-          "§4.5 / §5",
-          f"{PSM} on each scene family ({', '.join(f + '_*' for f in COMPLEXITY_FAMILIES)}: one plate cut into "
-          f"ever more triangles, and into ever more separate tiles; ≥ {MIN_SWEEP} triangle counts spanning "
-          f"≥ {COMPLEXITY_RANGE:g}x), per family, image size and setting: log-log slope of render time against triangles, decided on the visibility "
-          f"stage alone (the 'rendering' stage, where shading is its own stage; else the whole render). "
-          f"Confirmed if |slope| < {NO_GROWTH_SLOPE} for every family; refuted if slope > {RISE_SLOPE} for any "
-          "(one family where the time grows is a counter-example); inconclusive otherwise. " + REPORT_WAY_RULE,
-          claim_render_flat_in_complexity),
-    Claim(5, "Table 2 shows that the rendering time with a polygonal shadow map algorithm is about 68% of the "
-             "rendering time of the light buffer algorithm. The resolution of the light buffer has 36 sections.",
-          "§5 / Table 2",
-          f"{PSM} (report's setting) against {LIGHT_BUFFER} with sectors=36 on the same scene and image size: "
-          f"median over those pairs of the render_seconds ratio (the report's Table 2 times include shading); "
-          f"the same rule is stated on the visibility-stage ratio too (rendering minus the shared shading, where "
-          f"both time it apart: the visibility algorithms alone). Confirmed if within {PSM_LB_RATIO} ± {PSM_LB_SLACK}; refuted if above "
-          f"{PSM_LB_LIMITS[1]} (PSM slower) or below {PSM_LB_LIMITS[0]}; inconclusive otherwise. (The report's "
-          f"own Table 2 gives {min(TABLE2_RATIOS):.2f}..{max(TABLE2_RATIOS):.2f}.)",
-          claim_psm_vs_light_buffer),
-    Claim(6, "For a 256*256 (pixels) image, when the resolution of the shadow map is less than 200*200, the "
-             "aliasing problems are obvious.", "§4.5",
-          f"{PSM} on 256x256 images, per scene and setting with map resolutions below and at/above "
-          f"{ALIAS_RESOLUTION}: {ERROR} (noise-free) below {ALIAS_RESOLUTION} (median) over the error at the "
-          f"smallest resolution ≥ {ALIAS_RESOLUTION}. Confirmed if the median of that ratio over the scenes is "
-          f"≥ {ALIAS_FACTOR} and, where the error at twice that resolution is known, the ratio is ≥ {ALIAS_KNEE}x "
-          "the fall from there to twice it (a threshold at 200, not steady convergence; median over those "
-          f"scenes); refuted if the median ratio is < {ALIAS_NONE}; inconclusive otherwise (a scene whose error "
-          "another failure dominates, e.g. unpaired silhouettes, does not decide alone). " + REPORT_WAY_RULE,
-          claim_aliasing_below_200),
-    Claim(7, "For a 500*500 resolution shadow map, if each cell has more than one element, it requires at least "
-             "10 Mbytes.", "§4.5",
-          f"The claim is arithmetic ({MEMORY_RESOLUTION}² cells x 40 bytes = {MEMORY_BYTES / 1e6:g} MB at one "
-          f"element each); what is measured is whether the scenes' {MEMORY_RESOLUTION}² maps meet its premise "
-          "(the 'shadow map 0' stage's records per cell, mean) and what a map takes in the 40-byte layout and in "
-          f"ours. Confirmed if the maps with > 1 record per cell need ≥ {MEMORY_BYTES / 1e6:g} MB "
-          f"({MEMORY_BYTES:,} bytes) in the 40-byte layout (the arithmetic makes a refutation impossible once the "
-          "premise holds); inconclusive if no map meets the premise.",
-          claim_memory_500),
-    Claim(8, "With this technique, non-polygonal objects are allowed but curved surfaces cannot be rendered. [...] "
-             "If there are no common critical points, the polygonal shadow map cannot be derived. (Figure 20)",
-          "§5 / Fig. 20",
-          f"{PSM} {ERROR} on fig20 (a curved sphere blocker) over fig20_flat (a flat square of the sphere's "
-          f"cross-section area), same image size and setting: confirmed if ≥ {CURVED_FACTOR}x in every setting; "
-          f"refuted if < {CURVED_NONE}x in any; inconclusive otherwise. fig20_box (a cube of the same "
-          "cross-section) beside: whether the failure is curvature's or any outline that differs between the "
-          "ends. Unmatched critical-point shares beside. " + REPORT_WAY_RULE,
-          claim_curved_surfaces),
-    Claim(9, "When a very long linear light source is used, the two end shadow maps may not see all the same "
-             "objects. In this case, our technique does not apply.", "§5",
-          f"{PSM} (the method's default setting) on light_length_* scenes, per image size (≥ {MIN_SWEEP} lengths "
-          f"from info['light_length']): {ERROR} against length. Confirmed if the rank correlation is ≥ {LONG_RANK}, "
-          f"the longest light's error ≥ {LONG_FACTOR}x the shortest's and, where primitive pairing ran on the "
-          f"same scenes (the control: a longer light widens every penumbra), that growth ≥ {LONG_CONTROL}x the "
-          f"control's; refuted if the growth is ≤ {LONG_NONE}x; inconclusive otherwise. Unmatched shares per "
-          "length beside.",
-          claim_long_lights),
-    Claim(10, "As the scene becomes more complicated, critical points in the two shadow maps might have different "
-              "orders. At this moment, care must be taken to properly pair the light positions found in Step 3. "
-              "[...] Figure 19(c) is a case where the order of some critical points are crossed as explained in "
-              "Figure 17.", "§4.4-4.5 / Fig. 17, 19(c)",
-          f"{PSM} (report's setting) on fig19c, per image size and setting: crossings must exist "
-          f"(info['crossed_line_pairs'] > 0, else inconclusive); its {ERROR} over the median over "
-          f"≥ {MIN_SWEEP} of {', '.join(REPORT_SCENES)} at the same setting: confirmed if ≤ {CROSSED_FACTOR}; "
-          f"refuted if > {CROSSED_FAIL}; inconclusive otherwise.",
-          claim_crossed_orders),
-    Claim(11, "Comparing to view interpolation, this technique uses a multiple-level shadow map data structure. "
-              "This avoids the problems with holes [...] This technique solves the hole problem. An example is "
-              "shown in Figure 21.", "§5 / Fig. 21",
-          f"fig21, per image size: the median {ERROR} of {PSM} (report's setting) against the "
-          f"{VIEW_INTERPOLATION} cells with holes (sum of info['hole_texels'] > 0). Confirmed if below every one "
-          "of them; refuted if at or above their median; inconclusive otherwise or when no cell has holes.",
-          claim_holes),
-    Claim(12, "Worst, even though a given resolution would give good results, another higher resolution may show "
-              "other artifacts.", "§5",
-          f"{PSM} resolution sweeps (≥ {MIN_SWEEP} resolutions) reaching {HIGH_RESOLUTION}: {ERROR} against "
-          f"resolution. Confirmed if in some sweep a higher resolution's error exceeds the best error at lower "
-          f"resolutions by > {RISE_TOLERANCE:.0%} (the rises are listed); refuted if no sweep rises and one has "
-          f"≥ {MONOTONE_SWEEP} resolutions; inconclusive otherwise. " + REPORT_WAY_RULE,
-          claim_higher_resolution_artifacts),
-    Claim(13, "The overall improvement makes the technique achieve over 10 times faster than the linear light "
-              "buffer algorithm.", "§3.2, of Tanaka-Takahashi",
-          f"{TANAKA_TAKAHASHI} against {LIGHT_BUFFER} with sectors=36 on the same scene and image size: median "
-          f"render-time speed-up. Confirmed if ≥ {TT_SPEEDUP * (1 - TT_SLACK):g} ({TT_SPEEDUP:g} less "
-          f"{TT_SLACK:.0%} timing slack); refuted if < {TT_FAIL:g}; inconclusive otherwise; not measured without "
-          f"{TANAKA_TAKAHASHI} records.",
-          claim_tanaka_takahashi),
-)
+def claims(s: ClaimSetup = SETUP) -> tuple[Claim, ...]:
+    """The 13 claims, their rules stated for the setup's names."""
+    return (
+        Claim(1, "The computational time and required memory for constructing the shadow maps and polygonal shadow "
+                 "maps are proportional to their resolutions.", "§5 / Table 1",
+              f"Per {s.psm} resolution sweep (one scene, image size and setting, ≥ {MIN_SWEEP} resolutions; build = sum "
+              f"of the build stages' warm medians and bytes): confirmed if the bytes rise at every step, with a log-log "
+              f"slope ≥ {GROW_SLOPE}, and the build time's rank correlation with resolution is ≥ {GROW_RANK} and its "
+              f"log-log slope ≥ {GROW_SLOPE} (\"proportional\" to the R² cells: Table 1's slope is 2.04; fixed costs "
+              f"lower it at small maps); refuted if the bytes do not grow over the sweep or the time's slope is ≤ "
+              f"{NO_GROWTH_SLOPE}; inconclusive otherwise. All sweeps confirm: confirmed; any refutes: refuted. "
+              + REPORT_WAY_RULE,
+              claim_build_growth),
+        Claim(2, "Table 1: the rendering time is 17.26-19.45 s at every map resolution from 100 to 500 (the report's "
+                 "column of rendering times, flat while the build times grow 27-fold)", "§4.5 / Table 1",
+              f"Per {s.psm} resolution sweep (≥ {MIN_SWEEP} resolutions): log-log slope of render_seconds against "
+              f"resolution. Confirmed if |slope| ≤ {NO_GROWTH_SLOPE}; refuted if |slope| > {RISE_SLOPE} and max/min "
+              f"render time > {TIMING_SLACK} (beyond timing noise); inconclusive otherwise. All sweeps confirm: "
+              "confirmed; any refutes: refuted. The visibility stage's slope is given beside. " + REPORT_WAY_RULE,
+              claim_render_flat_in_resolution),
+        Claim(3, "the rendering time of shadows is linear in the resolution of the image", "§5 / Table 2",
+              f"Per {s.psm} image-size sweep (one scene and setting, ≥ {MIN_SWEEP} sizes): least-squares line of "
+              f"render_seconds against pixels_total and log-log slope. Confirmed if R² ≥ {LINEAR_R2} and the slope is "
+              f"in {LINEAR_SLOPE[0]}..{LINEAR_SLOPE[1]}; refuted if R² < {LINEAR_R2_FAIL} or the slope is outside "
+              f"{LINEAR_SLOPE_FAIL[0]}..{LINEAR_SLOPE_FAIL[1]}; inconclusive otherwise. " + REPORT_WAY_RULE,
+              claim_render_linear_in_pixels),
+        Claim(4, "The obvious advantage is the rendering time is independent from the scene complexity.",
+              "§4.5 / §5",
+              f"{s.psm} on each scene family ({', '.join(f + '_*' for f in s.complexity_families)}: one plate cut into "
+              f"ever more triangles, and into ever more separate tiles; ≥ {MIN_SWEEP} triangle counts spanning "
+              f"≥ {COMPLEXITY_RANGE:g}x), per family, image size and setting: log-log slope of render time against triangles, decided on the visibility "
+              f"stage alone (the 'rendering' stage, where shading is its own stage; else the whole render). "
+              f"Confirmed if |slope| < {NO_GROWTH_SLOPE} for every family; refuted if slope > {RISE_SLOPE} for any "
+              "(one family where the time grows is a counter-example); inconclusive otherwise. " + REPORT_WAY_RULE,
+              claim_render_flat_in_complexity),
+        Claim(5, "Table 2 shows that the rendering time with a polygonal shadow map algorithm is about 68% of the "
+                 "rendering time of the light buffer algorithm. The resolution of the light buffer has 36 sections.",
+              "§5 / Table 2",
+              f"{s.psm} (report's setting) against {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and image size: "
+              f"median over those pairs of the render_seconds ratio (the report's Table 2 times include shading); "
+              f"the same rule is stated on the visibility-stage ratio too (rendering minus the shared shading, "
+              f"where both time it apart: the visibility algorithms alone). Confirmed if within {PSM_LB_RATIO} ± {PSM_LB_SLACK}; refuted if above "
+              f"{PSM_LB_LIMITS[1]} (PSM slower) or below {PSM_LB_LIMITS[0]}; inconclusive otherwise. (The report's "
+              f"own Table 2 gives {min(TABLE2_RATIOS):.2f}..{max(TABLE2_RATIOS):.2f}.)",
+              claim_psm_vs_light_buffer),
+        Claim(6, "For a 256*256 (pixels) image, when the resolution of the shadow map is less than 200*200, the "
+                 "aliasing problems are obvious.", "§4.5",
+              f"{s.psm} on {s.alias_image_size[0]}x{s.alias_image_size[1]} images, per scene and setting with map resolutions below and at/above "
+              f"{ALIAS_RESOLUTION}: {ERROR} (noise-free) below {ALIAS_RESOLUTION} (median) over the error at the "
+              f"smallest resolution ≥ {ALIAS_RESOLUTION}. Confirmed if the median of that ratio over the scenes is "
+              f"≥ {ALIAS_FACTOR} and, where the error at twice that resolution is known, the ratio is ≥ {ALIAS_KNEE}x "
+              "the fall from there to twice it (a threshold at 200, not steady convergence; median over those "
+              f"scenes); refuted if the median ratio is < {ALIAS_NONE}; inconclusive otherwise (a scene whose error "
+              "another failure dominates, e.g. unpaired silhouettes, does not decide alone). " + REPORT_WAY_RULE,
+              claim_aliasing_below_200),
+        Claim(7, "For a 500*500 resolution shadow map, if each cell has more than one element, it requires at least "
+                 "10 Mbytes.", "§4.5",
+              f"The claim is arithmetic ({MEMORY_RESOLUTION}² cells x 40 bytes = {MEMORY_BYTES / 1e6:g} MB at one "
+              f"element each); what is measured is whether the scenes' {MEMORY_RESOLUTION}² maps meet its premise "
+              "(the 'shadow map 0' stage's records per cell, mean) and what a map takes in the 40-byte layout and in "
+              f"ours. Confirmed if the maps with > 1 record per cell need ≥ {MEMORY_BYTES / 1e6:g} MB "
+              f"({MEMORY_BYTES:,} bytes) in the 40-byte layout (the arithmetic makes a refutation impossible once the "
+              "premise holds); inconclusive if no map meets the premise.",
+              claim_memory_500),
+        Claim(8, "With this technique, non-polygonal objects are allowed but curved surfaces cannot be rendered. [...] "
+                 "If there are no common critical points, the polygonal shadow map cannot be derived. (Figure 20)",
+              "§5 / Fig. 20",
+              f"{s.psm} {ERROR} on {s.curved_scene} (a curved sphere blocker) over {s.flat_scene} (a flat square of the sphere's "
+              f"cross-section area), same image size and setting: confirmed if ≥ {CURVED_FACTOR}x in every setting; "
+              f"refuted if < {CURVED_NONE}x in any; inconclusive otherwise. {s.box_scene} (a cube of the same "
+              "cross-section) beside: whether the failure is curvature's or any outline that differs between the "
+              "ends. Unmatched critical-point shares beside. " + REPORT_WAY_RULE,
+              claim_curved_surfaces),
+        Claim(9, "When a very long linear light source is used, the two end shadow maps may not see all the same "
+                 "objects. In this case, our technique does not apply.", "§5",
+              f"{s.psm} (the method's default setting) on {s.long_light_prefix}* scenes, per image size (≥ {MIN_SWEEP} lengths "
+              f"from info['light_length']): {ERROR} against length. Confirmed if the rank correlation is ≥ {LONG_RANK}, "
+              f"the longest light's error ≥ {LONG_FACTOR}x the shortest's and, where primitive pairing ran on the "
+              f"same scenes (the control: a longer light widens every penumbra), that growth ≥ {LONG_CONTROL}x the "
+              f"control's; refuted if the growth is ≤ {LONG_NONE}x; inconclusive otherwise. Unmatched shares per "
+              "length beside.",
+              claim_long_lights),
+        Claim(10, "As the scene becomes more complicated, critical points in the two shadow maps might have different "
+                  "orders. At this moment, care must be taken to properly pair the light positions found in Step 3. "
+                  "[...] Figure 19(c) is a case where the order of some critical points are crossed as explained in "
+                  "Figure 17.", "§4.4-4.5 / Fig. 17, 19(c)",
+              f"{s.psm} (report's setting) on {s.crossed_scene}, per image size and setting: crossings must exist "
+              f"(info['crossed_line_pairs'] > 0, else inconclusive); its {ERROR} over the median over "
+              f"≥ {MIN_SWEEP} of {', '.join(s.comparison_scenes)} at the same setting: confirmed if ≤ {CROSSED_FACTOR}; "
+              f"refuted if > {CROSSED_FAIL}; inconclusive otherwise.",
+              claim_crossed_orders),
+        Claim(11, "Comparing to view interpolation, this technique uses a multiple-level shadow map data structure. "
+                  "This avoids the problems with holes [...] This technique solves the hole problem. An example is "
+                  "shown in Figure 21.", "§5 / Fig. 21",
+              f"{s.holes_scene}, per image size: the median {ERROR} of {s.psm} (report's setting) against the "
+              f"{s.view_interpolation} cells with holes (sum of info['hole_texels'] > 0). Confirmed if below every one "
+              "of them; refuted if at or above their median; inconclusive otherwise or when no cell has holes.",
+              claim_holes),
+        Claim(12, "Worst, even though a given resolution would give good results, another higher resolution may show "
+                  "other artifacts.", "§5",
+              f"{s.psm} resolution sweeps (≥ {MIN_SWEEP} resolutions) reaching {HIGH_RESOLUTION}: {ERROR} against "
+              f"resolution. Confirmed if in some sweep a higher resolution's error exceeds the best error at lower "
+              f"resolutions by > {RISE_TOLERANCE:.0%} (the rises are listed); refuted if no sweep rises and one has "
+              f"≥ {MONOTONE_SWEEP} resolutions; inconclusive otherwise. " + REPORT_WAY_RULE,
+              claim_higher_resolution_artifacts),
+        Claim(13, "The overall improvement makes the technique achieve over 10 times faster than the linear light "
+                  "buffer algorithm.", "§3.2, of Tanaka-Takahashi",
+              f"{s.tanaka_takahashi} against {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and image size: median "
+              f"render-time speed-up. Confirmed if ≥ {TT_SPEEDUP * (1 - TT_SLACK):g} ({TT_SPEEDUP:g} less "
+              f"{TT_SLACK:.0%} timing slack); refuted if < {TT_FAIL:g}; inconclusive otherwise; not measured without "
+              f"{s.tanaka_takahashi} records.",
+              claim_tanaka_takahashi),
+    )
 
 
-def evaluate(cells: pd.DataFrame) -> list[dict]:
-    """One entry per claim (see the module's docstring)."""
-    df = prepare(cells)
+CLAIMS = claims()
+
+
+def evaluate(cells: pd.DataFrame, setup: ClaimSetup = SETUP) -> list[dict]:
+    """One entry per claim (see the module's docstring), measured on the
+    methods and scenes ``setup`` names."""
+    df = prepare(cells, setup)
     out = []
-    for c in CLAIMS:
-        j = c.judge(df)
+    for c in claims(setup):
+        j = c.judge(df, setup)
         out.append({"id": c.id, "claim": c.claim, "source": c.source, "numbers": clean(j.numbers), "rule": c.rule,
                     "verdict": j.verdict, "why": j.why})
     return out

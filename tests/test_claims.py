@@ -444,4 +444,28 @@ def test_smoke_report_writes_claims_json(smoke_report):
     assert by_id[5]["verdict"] != NOT_MEASURED and len(by_id[5]["numbers"]["pairs"]) == 2
     index = (smoke_report / "index.md").read_text()
     assert "The report's claims in our numbers" in index and "[claims.json](claims.json)" in index
-    assert "## Polygonal shadow map: unmatched critical points and fallback points" in index
+    assert "## Unmatched critical points and fallback points" in index
+
+
+def test_the_claims_measure_the_methods_and_scenes_their_setup_names():
+    """Method names, scenes and the light buffer's Table 2 setting are
+    parameters (``ClaimSetup``): the same cells under other names give the
+    same verdicts when the setup names them, and none without it."""
+    rename = {PSM: "my_psm", "view_interpolation": "my_vi", "light_buffer": "my_lb"}
+    setup = C.ClaimSetup(psm="my_psm", view_interpolation="my_vi", light_buffer="my_lb", holes_scene="holes",
+                         light_buffer_sectors=8)
+
+    def renamed(rows):
+        return [dict(r, method=rename.get(r["method"], r["method"]),
+                     scene="holes" if r["scene"] == "fig21" else r["scene"]) for r in rows]
+
+    def judged(rows, claim_id, s):
+        return next(e for e in C.evaluate(pd.DataFrame(rows), s) if e["id"] == claim_id)
+
+    for psm_error, expected in ((0.02, CONFIRMED), (0.09, REFUTED)):
+        assert judged(renamed(holes(psm_error)), 11, setup)["verdict"] == expected
+        assert judged(renamed(holes(psm_error)), 11, C.SETUP)["verdict"] == NOT_MEASURED
+    # claim 5 compares with the light buffer at the setup's sector count, and its rule says which
+    e = judged(renamed(versus_light_buffer(0.7, sectors=8)), 5, setup)
+    assert e["verdict"] == CONFIRMED and "sectors=8" in e["rule"] and "my_lb" in e["rule"]
+    assert judged(renamed(versus_light_buffer(0.7, sectors=36)), 5, setup)["verdict"] == NOT_MEASURED
