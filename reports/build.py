@@ -1,11 +1,16 @@
 """``penumbra report``: tables and figures from a result store alone.
 
-Reads ``records/`` (or ``results.csv``), ``arrays/`` and ``metrics.json`` of
-a results folder; never imports or runs a method."""
+Reads ``records/``, ``arrays/``, ``metrics.json`` and ``methods.json`` of a
+results folder; never imports or runs a method. Writes ``index.html`` (the
+page to open: claims, Tables 1 and 2, one section per scene with images,
+crops, error maps and plots; ``reports.html``), ``index.md`` and CSVs (for
+diffs and scripts), and the PNGs both link to."""
 
 from __future__ import annotations
 
 import json
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +19,24 @@ import pandas as pd
 from bench.store import StoreError, StoreView, file_problem, read_store
 from methods.atomic import write_bytes, write_json
 from methods.work import COUNTS as WORK_COUNTS
-from reports.claims import PSM, claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
+from reports import images as scene_images_lib
+from reports.claims import claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
+from reports.axes import legible_log_axis
+from reports.settings import in_setting_order, label, label_keys, quality_params, read_method_registry, \
+    setting_columns, sort_value
+from reports.table import Cell, Table, fmt
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
 ERROR_VIS = "rmse_visibility_exact"
 FLOOR = 1e-12  # errors of exact methods against exact clipping are 0: drawn at this floor on log axes
+SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error
+SPEEDUP_BASE = "path_traced"  # the truth's own estimator at low spp: the curve every method must beat
+RESOLVE_FACTOR = 3.0  # an error within this factor of the truth's noise RMSE is marked: the truth cannot resolve it
+UNRESOLVED = "†"
+CROP_FRACTION = 5  # a penumbra crop is 1/5 of the image's smaller side ...
+CROP_MIN = 16  # ... and at least 16 pixels,
+CROP_ZOOM_MIN = 4  # shown at least 4x,
+CROP_TARGET_PX = 240  # and at least this wide on the page
 
 
 def _file_part(name: str) -> str:
@@ -30,118 +48,18 @@ def _file_part(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "scene"
 
 
-def _short_labels(df: pd.DataFrame) -> pd.Series:
-    """Parameters that vary within each (scene, size, method), as a label."""
-    labels = pd.Series("", index=df.index, dtype=object)
-    for _, g in df.groupby(["scene", "size", "method"]):
-        keys = sorted({k for p in g["params"] for k in p})
-        varying = [k for k in keys if len({json.dumps(p.get(k)) for p in g["params"]}) > 1]
-        for i, p in g["params"].items():
-            labels[i] = ", ".join(f"{k}={p.get(k)}" for k in varying) or "default"
-    return labels
-
-
 def _error_column(df: pd.DataFrame) -> str:
     return ERROR if ERROR in df and df[ERROR].notna().any() else "rmse_radiance_exact"
 
 
-def _fmt(x, digits=3):
-    if x is None or (isinstance(x, float) and not np.isfinite(x)):
-        return ""
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    return f"{x:.{digits}g}" if abs(x) < 1e4 else f"{x:.3e}"
-
-
-def _md_table(header: list[str], rows: list[list]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out) + "\n"
-
-
-def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
-    """Table 1 style, per scene and method: only the stages the method has."""
-    md, csv_rows = [WORK_NOTE], []
-    for (scene, size), gs in df.groupby(["scene", "size"], sort=True):
-        md.append(f"\n### {scene} ({size})\n")
-        for method, g in gs.groupby("method", sort=True):
-            applicable = g[g["reason"].isna()] if "reason" in g else g
-            if applicable.empty:
-                md.append(f"\n**{method}**: not applicable: {g['reason'].iloc[0]}\n")
-                continue
-            stages = []  # every stage any setting has (scan-line PSM cells have no maps), in the order of the fullest
-            for cell_stages in sorted(applicable["stages"], key=len, reverse=True):
-                stages += [s["name"] for s in cell_stages if s["name"] not in stages]
-            # Step 1's fallback share, wherever the method records its fallback points
-            shares = [_fallback_share(r) for _, r in applicable.iterrows()]
-            with_fallback = any(x is not None for x in shares)
-            counts = work_columns(applicable)
-            header = ["setting"] + [f"{s} (s)" for s in stages] + ["total (s)", "bytes", f"{err}",
-                                                                     "truth noise rmse", ERROR_VIS] + \
-                (["fallback share"] if with_fallback else []) + [c.replace("_", " ") for c in counts]
-            rows = []
-            for i, r in applicable.sort_values("label").iterrows():
-                times = {s["name"]: s["warm_median"] for s in r["stages"]}
-                noise = _noise_rmse(r)
-                rows.append([r["short"]] + [_fmt(times.get(s)) for s in stages] +
-                            [_fmt(r["total_seconds"]), _fmt(int(r["bytes_total"])),
-                             _fmt(r.get(err)) + _unresolved_mark(r.get(err), noise, err),
-                             _fmt(noise), _fmt(r.get(ERROR_VIS))] +
-                            ([_fmt(_fallback_share(r))] if with_fallback else []) + work_cells(r, counts))
-                csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
-                                 **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
-                                 "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS),
-                                 "fallback share": _fallback_share(r), **work_csv(r)})
-            md.append(f"\n**{method}**\n\n" + _md_table(header, rows))
-            warn = [w for ws in applicable["warnings"] for w in ws]
-            if warn:
-                md.append(f"\nwarning: {warn[0]}\n")
-    return "".join(md), pd.DataFrame(csv_rows)
-
-
-WORK_NOTE = ("\nBeside the times, machine-independent work counts of each cell's build + render (README, \"Work "
-             "counts\"): Mitsuba rays, pair tests, critical-line crossings, texels written, shading evaluations. "
-             "A count that is 0 in every setting of a method is left out of its table; *not counted* marks one "
-             "the method cannot give.\n")
-
-
-def work_columns(cells: pd.DataFrame) -> list[str]:
-    """The work counts (``methods.work``) a method's stage table shows: each
-    count some setting of it did or could not count; a count that is 0 in
-    every setting (none of that work done) is left out, as a stage the
-    method lacks is."""
-    works = [w for w in cells.get("work", pd.Series(dtype=object)) if isinstance(w, dict)]
-    return [c for c in WORK_COUNTS if any(w.get(c) != 0 for w in works)]
-
-
-def work_cells(r, counts: list[str]) -> list[str]:
-    """One row's work counts, exact (thousands separated); ``not counted``
-    where the method could not count it."""
-    work = r.get("work") if isinstance(r.get("work"), dict) else {}
-    return ["not counted" if work.get(c) is None else f"{int(work[c]):,}" for c in counts]
-
-
-def work_csv(r) -> dict:
-    """Every work count of a row for the CSV (empty where not counted)."""
-    work = r.get("work") if isinstance(r.get("work"), dict) else {}
-    return {c: work.get(c) for c in WORK_COUNTS}
-
-
-SPEEDUP_ERROR = "rmse_radiance_exact"  # noise-free: the path tracer's error against exact is its true error
-SPEEDUP_BASE = "path_traced"
-RESOLVE_FACTOR = 3.0  # an error within this factor of the truth's noise RMSE is marked: the truth cannot resolve it
-UNRESOLVED = "†"
+# --- tables -------------------------------------------------------------------------------------------------------
 
 
 def _fallback_share(r) -> float | None:
     """Points a map method shaded by its fallback (out of its maps), over the shaded points."""
     info = r.get("info") if isinstance(r.get("info"), dict) else {}
-    if isinstance(info.get("fallback_share"), (int, float)):
-        return float(info["fallback_share"])
-    points, pixels = info.get("fallback_points"), r.get("pixels")
-    if isinstance(points, (int, float)) and isinstance(pixels, (int, float, np.integer)) and pixels > 0:
-        return float(points) / float(pixels)
-    return None
+    share = fallback_share(info, r.get("pixels"))
+    return None if share is None or share != share else share
 
 
 def _noise_rmse(r) -> float | None:
@@ -156,9 +74,115 @@ def _unresolved_mark(value, noise, column: str) -> str:
     return f" {UNRESOLVED}" if value <= RESOLVE_FACTOR * noise else ""
 
 
-def resolution_table(df: pd.DataFrame, err: str) -> str:
+def _error_cell(value, noise, column: str) -> Cell:
+    if not isinstance(value, (int, float)) or value != value:
+        return Cell("")
+    return Cell(fmt(value) + _unresolved_mark(value, noise, column), float(value))
+
+
+def _stages_of(cells: pd.DataFrame) -> list[str]:
+    """Every stage any of the cells has (scan-line PSM cells have no maps), in the order of the fullest."""
+    stages = []
+    for cell_stages in sorted(cells["stages"], key=len, reverse=True):
+        stages += [s["name"] for s in cell_stages if s["name"] not in stages]
+    return stages
+
+
+def stage_table(cells: pd.DataFrame, err: str, with_scene: bool) -> tuple[Table, list[dict]]:
+    """Table 1 style for scored cells of one method: only the stages it has;
+    settings in numeric order. Also the rows as CSV records."""
+    stages = _stages_of(cells)
+    with_fallback = any(_fallback_share(r) is not None for _, r in cells.iterrows())
+    counts = work_columns(cells)
+    header = (["scene", "size"] if with_scene else []) + ["setting"] + [f"{s} (s)" for s in stages] + \
+        ["total (s)", "bytes", err, "truth noise rmse", ERROR_VIS] + (["fallback share"] if with_fallback else []) + \
+        [c.replace("_", " ") for c in counts]
+    table, csv_rows = Table(header), []
+    for _, r in in_setting_order(cells, ("scene", "pixels_total") if with_scene else ()).iterrows():
+        times = {s["name"]: s["warm_median"] for s in r["stages"]}
+        noise = _noise_rmse(r)
+        size = Cell(r["size"], float(r["pixels_total"]))
+        table.rows.append(([r["scene"], size] if with_scene else []) + [r["short"]] + [times.get(s) for s in stages] +
+                          [r["total_seconds"], int(r["bytes_total"]), _error_cell(r.get(err), noise, err), noise,
+                           r.get(ERROR_VIS)] + ([_fallback_share(r)] if with_fallback else []) + work_cells(r, counts))
+        csv_rows.append({"scene": r["scene"], "size": r["size"], "method": r["method"], "setting": r["short"],
+                         **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
+                         "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS),
+                         "fallback share": _fallback_share(r), **work_csv(r)})
+    return table, csv_rows
+
+
+WORK_NOTE = ("Beside the times, machine-independent work counts of each cell's build + render (README, \"Work "
+             "counts\"): Mitsuba rays, pair tests, critical-line crossings, texels written, shading evaluations. "
+             "A count that is 0 in every setting of a method is left out of its table; *not counted* marks one "
+             "the method cannot give.")
+
+
+def work_columns(cells: pd.DataFrame) -> list[str]:
+    """The work counts (``methods.work``) a method's stage table shows: each
+    count some setting of it did or could not count; a count that is 0 in
+    every setting (none of that work done) is left out, as a stage the
+    method lacks is."""
+    works = [w for w in cells.get("work", pd.Series(dtype=object)) if isinstance(w, dict)]
+    return [c for c in WORK_COUNTS if any(w.get(c) != 0 for w in works)]
+
+
+def work_cells(r, counts: list[str]) -> list:
+    """One row's work counts (exact integers, sorted as numbers); ``not
+    counted`` where the method could not count it."""
+    work = r.get("work") if isinstance(r.get("work"), dict) else {}
+    return [Cell("not counted") if work.get(c) is None else Cell(f"{int(work[c]):,}", float(work[c]))
+            for c in counts]
+
+
+def work_csv(r) -> dict:
+    """Every work count of a row for the CSV (empty where not counted)."""
+    work = r.get("work") if isinstance(r.get("work"), dict) else {}
+    return {c: work.get(c) for c in WORK_COUNTS}
+
+
+def _applicable(g: pd.DataFrame) -> pd.DataFrame:
+    return g[g["reason"].isna()] if "reason" in g else g
+
+
+def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
+    """Per scene and method, in Markdown; all rows as one CSV."""
+    md, csv_rows = [], []
+    for (scene, size), gs in sorted(df.groupby(["scene", "size"]), key=lambda kv: (kv[0][0], kv[1]["pixels_total"].iloc[0])):
+        md.append(f"\n### {scene} ({size})\n")
+        for method, g in gs.groupby("method", sort=True):
+            applicable = _applicable(g)
+            if applicable.empty:
+                md.append(f"\n**{method}**: not applicable: {g['reason'].iloc[0]}\n")
+                continue
+            table, rows = stage_table(applicable, err, with_scene=False)
+            csv_rows += rows
+            md.append(f"\n**{method}**\n\n" + table.markdown())
+            warn = [w for ws in applicable["warnings"] for w in ws]
+            if warn:
+                md.append(f"\nwarning: {warn[0]}\n")
+    return "".join(md), pd.DataFrame(csv_rows)
+
+
+def table1_by_method(df: pd.DataFrame, err: str) -> list[dict]:
+    """Table 1 for the page: one sortable table per method over every scene,
+    and the scenes where it did not apply, with the reason."""
+    out = []
+    for method, g in df.groupby("method", sort=True):
+        applicable = _applicable(g)
+        skipped = sorted({f"{r['scene']} ({r['size']}): {r['reason']}" for _, r in g.iterrows()
+                          if isinstance(r.get("reason"), str)})
+        table = stage_table(applicable, err, with_scene=True)[0] if not applicable.empty else None
+        warnings = sorted({w for ws in applicable["warnings"] for w in ws}) if "warnings" in applicable else []
+        out.append({"method": method, "table": table, "not_applicable": skipped, "warnings": warnings,
+                    "cells": len(applicable)})
+    return out
+
+
+def resolution_table(df: pd.DataFrame, err: str) -> Table | None:
     """Per scene: what the truth can resolve, against the errors it scores."""
-    rows = []
+    table = Table(["scene", "size", "truth", "noise rmse", "noise floor (rel. SE)", "smallest method error",
+                   "noise / error", "noise <= 1/10 of it"])
     for (scene, size), g in df.groupby(["scene", "size"], sort=True):
         ok = g[g["reason"].isna()]
         noise = [n for n in (_noise_rmse(r) for _, r in ok.iterrows()) if n is not None]
@@ -174,29 +198,28 @@ def resolution_table(df: pd.DataFrame, err: str) -> str:
             else "independent"
         spp = ok["truth_spp"].dropna().iloc[0] if "truth_spp" in ok else ""
         ratio = noise[0] / best[err] if best is not None else None
-        rows.append([scene, size, f"{est}, {int(spp)} spp", _fmt(noise[0]),
-                     _fmt(ok["truth_noise_floor"].dropna().iloc[0]) if "truth_noise_floor" in ok else "",
-                     f"{best['method']} ({best['short']}): {_fmt(best[err])}" if best is not None else "",
-                     f"{ratio:.2g}" if ratio is not None else "",
-                     ("yes" if ratio <= 0.1 else "no") if ratio is not None else ""])
-    if not rows:
-        return ""
-    return ("\n## What the truth can resolve\n\nPer scene, the truth's noise RMSE (radiance) against the smallest "
-            f"error it scores (`{err}`) among the shadow algorithms whose results differ from exact clipping "
-            f"(`{SPEEDUP_BASE}` left out: it is the truth's own estimator at fewer samples). Errors within {RESOLVE_FACTOR:g}x of the noise are marked "
-            f"{UNRESOLVED} in the tables below: there the number is mostly the truth's noise.\n\n" +
-            _md_table(["scene", "size", "truth", "noise rmse", "noise floor (rel. SE)", "smallest method error",
-                       "noise / error", "noise <= 1/10 of it"], rows))
+        table.rows.append([scene, Cell(size, float(ok["pixels_total"].iloc[0])), f"{est}, {int(spp)} spp", noise[0],
+                           ok["truth_noise_floor"].dropna().iloc[0] if "truth_noise_floor" in ok else None,
+                           Cell(f"{best['method']} ({best['short']}): {fmt(best[err])}", float(best[err]))
+                           if best is not None else "", ratio,
+                           ("yes" if ratio <= 0.1 else "no") if ratio is not None else ""])
+    return table if table.rows else None
 
 
+RESOLUTION_TEXT = ("Per scene, the truth's noise RMSE (radiance) against the smallest error it scores (`{err}`) "
+                   "among the shadow algorithms whose results differ from exact clipping (`" + SPEEDUP_BASE +
+                   "` left out: it is the truth's own estimator at fewer samples). Errors within "
+                   f"{RESOLVE_FACTOR:g}x of the noise are marked {UNRESOLVED} in the tables below: there the "
+                   "number is mostly the truth's noise.")
 
 
-def speedup_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
+def speedup_table(df: pd.DataFrame) -> tuple[Table | None, pd.DataFrame, str]:
     """How much faster each method reaches its own error than path tracing
     does: the path tracer's time at that error, interpolated log-log on its
     (total time, error) curve, over the method's total time. Beyond the
     curve's ends the last segment's slope is extended (marked ~)."""
-    md_rows, csv_rows = [], []
+    table, csv_rows = Table(["scene", "size", "method", "setting", SPEEDUP_ERROR, "method (s)", "path tracing (s)",
+                             "speed-up"]), []
     for (scene, size), g in df.groupby(["scene", "size"], sort=True):
         ok = g[g["reason"].isna() & g[SPEEDUP_ERROR].notna()] if SPEEDUP_ERROR in g else g.iloc[0:0]
         base = ok[ok["method"] == SPEEDUP_BASE].sort_values("total_seconds")
@@ -210,8 +233,8 @@ def speedup_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
             r = gm.loc[gm[SPEEDUP_ERROR].idxmin()]
             e = float(r[SPEEDUP_ERROR])
             if e <= FLOOR:
-                md_rows.append([scene, size, method, r["short"], _fmt(e), _fmt(r["total_seconds"]),
-                                "exact: no path-tracing time reaches 0", ""])
+                table.rows.append([scene, size, method, r["short"], e, r["total_seconds"],
+                                   "exact: no path-tracing time reaches 0", ""])
                 continue
             x = np.log(e)
             inside = le.min() <= x <= le.max()
@@ -222,53 +245,110 @@ def speedup_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
                 slope = (lt[i1] - lt[i0]) / (le[i1] - le[i0]) if le[i1] != le[i0] else 0.0
                 t_pt = float(np.exp(lt[i1] + slope * (x - le[i1])))
             speed = t_pt / max(float(r["total_seconds"]), 1e-9)
-            md_rows.append([scene, size, method, r["short"], _fmt(e), _fmt(r["total_seconds"]), _fmt(t_pt),
-                            ("" if inside else "~") + f"{speed:.3g}x"])
+            table.rows.append([scene, size, method, r["short"], e, r["total_seconds"], t_pt,
+                               Cell(("" if inside else "~") + f"{speed:.3g}x", speed)])
             csv_rows.append({"scene": scene, "size": size, "method": method, "setting": r["short"],
                              SPEEDUP_ERROR: e, "method seconds": r["total_seconds"], "path tracing seconds": t_pt,
                              "speed-up": speed, "extrapolated": not inside})
-    if not md_rows:
-        return "", pd.DataFrame(csv_rows)
     speeds = pd.DataFrame(csv_rows)
+    if not table.rows:
+        return None, speeds, ""
     medians = "; ".join(f"{m} {v:.3g}x" for m, v in speeds.groupby("method")["speed-up"].median().items()) \
         if not speeds.empty else ""
-    return ("\n## Faster than path tracing at equal error?\n\nEach method at its most accurate setting "
-            f"(`{SPEEDUP_ERROR}`, noise-free), against `{SPEEDUP_BASE}`'s error-against-time curve (total "
-            "seconds, log-log interpolation; ~ marks an extrapolation beyond the curve). Median speed-up over "
-            f"scenes: {medians}.\n\n" +
-            _md_table(["scene", "size", "method", "setting", SPEEDUP_ERROR, "method (s)", "path tracing (s)",
-                       "speed-up"], md_rows)), speeds
+    text = (f"Each method at its most accurate setting (`{SPEEDUP_ERROR}`, noise-free), against `{SPEEDUP_BASE}`'s "
+            "error-against-time curve (total seconds, log-log interpolation; ~ marks an extrapolation beyond the "
+            f"curve). Median speed-up over scenes: {medians}.")
+    return table, speeds, text
 
 
-def size_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
-    """Table 2 style: rendering time against image size, per scene and setting
-    that was run at several sizes."""
-    md, rows_csv = [], []
+def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]], pd.DataFrame]:
+    """Table 2 style: rendering time against image size, per scene and
+    setting that was run at several sizes; each column labelled with its
+    method and parameters."""
+    out, rows_csv = [], []
     for scene, g in df.groupby("scene"):
+        g = g[g["reason"].isna()]
         swept = g.groupby(["method", "params_json"])["size"].nunique()
         swept = swept[swept > 1]
         if swept.empty:
             continue
-        cols = [f"{m} ({_short_params(p)})" for m, p in swept.index]
-        sizes = sorted(g["pixels_total"].unique())
-        rows = []
-        for px in sizes:
-            row = [g[g["pixels_total"] == px]["size"].iloc[0]]
-            for (m, p) in swept.index:
+        columns = []
+        for method in sorted({m for m, _ in swept.index}):
+            params = [json.loads(p) for m, p in swept.index if m == method]
+            keys = label_keys(params, quality.get(method))
+            for p in sorted(params, key=lambda p: tuple(sort_value(p.get(k)) for k in keys)):
+                columns.append((method, json.dumps(p, sort_keys=True), f"{method} ({label(p, keys)})"))
+        table = Table(["image"] + [c[2] for c in columns])
+        for px in sorted(g["pixels_total"].unique()):
+            size = g[g["pixels_total"] == px]["size"].iloc[0]
+            row = [Cell(size, float(px))]
+            for m, p, name in columns:
                 sel = g[(g["method"] == m) & (g["params_json"] == p) & (g["pixels_total"] == px)]
                 t = sel["render_seconds"].iloc[0] if len(sel) else None
-                row.append(_fmt(t))
-                rows_csv.append({"scene": scene, "size": row[0], "method": m, "params": p, "render (s)": t})
-            rows.append(row)
-        md.append(f"\n### {scene}: rendering time (s, warm median) against image size\n\n" +
-                  _md_table(["image"] + cols, rows))
-    return "".join(md), pd.DataFrame(rows_csv)
+                row.append(t)
+                rows_csv.append({"scene": scene, "size": size, "method": m, "setting": name, "params": p,
+                                 "render (s)": t})
+            table.rows.append(row)
+        out.append((scene, table))
+    return out, pd.DataFrame(rows_csv)
 
 
-def _short_params(p: str) -> str:
-    d = json.loads(p)
-    keep = {k: v for k, v in d.items() if k in ("resolution", "sectors", "points", "views", "filter")}
-    return ", ".join(f"{k}={v}" for k, v in keep.items())
+MATCHING_INFO = ("unmatched_critical_points", "fallback_points", "crossed_line_pairs")
+
+
+def matching_table(df: pd.DataFrame) -> Table | None:
+    """Per cell of any method that records critical-point pairing or
+    fallback counts in its ``info`` (the polygonal shadow map does): the
+    share of critical points without a partner in the other map, and of
+    points shaded by the fallback (Step 1's points outside a map)."""
+    def has_counts(r) -> bool:
+        info = r["info"] if isinstance(r["info"], dict) else {}
+        detail = (stage_named(r["stages"] if isinstance(r["stages"], list) else [], "polygonal s.m.") or {}) \
+            .get("detail") or {}
+        return any(k in info or k in detail for k in MATCHING_INFO)
+
+    ok = df[df["reason"].isna()]
+    cells = ok[[has_counts(r) for _, r in ok.iterrows()]] if len(ok) else ok
+    table = Table(["scene", "size", "method", "setting", "unmatched critical points", "critical points",
+                   "unmatched share", "fallback points", "fallback share", "crossed line pairs"])
+    for _, r in in_setting_order(cells, ("scene", "pixels_total", "method")).iterrows():
+        info = r["info"] if isinstance(r["info"], dict) else {}
+        stages = r["stages"] if isinstance(r["stages"], list) else []
+        detail = (stage_named(stages, "polygonal s.m.") or {}).get("detail") or {}
+        table.rows.append([r["scene"], r["size"], r["method"], r["short"],
+                           info.get("unmatched_critical_points", detail.get("unmatched_critical_points")),
+                           info.get("critical_points_total", detail.get("critical_points")),
+                           unmatched_share(info, stages), info.get("fallback_points"),
+                           fallback_share(info, r.get("pixels")), info.get("crossed_line_pairs")])
+    return table if table.rows else None
+
+
+MATCHING_TEXT = ("Critical points seen in one map only (dropped: the sampling problem of §5) and points shaded by "
+                 "the fallback, each as a share (fallback share over the shaded pixels where the method does not "
+                 "record it); for every method that records these counts.")
+
+
+def failed_table(df: pd.DataFrame) -> Table | None:
+    if "failure" not in df or not df["failure"].notna().any():
+        return None
+    return Table(["scene", "size", "method", "cell", "failure"],
+                 [[r["scene"], r["size"], r["method"], r["label"], r["failure"]]
+                  for _, r in df[df["failure"].notna()].sort_values("label").iterrows()])
+
+
+def scene_cells_table(g: pd.DataFrame, err: str) -> Table:
+    """Every scored cell of one scene and size, for its section."""
+    table = Table(["method", "setting", "build (s)", "render (s)", "total (s)", "bytes", err, ERROR_VIS,
+                   f"{ERROR_VIS}_penumbra"])
+    for _, r in in_setting_order(g, ("method",)).iterrows():
+        build = sum(s.get("warm_median") or 0 for s in r["stages"] if s.get("kind") == "build")
+        table.rows.append([r["method"], r["short"], build, r["render_seconds"], r["total_seconds"],
+                           int(r["bytes_total"]), _error_cell(r.get(err), _noise_rmse(r), err), r.get(ERROR_VIS),
+                           r.get(f"{ERROR_VIS}_penumbra")])
+    return table
+
+
+# --- figures ------------------------------------------------------------------------------------------------------
 
 
 def pareto(times: np.ndarray, errors: np.ndarray) -> np.ndarray:
@@ -292,91 +372,165 @@ def _plt():
     return plt
 
 
-def error_time_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
+def method_colours(methods) -> dict[str, str]:
+    """One colour per method, the same in every plot of the report; the
+    path tracer is black, as the curve every method must beat."""
+    palette = [f"C{i}" for i in range(10)] + ["#8c564b", "#bcbd22", "#17becf", "#7f7f7f"]
+    others = [m for m in sorted(set(methods)) if m != SPEEDUP_BASE]
+    out = {m: palette[i % len(palette)] for i, m in enumerate(others)}
+    out[SPEEDUP_BASE] = "black"
+    return out
+
+
+def quality_series(g: pd.DataFrame, key: str | None) -> list[tuple[str, pd.DataFrame]]:
+    """A method's cells as lines: one per setting of its other varying
+    parameters (numeric or not: pairing, modes, ...), each ordered by the
+    quality parameter ``key``, so a line joins only cells that differ in it
+    (points from two matrix groups are not joined out of order)."""
+    keys = sorted({k for p in g["params"] for k in p})
+    others = [k for k in keys if k != key and len({json.dumps(p.get(k), sort_keys=True) for p in g["params"]}) > 1]
+    names = g["params"].map(lambda p: ", ".join(f"{k}={p.get(k)}" for k in others))
+    out = []
+    for name, gg in g.groupby(names, sort=True):
+        q = gg["params"].map(lambda p: sort_value(p.get(key)) if key else (0, 0.0, ""))
+        out.append((name, gg.assign(_q=q).sort_values("_q", kind="stable").drop(columns="_q")))
+    return out
+
+
+def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colours: dict) -> dict:
+    """Per (scene, size): error against build + render and against render
+    alone; each method's points joined in the order of its quality
+    parameter, the path tracer's curve, the Pareto front, and the truth's
+    noise as a band (below its RMSE, and up to RESOLVE_FACTOR times it,
+    where errors are not resolved)."""
     plt = _plt()
-    files = []
+    files: dict[tuple, list] = {}
     for (scene, size), g in df.groupby(["scene", "size"]):
         g = g[g["reason"].isna() & g[err].notna()]
         if g.empty:
             continue
-        for xcol, what in (("total_seconds", "build + render (a new frame)"), ("render_seconds",
-                                                                                "render only (maps built once)")):
-            fig, ax = plt.subplots(figsize=(6.4, 4.2))
-            for method, gm in g.groupby("method"):
-                gm = gm.sort_values(xcol)
-                ax.plot(gm[xcol].clip(lower=1e-5), gm[err].clip(lower=FLOOR), "o-", label=method, ms=4)
+        for xcol, what in (("total_seconds", "build + render (a new frame)"),
+                           ("render_seconds", "render only (maps built once)")):
+            fig, ax = plt.subplots(figsize=(7.4, 4.4))
+            for method, gm in g.groupby("method", sort=True):
+                key = quality.get(method)
+                for i, (_, line) in enumerate(quality_series(gm, key)):
+                    x, y = line[xcol].clip(lower=1e-5), line[err].clip(lower=FLOOR)
+                    pt = method == SPEEDUP_BASE
+                    name = (f"{method} (by {key})" if key else method) if i == 0 else None
+                    ax.plot(x, y, "o-" if len(line) > 1 else "o", color=colours[method], ms=3.5 if not pt else 3,
+                            lw=1.8 if pt else 1.0, alpha=0.9, label=name, zorder=3 if pt else 2)
             x = g[xcol].clip(lower=1e-5).to_numpy()
             y = g[err].clip(lower=FLOOR).to_numpy()
             front = pareto(x, y)
-            ax.plot(x[front], y[front], "k--", lw=1, label="Pareto front")
+            ax.plot(x[front], y[front], "k--", lw=0.8, label="Pareto front", zorder=1)
             noise = g["truth_noise_mse_radiance"].dropna() if "truth_noise_mse_radiance" in g else []
-            if len(noise):
-                ax.axhline(np.sqrt(noise.iloc[0]), color="grey", lw=0.8, ls=":", label="truth noise")
             ax.set_xscale("log")
             ax.set_yscale("log")
+            if len(noise) and err.endswith("_truth"):
+                level = float(np.sqrt(noise.iloc[0]))
+                bottom = min(ax.get_ylim()[0], level / 2)
+                ax.axhspan(bottom, level, color="0.55", alpha=0.35, lw=0, label="truth noise RMSE", zorder=0)
+                ax.axhspan(level, RESOLVE_FACTOR * level, color="0.75", alpha=0.35, lw=0,
+                           label=f"within {RESOLVE_FACTOR:g}x of it (unresolved)", zorder=0)
+                ax.set_ylim(bottom=bottom)
+            legible_log_axis(ax.xaxis)
+            legible_log_axis(ax.yaxis)
             ax.set_xlabel(f"seconds, {what}")
             ax.set_ylabel(err)
             ax.set_title(f"{scene} {size}")
-            ax.legend(fontsize=7)
-            fig.tight_layout()
+            ax.grid(True, which="major", lw=0.3, alpha=0.5)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
             name = f"error_vs_{'total' if xcol == 'total_seconds' else 'render'}_{_file_part(scene)}_{size}.png"
-            fig.savefig(out / name, dpi=110)
+            fig.savefig(out / name, dpi=110, bbox_inches="tight")
             plt.close(fig)
-            files.append(name)
+            files.setdefault((scene, size), []).append((what, name))
     return files
 
 
-QUALITY = {"polygonal_shadow_map": "resolution", "light_buffer": "sectors", "point_sampling": "points",
-           "point_shadow_maps": "points", "pcf": "filter", "view_interpolation": "views"}
-
-
-def convergence_plots(df: pd.DataFrame, err: str, out: Path) -> list[str]:
+def convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict) -> dict:
+    """Per (scene, size, method): error against the quality parameter (or,
+    where it does not vary, the first numeric parameter that does)."""
     plt = _plt()
-    files = []
+    files: dict[tuple, list] = {}
     for (scene, size, method), g in df.groupby(["scene", "size", "method"]):
         g = g[g["reason"].isna()]
         vary = [k for k in sorted({k for p in g["params"] for k in p})
                 if len({json.dumps(p.get(k)) for p in g["params"]}) > 1
-                and all(isinstance(p.get(k), (int, float)) for p in g["params"])]
+                and all(isinstance(p.get(k), (int, float)) and not isinstance(p.get(k), bool) for p in g["params"])]
         if not vary:
             continue
-        key = QUALITY.get(method) if QUALITY.get(method) in vary else vary[0]
-        fig, ax = plt.subplots(figsize=(5, 3.6))
-        # one line per setting of every other parameter that varies, numeric or not (pairing, mode, ...):
-        # a line joins only cells that differ in the swept one
-        others = [k for k in sorted({k for p in g["params"] for k in p})
-                  if k != key and len({json.dumps(p.get(k)) for p in g["params"]}) > 1]
-        series = [(label, gg.assign(q=gg["params"].map(lambda p: p[key])).sort_values("q"))
-                  for label, gg in g.groupby(g["params"].map(
-                      lambda p: ", ".join(f"{k}={p.get(k)}" for k in others)))]
-        series = [(label, gg) for label, gg in series if gg["q"].nunique() > 1]  # a line needs a sweep
+        key = quality.get(method) if quality.get(method) in vary else vary[0]
+        series = [(name, line.assign(q=line["params"].map(lambda p: p[key])))
+                  for name, line in quality_series(g, key)]
+        series = [(name, line) for name, line in series if line["q"].nunique() > 1]  # a line needs a sweep
         if not series:
-            plt.close(fig)
             continue
+        fig, ax = plt.subplots(figsize=(5, 3.6))
         twin = ERROR_VIS in g and len(series) <= 3  # the visibility error beside, while it stays readable
-        for label, gg in series:
-            ax.plot(gg["q"], gg[err].clip(lower=FLOOR), "o-", label=label or err, ms=4)
+        for name, line in series:
+            ax.plot(line["q"], line[err].clip(lower=FLOOR), "o-", label=name or err, ms=4)
             if twin:
-                ax.plot(gg["q"], gg[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3, label=f"{ERROR_VIS} {label}")
+                ax.plot(line["q"], line[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3, label=f"{ERROR_VIS} {name}")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        legible_log_axis(ax.xaxis)
+        legible_log_axis(ax.yaxis)
         ax.set_xlabel(key)
         ax.set_ylabel(err)
         ax.set_title(f"{scene} {size}: {method}")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-        fig.tight_layout()
         name = f"convergence_{_file_part(scene)}_{size}_{method}.png"
         fig.savefig(out / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
-        files.append(name)
+        files.setdefault((scene, size), []).append((method, name))
     return files
 
 
-def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path, say=print) -> list[str]:
-    """Truth, each method at its most accurate setting, and error maps."""
+@dataclass
+class SceneImages:
+    """What a scene's section shows, as files under the report folder."""
+
+    scene: str
+    size: str
+    width: int
+    height: int
+    tiles: list[dict] = field(default_factory=list)  # {"key", "title", "label", "error", "image", "error_map"}
+    truth: str | None = None  # the truth's image, which every tile can flip to
+    against: str = "truth"
+    scale: scene_images_lib.ErrorScale | None = None
+    colour_bar: str | None = None
+    windows: list[dict] = field(default_factory=list)
+    zoom: int = CROP_ZOOM_MIN
+    grid: str | None = None  # the Markdown's image grid
+    # FLIP error maps (issue 15, item 3), one per tile, {"key", "image", "mean"}: left empty here; the owner
+    # wires bench.image_metrics.flip_error_map(test_radiance, reference_radiance, valid) into
+    # _flip_maps below at merge, and the page shows them in the scene's section where it marks "FLIP".
+    flip: list[dict] = field(default_factory=list)
+
+
+def _flip_maps(images: SceneImages, radiance: dict[str, np.ndarray], reference: np.ndarray, valid: np.ndarray,
+               out: Path) -> list[dict]:
+    """FLIP maps of each tile against the reference (the truth, else exact).
+    Not wired yet: returns none (see ``SceneImages.flip``)."""
+    return []
+
+
+def crop_geometry(width: int, height: int) -> tuple[int, int]:
+    """(window size in pixels, zoom) of a scene's penumbra crops."""
+    size = max(CROP_MIN, min(width, height) // CROP_FRACTION)
+    return size, max(CROP_ZOOM_MIN, math.ceil(CROP_TARGET_PX / size))
+
+
+def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: dict, say=print) -> dict:
+    """Per scene at its section's size: truth, exact and each method at its
+    most accurate setting as full-resolution PNGs, their error maps on one
+    log scale, the penumbra windows, and the Markdown's image grid."""
     plt = _plt()
-    files = []
+    found: dict[str, SceneImages] = {}
     for (scene, size), g in df.groupby(["scene", "size"]):
+        if sizes.get(scene) != size:
+            continue
         g = g[g["reason"].isna() & g[err].notna()]
         refs = [r for r in g["reference_arrays"] if isinstance(r, dict)] if "reference_arrays" in g else []
         if g.empty or not refs:
@@ -386,36 +540,89 @@ def image_grids(df: pd.DataFrame, results: Path, err: str, out: Path, say=print)
             say(f"{scene} {size}: image grid left out: {problem}")
             continue
         with np.load(results / refs[0]["file"]) as z:
-            ref = z["truth_radiance"] if "truth_radiance" in z else z["exact_radiance"]
-            valid = z["valid"]
+            arrays = {k: z[k] for k in z.files}
+        valid = arrays["valid"]
+        against = "truth" if "truth_radiance" in arrays else "exact"
+        reference = arrays[f"{against}_radiance"]
+        height, width = valid.shape
+        folder = f"img/{_file_part(scene)}_{size}"
+        (out / folder).mkdir(parents=True, exist_ok=True)
+        images = SceneImages(scene, size, width, height, against=against)
+        radiance = {"exact": arrays["exact_radiance"]}
+        if against == "truth":
+            radiance["truth"] = reference
+        titles = {"truth": ("truth", "Mitsuba path-traced truth"), "exact": ("exact", "exact light clipping "
+                                                                              "(the noise-free reference)")}
         best = g.loc[g.groupby("method")[err].idxmin()]
-        scale = 0.9 / max(float(np.percentile(ref[valid].max(axis=-1), 99)), 1e-12)
-        n = len(best) + 1
-        fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6))
-        axes = np.atleast_2d(axes)
-        axes[0, 0].imshow(np.clip(ref * scale, 0, 1) ** (1 / 2.2))
-        axes[0, 0].set_title("truth", fontsize=8)
-        axes[1, 0].axis("off")
-        err_max = 0.0
-        images = []
-        for _, r in best.iterrows():
+        same_as_exact = []
+        for _, r in best.sort_values("method").iterrows():
+            problem = file_problem(results, r["arrays"]) if isinstance(r.get("arrays"), dict) else "no arrays"
+            if problem:
+                say(f"{scene} {size}: {r['method']} left out of the images: {problem}")
+                continue
             with np.load(results / r["arrays"]["file"]) as z:
-                images.append((r, z["radiance"].copy()))
-                err_max = max(err_max, float(np.percentile(np.abs(z["radiance"] - ref).mean(-1)[valid], 99.5)))
-        for j, (r, img) in enumerate(images, 1):
-            axes[0, j].imshow(np.clip(img * scale, 0, 1) ** (1 / 2.2))
-            axes[0, j].set_title(f"{r['method']}\n{r['short']}", fontsize=7)
-            im = axes[1, j].imshow(np.abs(img - ref).mean(-1), cmap="magma", vmin=0, vmax=err_max or 1)
-            axes[1, j].set_title(f"|error|, rmse {r[err]:.2g}", fontsize=7)
-        for a in axes.ravel():
-            a.set_xticks([])
-            a.set_yticks([])
-        fig.colorbar(im, ax=axes[1, :].tolist(), shrink=0.7)
-        name = f"images_{_file_part(scene)}_{size}.png"
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        files.append(name)
-    return files
+                img = z["radiance"].copy()
+            if np.array_equal(img, arrays["exact_radiance"]):
+                same_as_exact.append(f"{r['method']} ({r['short']})")  # shown once, as exact
+                continue
+            key = f"m_{_file_part(r['method'])}"
+            radiance[key] = img
+            titles[key] = (r["method"], r["short"], r[err], _noise_rmse(r))
+        if same_as_exact:
+            titles["exact"] = ("exact", titles["exact"][1] + "; bit-identical: " + ", ".join(same_as_exact))
+        shown = scene_images_lib.display_images(radiance, valid, reference)
+        errors = {k: scene_images_lib.absolute_error(v, reference) for k, v in radiance.items() if k != against}
+        noise_variance = arrays["truth_radiance_var"].mean(axis=-1) if "truth_radiance_var" in arrays else None
+        images.scale = scene_images_lib.error_scale(list(errors.values()), valid, noise_variance, against)
+        for key in [k for k in ("truth", "exact") if k in shown] + [k for k in shown if k.startswith("m_")]:
+            scene_images_lib.write_image(out / folder / f"{key}.png", shown[key])
+            tile = {"key": key, "image": f"{folder}/{key}.png", "title": titles[key][0], "label": titles[key][1],
+                    "error": titles[key][2] if len(titles[key]) > 2 else None,
+                    "noise": titles[key][3] if len(titles[key]) > 3 else None, "error_map": None}
+            if key in errors:
+                scene_images_lib.write_image(out / folder / f"error_{key}.png",
+                                             scene_images_lib.error_rgb(errors[key], valid, images.scale))
+                tile["error_map"] = f"{folder}/error_{key}.png"
+            images.tiles.append(tile)
+        images.truth = f"{folder}/{against}.png"
+        images.colour_bar = f"{folder}/error_scale.png"
+        scene_images_lib.write_colour_bar(out / images.colour_bar, images.scale)
+        window, images.zoom = crop_geometry(width, height)
+        images.windows = scene_images_lib.crop_windows(arrays["exact_visibility"], valid,
+                                                       {k: e for k, e in errors.items() if k != "exact"}, window)
+        images.flip = _flip_maps(images, radiance, reference, valid, out)
+        images.grid = _image_grid(plt, images, shown, errors, valid, out)
+        found[scene] = images
+    return found
+
+
+def _image_grid(plt, images: SceneImages, shown: dict, errors: dict, valid: np.ndarray, out: Path) -> str:
+    """One PNG of the scene's images over their error maps, for ``index.md``."""
+    n = len(images.tiles)
+    fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.8), squeeze=False)
+    for j, tile in enumerate(images.tiles):
+        axes[0, j].imshow(shown[tile["key"]], interpolation="nearest")
+        axes[0, j].set_title(f"{tile['title']}\n{tile['label']}", fontsize=6)
+        if tile["key"] in errors:
+            axes[1, j].imshow(scene_images_lib.error_rgb(errors[tile["key"]], valid, images.scale),
+                              interpolation="nearest")
+            axes[1, j].set_title(f"|error| vs {images.against}" + (f", rmse {tile['error']:.2g}"
+                                                                    if tile["error"] is not None else ""), fontsize=6)
+        else:
+            axes[1, j].axis("off")
+    for a in axes.ravel():
+        a.set_xticks([])
+        a.set_yticks([])
+    from matplotlib.colors import LogNorm
+    import matplotlib
+
+    mappable = matplotlib.cm.ScalarMappable(norm=LogNorm(images.scale.low, images.scale.high),
+                                            cmap=scene_images_lib.ERROR_CMAP)
+    fig.colorbar(mappable, ax=axes[1, :].tolist(), shrink=0.7, label="|error| (log)")
+    name = f"images_{_file_part(images.scene)}_{images.size}.png"
+    fig.savefig(out / name, dpi=100)
+    plt.close(fig)
+    return name
 
 
 def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
@@ -434,44 +641,24 @@ def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
     return "summary.png"
 
 
-def psm_matching_table(df: pd.DataFrame) -> str:
-    """Per scene and polygonal-shadow-map setting: the share of critical
-    points without a partner in the other map, and of points shaded by the
-    fallback (Step 1's points outside a map); unmatched points are dropped, not shaded by a fallback."""
-    psm = df[(df["method"] == PSM) & df["reason"].isna()]
-    rows = []
-    psm = psm.assign(_res=psm["params"].map(lambda p: p.get("resolution", 0)))
-    for _, r in psm.sort_values(["scene", "size", "_res", "label"]).iterrows():
-        info = r["info"] if isinstance(r["info"], dict) else {}
-        stages = r["stages"] if isinstance(r["stages"], list) else []
-        detail = (stage_named(stages, "polygonal s.m.") or {}).get("detail") or {}
-        setting = r["short"] if r["short"] != "default" else _short_params(r["params_json"])
-        rows.append([r["scene"], r["size"], setting,
-                     _fmt(info.get("unmatched_critical_points", detail.get("unmatched_critical_points"))),
-                     _fmt(info.get("critical_points_total", detail.get("critical_points"))),
-                     _fmt(unmatched_share(info, stages)), _fmt(info.get("fallback_points")),
-                     _fmt(fallback_share(info, r.get("pixels"))), _fmt(info.get("crossed_line_pairs"))])
-    if not rows:
-        return ""
-    return ("\n## Polygonal shadow map: unmatched critical points and fallback points\n\nCritical points seen in one "
-            "map only (dropped: the sampling problem of §5) and points shaded by the fallback, each as a share "
-            "(fallback share over the shaded pixels where the method does not record it).\n\n" +
-            _md_table(["scene", "size", "setting", "unmatched critical points", "critical points",
-                       "unmatched share", "fallback points", "fallback share", "crossed line pairs"], rows))
+# --- the report ---------------------------------------------------------------------------------------------------
 
 
-def failed_cells(df: pd.DataFrame) -> str:
-    if "failure" not in df or not df["failure"].notna().any():
-        return ""
-    rows = [[r["scene"], r["size"], r["method"], r["label"], r["failure"]]
-            for _, r in df[df["failure"].notna()].sort_values("label").iterrows()]
-    return ("\n## Failed cells (not scored)\n\n" + _md_table(["scene", "size", "method", "cell", "failure"], rows))
+def section_sizes(df: pd.DataFrame) -> dict[str, str]:
+    """Per scene, the image size its section shows: the one with the most
+    cells (other sizes are in Table 2)."""
+    counts = df.groupby(["scene", "size"]).agg(cells=("method", "size"), pixels=("pixels_total", "first"))
+    return {scene: g.sort_values(["cells", "pixels"], ascending=[False, True]).index[0][1]
+            for scene, g in counts.groupby(level=0)}
 
 
 def build_report(results: str | Path, out: str | Path | None = None, say=None) -> Path:
     """The report of a store. Invalid records are skipped and named through
-    ``say`` (stderr by default); an incomplete store says so at the top."""
+    ``say`` (stderr by default); an incomplete store says so at the top.
+    Returns the path of ``index.md`` (``index.html`` lies beside it)."""
     import sys
+
+    from reports.html import write_page
 
     say = say or (lambda m: print(f"penumbra: {m}", file=sys.stderr))
     results = Path(results)
@@ -490,7 +677,7 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     all_cells["size"] = all_cells["image_size"].map(lambda s: f"{s[0]}x{s[1]}")
     if "failure" not in all_cells:
         all_cells["failure"] = None
-    failures_md = failed_cells(all_cells)
+    failures = failed_table(all_cells)
     df = all_cells[all_cells["failure"].isna()].copy()
     if df.empty:
         raise StoreError(f"{results}: every recorded cell failed; nothing to tabulate")
@@ -498,20 +685,28 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     if "reason" not in df:
         df["reason"] = None
     df["reason"] = df["reason"].where(df["reason"].notna(), None)
-    df["short"] = _short_labels(df)
+    if "warnings" not in df:
+        df["warnings"] = [[] for _ in range(len(df))]
+    df["warnings"] = [w if isinstance(w, list) else [] for w in df["warnings"]]
+    methods_registry = read_method_registry(results, say)
+    quality = quality_params(df, methods_registry)
+    df = setting_columns(df, quality)
     err = _error_column(df)
     t1_md, t1 = stage_tables(df, err)
-    t2_md, t2 = size_table(df)
-    speed_md, speeds = speedup_table(df)
-    resolve_md = resolution_table(df, err)
+    t2, t2_csv = size_tables(df, quality)
+    speed, speeds, speed_text = speedup_table(df)
+    resolve = resolution_table(df, err)
+    matching = matching_table(df)
     claim_entries = evaluate(df)
     write_json(out / "claims.json", claim_entries)
     write_bytes(out / "speedup_vs_path_tracing.csv", speeds.to_csv(index=False).encode())
     write_bytes(out / "table1_stages.csv", t1.to_csv(index=False).encode())
-    write_bytes(out / "table2_sizes.csv", t2.to_csv(index=False).encode())
-    plots = error_time_plots(df, err, out)
-    conv = convergence_plots(df, err, out)
-    grids = image_grids(df, results, err, out, say)
+    write_bytes(out / "table2_sizes.csv", t2_csv.to_csv(index=False).encode())
+    colours = method_colours(df["method"])
+    plots = error_time_plots(df, err, out, quality, colours)
+    conv = convergence_plots(df, err, out, quality)
+    sizes = section_sizes(df)
+    images = scene_images(df, results, err, out, sizes, say)
     summary = summary_figure(df, err, out)
     registry = {}
     try:
@@ -521,24 +716,75 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     if not isinstance(registry, dict):
         registry = {}
     noise = df["truth_noise_floor"].dropna() if "truth_noise_floor" in df else pd.Series(dtype=float)
-    store_md = _store_state(view)
-    md = [f"# penumbra report: {', '.join(sorted(df['matrix'].unique()))}\n",
-          store_md,
-          f"\n{len(df)} cells, {df['scene'].nunique()} scenes, {df['method'].nunique()} methods. Headline error: "
-          f"`{err}` ({registry.get(err, {}).get('description', '')}); `{ERROR_VIS}` beside it. Times are warm "
-          "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
-          + (f"Truth noise floor (mean relative standard error of radiance): "
-             f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}.\n" if len(noise) else "No truth.\n"),
-          failures_md, resolve_md,
-          "\n", claims_markdown(claim_entries), speed_md, psm_matching_table(df),
-          "\n## Tables\n\n- [the report's claims, with verdicts (JSON)](claims.json)\n"
+    matrices = ", ".join(sorted(df["matrix"].unique()))
+    lede = (f"{len(df)} cells, {df['scene'].nunique()} scenes, {df['method'].nunique()} methods. Headline error: "
+            f"`{err}` ({registry.get(err, {}).get('description', '')}); `{ERROR_VIS}` beside it. Times are warm "
+            "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
+            + (f"Truth noise floor (mean relative standard error of radiance): "
+               f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}." if len(noise) else "No truth."))
+    md = [f"# penumbra report: {matrices}\n", _store_state(view), f"\n{lede}\n",
+          ("\n## Failed cells (not scored)\n\n" + failures.markdown()) if failures else "",
+          ("\n## What the truth can resolve\n\n" + RESOLUTION_TEXT.format(err=err) + "\n\n" + resolve.markdown())
+          if resolve else "",
+          "\n", claims_markdown(claim_entries),
+          (f"\n## Faster than path tracing at equal error?\n\n{speed_text}\n\n" + speed.markdown()) if speed else "",
+          ("\n## Unmatched critical points and fallback points\n\n" + MATCHING_TEXT + "\n\n" + matching.markdown())
+          if matching else "",
+          "\n## Tables\n\n- [the page: claims, tables and one section per scene with images](index.html)\n"
+          "- [the report's claims, with verdicts (JSON)](claims.json)\n"
           "- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
           "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n"
           "- [speed-up against path tracing at equal error (CSV)](speedup_vs_path_tracing.csv)\n",
-          t2_md, t1_md,
-          "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for f in plots + conv + grids + ([summary] if summary else []))]
+          "".join(f"\n### {scene}: rendering time (s, warm median) against image size\n\n" + t.markdown()
+                  for scene, t in t2),
+          "\n" + WORK_NOTE + "\n", t1_md,
+          "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for fs in plots.values() for _, f in fs)
+          + "".join(f"- [{f}]({f})\n" for fs in conv.values() for _, f in fs)
+          + "".join(f"- [{i.grid}]({i.grid})\n" for i in images.values() if i.grid)
+          + (f"- [{summary}]({summary})\n" if summary else "")]
     write_bytes(out / "index.md", "".join(md).encode())
+    sections = []
+    for scene in sorted(sizes):
+        size = sizes[scene]
+        g = df[(df["scene"] == scene) & (df["size"] == size)]
+        scored = g[g["reason"].isna() & g[err].notna()]
+        sections.append({"scene": scene, "size": size, "other_sizes": sorted(
+            set(df[df["scene"] == scene]["size"]) - {size}), "images": images.get(scene),
+            "plots": plots.get((scene, size), []), "convergence": conv.get((scene, size), []),
+            "cells": scene_cells_table(scored, err) if len(scored) else None,
+            "not_applicable": sorted({f"{r['method']}: {r['reason']}" for _, r in g.iterrows()
+                                      if isinstance(r.get("reason"), str)}),
+            "truth": _truth_text(g)})
+    write_page(out / "index.html", title=f"penumbra report: {matrices}", store_state=_store_lines(view), lede=lede,
+               claims=claim_entries, failures=failures, resolve=resolve, resolve_text=RESOLUTION_TEXT.format(err=err),
+               table1=table1_by_method(df, err), table2=t2, speed=speed, speed_text=speed_text, matching=matching,
+               matching_text=MATCHING_TEXT, sections=sections, summary=summary, quality=quality,
+               quality_source="methods.json" if methods_registry else "derived from the store")
     return out / "index.md"
+
+
+def _truth_text(g: pd.DataFrame) -> str:
+    ok = g[g["reason"].isna()]
+    noise = [n for n in (_noise_rmse(r) for _, r in ok.iterrows()) if n is not None]
+    if not noise or "truth_spp" not in ok or not ok["truth_spp"].notna().any():
+        return "No Mitsuba truth: errors are against exact clipping."
+    est = ok["truth_estimator"].dropna().iloc[0] if "truth_estimator" in ok and ok["truth_estimator"].notna().any() \
+        else "independent"
+    return (f"Truth: Mitsuba, {est} estimator, {int(ok['truth_spp'].dropna().iloc[0])} spp; its noise RMSE "
+            f"(radiance) {fmt(noise[0])}.")
+
+
+def _store_lines(view: StoreView) -> list[str]:
+    lines = []
+    if not view.complete:
+        lines.append("This store is incomplete: " + "; ".join(view.completeness()) + ".")
+    elif view.matrices:
+        lines.append("Store complete: " + "; ".join(view.completeness()) + ".")
+    if view.skipped:
+        lines.append(f"{len(view.skipped)} record(s) skipped as not valid: " +
+                     "; ".join(f"{Path(f).name} ({why})" for f, why in view.skipped[:10]) +
+                     (" ..." if len(view.skipped) > 10 else "") + ".")
+    return lines
 
 
 def _store_state(view: StoreView) -> str:

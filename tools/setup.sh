@@ -62,6 +62,19 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 
-# 4. The Mitsuba variant really loads (fails here, with the reason, rather than mid-run).
+# 4. Chromium, for the test that opens the report's index.html in a real browser (tests/test_report.py).
+#    Debian's package, through apt like the rest; never a browser downloaded from elsewhere. Where it cannot
+#    be installed, say so here: the browser test then fails (it never skips), naming the same fix.
+#    PENUMBRA_NO_BROWSER=1 skips this step for machines that only run the benchmark.
+have_chromium() { [ -n "${PENUMBRA_CHROMIUM:-}" ] && command -v "$PENUMBRA_CHROMIUM" >/dev/null || command -v chromium >/dev/null || command -v chromium-browser >/dev/null; }
+if [ "${PENUMBRA_NO_BROWSER:-0}" != 1 ] && ! have_chromium; then
+  say "no Chromium found; installing Debian's chromium for the report's browser test"
+  if ! apt_install chromium || ! have_chromium; then
+    say "WARNING: could not install chromium (no apt-get, or not root): the browser test in tests/test_report.py \
+will FAIL. Install Debian's chromium package (apt-get install chromium) or set PENUMBRA_CHROMIUM to a Chromium binary."
+  fi
+fi
+
+# 5. The Mitsuba variant really loads (fails here, with the reason, rather than mid-run).
 .venv/bin/python -c 'from methods.mitsuba_backend import mitsuba; mitsuba()' \
   || die "Mitsuba could not start its variant (see above)"
