@@ -48,7 +48,8 @@ def _files(entry):
 
 
 def test_method_code_covers_sibling_modules_it_imports():
-    # pcf, point shadow maps and view interpolation use the shared helpers of methods/visibility.py
+    # pcf, point shadow maps and view interpolation share the visibility helpers of methods/visibility.py
+    # (in algorithms/point_sampling.py before 7a25ab4)
     for name in ("pcf", "point_shadow_maps", "view_interpolation"):
         files = set(runner.cell_code(name)[1])
         assert "methods/visibility.py" in files, name
