@@ -52,6 +52,12 @@ def _error_column(df: pd.DataFrame) -> str:
     return ERROR if ERROR in df and df[ERROR].notna().any() else "rmse_radiance_exact"
 
 
+def _scene_error(g: pd.DataFrame, err: str) -> str:
+    """The error a scene's plots and images use: the headline error, or,
+    for a scene run without a truth, radiance RMSE against exact clipping."""
+    return err if err in g and g[err].notna().any() else "rmse_radiance_exact"
+
+
 # --- tables -------------------------------------------------------------------------------------------------------
 
 
@@ -406,7 +412,8 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colou
     plt = _plt()
     files: dict[tuple, list] = {}
     for (scene, size), g in df.groupby(["scene", "size"]):
-        g = g[g["reason"].isna() & g[err].notna()]
+        e = _scene_error(g, err)
+        g = g[g["reason"].isna() & g[e].notna()]
         if g.empty:
             continue
         for xcol, what in (("total_seconds", "build + render (a new frame)"),
@@ -415,19 +422,19 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colou
             for method, gm in g.groupby("method", sort=True):
                 key = quality.get(method)
                 for i, (_, line) in enumerate(quality_series(gm, key)):
-                    x, y = line[xcol].clip(lower=1e-5), line[err].clip(lower=FLOOR)
+                    x, y = line[xcol].clip(lower=1e-5), line[e].clip(lower=FLOOR)
                     pt = method == SPEEDUP_BASE
                     name = (f"{method} (by {key})" if key else method) if i == 0 else None
                     ax.plot(x, y, "o-" if len(line) > 1 else "o", color=colours[method], ms=3.5 if not pt else 3,
                             lw=1.8 if pt else 1.0, alpha=0.9, label=name, zorder=3 if pt else 2)
             x = g[xcol].clip(lower=1e-5).to_numpy()
-            y = g[err].clip(lower=FLOOR).to_numpy()
+            y = g[e].clip(lower=FLOOR).to_numpy()
             front = pareto(x, y)
             ax.plot(x[front], y[front], "k--", lw=0.8, label="Pareto front", zorder=1)
             noise = g["truth_noise_mse_radiance"].dropna() if "truth_noise_mse_radiance" in g else []
             ax.set_xscale("log")
             ax.set_yscale("log")
-            if len(noise) and err.endswith("_truth"):
+            if len(noise) and e.endswith("_truth"):
                 level = float(np.sqrt(noise.iloc[0]))
                 bottom = min(ax.get_ylim()[0], level / 2)
                 ax.axhspan(bottom, level, color="0.55", alpha=0.35, lw=0, label="truth noise RMSE", zorder=0)
@@ -437,7 +444,7 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colou
             legible_log_axis(ax.xaxis)
             legible_log_axis(ax.yaxis)
             ax.set_xlabel(f"seconds, {what}")
-            ax.set_ylabel(err)
+            ax.set_ylabel(e)
             ax.set_title(f"{scene} {size}")
             ax.grid(True, which="major", lw=0.3, alpha=0.5)
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
@@ -454,6 +461,7 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict) -> d
     plt = _plt()
     files: dict[tuple, list] = {}
     for (scene, size, method), g in df.groupby(["scene", "size", "method"]):
+        e = _scene_error(df[(df["scene"] == scene) & (df["size"] == size)], err)
         g = g[g["reason"].isna()]
         vary = [k for k in sorted({k for p in g["params"] for k in p})
                 if len({json.dumps(p.get(k)) for p in g["params"]}) > 1
@@ -469,7 +477,7 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict) -> d
         fig, ax = plt.subplots(figsize=(5, 3.6))
         twin = ERROR_VIS in g and len(series) <= 3  # the visibility error beside, while it stays readable
         for name, line in series:
-            ax.plot(line["q"], line[err].clip(lower=FLOOR), "o-", label=name or err, ms=4)
+            ax.plot(line["q"], line[e].clip(lower=FLOOR), "o-", label=name or e, ms=4)
             if twin:
                 ax.plot(line["q"], line[ERROR_VIS].clip(lower=FLOOR), "s:", ms=3, label=f"{ERROR_VIS} {name}")
         ax.set_xscale("log")
@@ -477,7 +485,7 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict) -> d
         legible_log_axis(ax.xaxis)
         legible_log_axis(ax.yaxis)
         ax.set_xlabel(key)
-        ax.set_ylabel(err)
+        ax.set_ylabel(e)
         ax.set_title(f"{scene} {size}: {method}")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
         name = f"convergence_{_file_part(scene)}_{size}_{method}.png"
@@ -531,7 +539,8 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
     for (scene, size), g in df.groupby(["scene", "size"]):
         if sizes.get(scene) != size:
             continue
-        g = g[g["reason"].isna() & g[err].notna()]
+        e = _scene_error(g, err)
+        g = g[g["reason"].isna() & g[e].notna()]
         refs = [r for r in g["reference_arrays"] if isinstance(r, dict)] if "reference_arrays" in g else []
         if g.empty or not refs:
             continue
@@ -553,7 +562,7 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
             radiance["truth"] = reference
         titles = {"truth": ("truth", "Mitsuba path-traced truth"), "exact": ("exact", "exact light clipping "
                                                                               "(the noise-free reference)")}
-        best = g.loc[g.groupby("method")[err].idxmin()]
+        best = g.loc[g.groupby("method")[e].idxmin()]
         same_as_exact = []
         for _, r in best.sort_values("method").iterrows():
             problem = file_problem(results, r["arrays"]) if isinstance(r.get("arrays"), dict) else "no arrays"
@@ -567,7 +576,7 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
                 continue
             key = f"m_{_file_part(r['method'])}"
             radiance[key] = img
-            titles[key] = (r["method"], r["short"], r[err], _noise_rmse(r))
+            titles[key] = (r["method"], r["short"], r[e], _noise_rmse(r))
         if same_as_exact:
             titles["exact"] = ("exact", titles["exact"][1] + "; bit-identical: " + ", ".join(same_as_exact))
         shown = scene_images_lib.display_images(radiance, valid, reference)
@@ -747,11 +756,12 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     for scene in sorted(sizes):
         size = sizes[scene]
         g = df[(df["scene"] == scene) & (df["size"] == size)]
-        scored = g[g["reason"].isna() & g[err].notna()]
+        e = _scene_error(g, err)
+        scored = g[g["reason"].isna() & g[e].notna()]
         sections.append({"scene": scene, "size": size, "other_sizes": sorted(
             set(df[df["scene"] == scene]["size"]) - {size}), "images": images.get(scene),
             "plots": plots.get((scene, size), []), "convergence": conv.get((scene, size), []),
-            "cells": scene_cells_table(scored, err) if len(scored) else None,
+            "cells": scene_cells_table(scored, e) if len(scored) else None,
             "not_applicable": sorted({f"{r['method']}: {r['reason']}" for _, r in g.iterrows()
                                       if isinstance(r.get("reason"), str)}),
             "truth": _truth_text(g)})

@@ -187,11 +187,12 @@ def images_block(images) -> str:
     w, h = images.width, images.height
     scale = _scale(w, h)
     anchor = f"{images.scene}-{images.size}"
+    reference = "the truth" if images.against == "truth" else "exact clipping (no truth)"
     methods = [t for t in images.tiles if t["key"] != images.against]
     methods = [t for t in methods if t["key"] != "exact"] + [t for t in methods if t["key"] == "exact"]
     out = [f'<h3>Images at full resolution <span class="muted">({w}x{h}, shown at {scale}x, pixelated)</span></h3>',
            '<p class="compare-controls"><label class="flip-label"><input type="checkbox" class="flip"> flip every '
-           f'method image to the {esc(images.against)}</label> <span class="flip-state muted">showing each method'
+           f'method image to {esc(reference)}</label> <span class="flip-state muted">showing each method'
            "</span></p>",
            '<div class="tiles">']
     for t in images.tiles:
@@ -205,7 +206,7 @@ def images_block(images) -> str:
         options = "".join(f'<option value="{esc(t["image"])}">{esc(t["title"])}: {esc(t["label"])}</option>'
                           for t in methods)
         first = methods[0]["image"]
-        out.append(f'<h3>Method against the {esc(images.against)}</h3><div class="compare-block">'
+        out.append(f'<h3>Method against {esc(reference)}</h3><div class="compare-block">'
                    f'<div class="compare-controls"><label>method <select aria-label="method">{options}</select></label>'
                    f'<label>{esc(images.against)} on the left &harr; method on the right '
                    f'<input type="range" min="0" max="100" value="50" aria-label="split"></label></div>'

@@ -37,6 +37,13 @@ filter = [1, 33, 9]
 resolution = [48, 96]
 [group.methods.path_traced]
 spp = [1, 4]
+[[group]]
+scenes = ["fig21"]
+image_sizes = [24]
+truth_spp = 0
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [2, 8]
 """
 SCREENSHOTS = REPO / "out" / "browser-test"
 
@@ -265,19 +272,28 @@ def test_error_maps_and_crops_come_from_the_stored_arrays(small_report):
         assert mpimg.imread(p).shape[:2] == (32, 32)
     assert (folder / "error_scale.png").is_file()
     assert text.count('<div class="crop"') >= 2
+    # a scene run without a truth: images, error maps and plots against exact clipping
+    assert (small_report / "img" / "fig21_24x24" / "error_m_point_sampling.png").is_file()
+    assert (small_report / "error_vs_total_fig21_24x24.png").is_file()
+    section = text[text.index('id="scene-fig21"'):]
+    assert "No Mitsuba truth" in section and "rmse vs exact" in section and "|radiance &minus; exact|" in section
 
 
 # --- in a real browser --------------------------------------------------------------------------------------------
 
 
 FLIP_JS = """(function () {
-  var box = document.querySelector('input.flip');
-  var imgs = Array.from(document.querySelectorAll('img[data-truth]'));
+  var box = document.querySelector('#scene-fig15 input.flip');
+  var imgs = Array.from(document.querySelectorAll('#scene-fig15 img[data-truth]'));
+  var others = Array.from(document.querySelectorAll('#scene-fig21 img[data-truth]'));
   box.click();
   var flipped = imgs.every(function (i) { return i.getAttribute('src') === i.getAttribute('data-truth'); });
   box.click();
   var back = imgs.every(function (i) { return i.getAttribute('src') === i.getAttribute('data-own'); });
-  return {images: imgs.length, flipped: flipped, back: back};
+  box.click();
+  var apart = others.length > 0 && others.every(function (i) { return i.getAttribute('src') === i.getAttribute('data-own'); });
+  box.click();
+  return {images: imgs.length, flipped: flipped, back: back, other_sections_untouched: apart};
 })()"""
 SORT_JS = """(function () {
   var table = document.querySelector('#scene-fig15 table.sortable');
@@ -319,7 +335,7 @@ def test_the_page_in_headless_chromium(small_report):
     assert len(check.images) >= 20 and not check.broken_images, check.broken_images
     assert check.console_errors == [], check.console_errors
     flip = check.evaluations["flip"]
-    assert flip["images"] > 0 and flip["flipped"] and flip["back"], flip
+    assert flip["images"] > 0 and flip["flipped"] and flip["back"] and flip["other_sections_untouched"], flip
     up, down = check.evaluations["sort"]["up"], check.evaluations["sort"]["down"]
     assert up == sorted(up) and down == sorted(down, reverse=True) and len(up) >= 8
     slider = check.evaluations["slider"]
