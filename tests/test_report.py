@@ -32,7 +32,7 @@ image_sizes = [32]
 sectors = [36]
 [group.methods.pcf]
 resolution = [64]
-filter = [1, 33, 9]
+filter_size = [0.5, 10.0, 2.0]
 [group.methods.polygonal_shadow_map]
 resolution = [48, 96]
 [group.methods.path_traced]
@@ -244,11 +244,11 @@ def test_the_page_is_self_contained_and_in_the_asked_order(small_report):
     assert "image-rendering: pixelated" in text
     # settings in numeric order, labelled with their parameters (a one-setting method too)
     cells_table = text[text.index("<h3>Cells</h3>"):]
-    pcf = re.findall(r"<td>pcf</td><td>(filter=\d+)", cells_table)
-    assert pcf == ["filter=1", "filter=9", "filter=33"], pcf
+    pcf = re.findall(r"<td>pcf</td><td>(filter_size=[\d.]+)", cells_table)
+    assert pcf == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"], pcf
     table1 = text[text.index('id="table1"'):text.index('id="table2"')]
-    pcf = re.findall(r"<td>(filter=\d+)</td>", table1[table1.index("<b>pcf</b>"):])
-    assert pcf == ["filter=1", "filter=9", "filter=33"], pcf
+    pcf = re.findall(r"<td>(filter_size=[\d.]+)</td>", table1[table1.index("<b>pcf</b>"):])
+    assert pcf == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"], pcf
     assert "<td>light_buffer</td><td>sectors=36</td>" in text and ">default<" not in text
     # the marked place for FLIP maps
     assert "FLIP maps" in text
@@ -256,7 +256,7 @@ def test_the_page_is_self_contained_and_in_the_asked_order(small_report):
     for name in ("index.md", "table1_stages.csv", "table2_sizes.csv", "claims.json"):
         assert (small_report / name).is_file()
     t1 = pd.read_csv(small_report / "table1_stages.csv")
-    assert list(t1[t1["method"] == "pcf"]["setting"]) == ["filter=1", "filter=9", "filter=33"]
+    assert list(t1[t1["method"] == "pcf"]["setting"]) == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"]
 
 
 def test_error_maps_and_crops_come_from_the_stored_arrays(small_report):

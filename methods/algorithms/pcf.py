@@ -67,7 +67,7 @@ def light_kernel_taps(samples: int, rows: int, jitter: bool, seed: int) -> np.nd
 @register
 class PercentageCloserFiltering(Method):
     name = "pcf"
-    quality_param = "filter"
+    quality_param = "filter_size"
     title = "percentage-closer filtering"
     citation = "Reeves, Salesin & Cook 1987; receiver-plane depth bias: Isidoro 2006; report §4.1, Fig. 9"
     params = (

@@ -102,6 +102,7 @@ def stratified(samples: int, seed: int, stream: int) -> np.ndarray:
 @register
 class PercentageCloserSoftShadows(Method):
     name = "pcss"
+    quality_param = "filter_samples"
     title = "percentage-closer soft shadows"
     citation = "Fernando 2005 (SIGGRAPH sketch); not in the report"
     params = (
