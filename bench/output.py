@@ -6,7 +6,7 @@ from pathlib import Path
 
 from methods.atomic import write_json, write_npz, write_png
 from .provenance import provenance
-from .tonemap import auto_exposure, tonemap
+from .tonemap import auto_exposure, srgb, tonemap  # noqa: F401 (the one tone map, re-exported for callers)
 
 
 def render_code(method: str) -> str:

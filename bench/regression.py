@@ -13,7 +13,11 @@ the matrix file sets (defaults left out), not by the record key: the key
 holds the method's source hash, and a baseline must survive code changes,
 new parameters included; a changed default shows as a changed error. The tolerance of each error is relative
 (``rel_tol``) with a floor at the truth's noise: a rise smaller than
-``noise_sigmas`` standard errors of the truth cannot fail."""
+``noise_sigmas`` standard errors of the truth cannot fail.
+
+Which errors a baseline holds, and which way each is a regression, come
+from the metric registry (``bench.metrics``: ``gated`` and ``worse``); no
+list of metrics lives here."""
 
 from __future__ import annotations
 
@@ -24,10 +28,9 @@ import numpy as np
 
 from methods.atomic import write_json
 
-from .metrics import registry as metric_registry
+from .metrics import gated_metrics, registry as metric_registry
 from .store import StoreError, read_store
 
-CHECKED = ("rmse_radiance_truth", "rmse_visibility_exact", "rmse_radiance_exact", "mae_visibility_exact")
 DEFAULT_REL_TOL = 0.05
 NOISE_SIGMAS = 3.0
 TIME_WARN_RATIO = 1.5
@@ -61,6 +64,7 @@ def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) ->
     if not view.complete:
         raise StoreError(f"{results}: {'; '.join(view.completeness())}: finish the run before taking a baseline")
     cells = {}
+    gated = gated_metrics()  # the registry says which errors a baseline holds
     for r in view.records:
         cid = cell_id(r)
         if r.get("failure"):
@@ -69,7 +73,7 @@ def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) ->
         entry = {"scene_hash": r["scene_hash"], "reason": r.get("reason") if isinstance(r.get("reason"), str) else None,
                  "errors": {}, "times": {}}
         if entry["reason"] is None:
-            for m in CHECKED:
+            for m in gated:
                 if m not in r:
                     continue  # e.g. no truth in this group
                 if not _finite(r[m]):
@@ -84,7 +88,7 @@ def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) ->
         if cid in cells:
             raise StoreError(f"{results}: two records of one baseline cell {cid}")
         cells[cid] = entry
-    baseline = {"rel_tol": rel_tol, "noise_sigmas": NOISE_SIGMAS, "checked": list(CHECKED), "cells": cells}
+    baseline = {"rel_tol": rel_tol, "noise_sigmas": NOISE_SIGMAS, "checked": gated, "cells": cells}
     write_json(out, baseline)
     return baseline
 
@@ -123,7 +127,7 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
         run[cell_id(r)] = r
     rel = baseline.get("rel_tol", DEFAULT_REL_TOL)
     sig = baseline.get("noise_sigmas", NOISE_SIGMAS)
-    worse = {name: info["worse"] for name, info in metric_registry().items()}  # which way is a regression
+    known = metric_registry()  # which way each error is a regression, and what it is measured against
     failures = [f"not a valid record: {p}" for p in view.problems()]
     warnings = []
     other_hosts = set()
@@ -142,13 +146,17 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
             if not _finite(old):
                 failures.append(f"{cid}: the baseline's {m} is {old!r}, not a finite number (remake the baseline)")
                 continue
+            if m not in known:
+                failures.append(f"{cid}: the baseline's {m} is not a metric of this penumbra's registry "
+                                "(bench/metrics.py; remake the baseline)")
+                continue
             new = r.get(m)
             if not _finite(new):
                 failures.append(f"{cid}: {m} is {new!r}, not a finite number (baseline {old:.4g})")
                 continue
             # the truth's noise bounds how much a truth-based error can move by chance
-            noise = base.get("truth_noise_rmse_radiance", 0.0) if m.endswith("_truth") else 0.0
-            if worse.get(m, "higher") == "higher":
+            noise = base.get("truth_noise_rmse_radiance", 0.0) if known[m]["reference"] == "truth" else 0.0
+            if known[m]["worse"] == "higher":
                 allowed = old * (1 + rel) + sig * noise + 1e-12
                 if new > allowed:
                     failures.append(f"{cid}: {m} rose from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.metrics import pareto_front
 from bench.store import StoreError, StoreView, file_problem, read_store
 from methods.atomic import write_bytes, write_json
 from methods.work import COUNTS as WORK_COUNTS
@@ -357,18 +358,6 @@ def scene_cells_table(g: pd.DataFrame, err: str) -> Table:
 # --- figures ------------------------------------------------------------------------------------------------------
 
 
-def pareto(times: np.ndarray, errors: np.ndarray) -> np.ndarray:
-    """Indices of the points no other point beats in both time and error."""
-    order = np.lexsort((errors, times))
-    best = np.inf
-    front = []
-    for i in order:
-        if errors[i] < best:
-            front.append(i)
-            best = errors[i]
-    return np.array(front, dtype=int)
-
-
 def _plt():
     import matplotlib
 
@@ -429,7 +418,7 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colou
                             lw=1.8 if pt else 1.0, alpha=0.9, label=name, zorder=3 if pt else 2)
             x = g[xcol].clip(lower=1e-5).to_numpy()
             y = g[e].clip(lower=FLOOR).to_numpy()
-            front = pareto(x, y)
+            front = pareto_front(x, y, e)  # the registry's direction of the error
             ax.plot(x[front], y[front], "k--", lw=0.8, label="Pareto front", zorder=1)
             noise = g["truth_noise_mse_radiance"].dropna() if "truth_noise_mse_radiance" in g else []
             ax.set_xscale("log")
