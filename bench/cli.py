@@ -304,6 +304,19 @@ def cmd_run(args) -> int:
     return 1 if summary["failed"] else 0
 
 
+def cmd_metrics(args) -> int:
+    from .rescore import rescore_store
+
+    results = _result_folder(args.results)
+    summary = rescore_store(results)
+    for problem in summary.problems:
+        print(f"penumbra: {problem}", file=sys.stderr)
+    failed = f" ({summary.failed} now FAILED: a non-finite metric)" if summary.failed else ""
+    print(f"metrics: {summary.rescored} record(s) re-scored from their stored arrays{failed}, {summary.unchanged} "
+          f"with nothing to score, {len(summary.problems)} not valid or not re-scored -> {results / 'results.csv'}")
+    return 1 if summary.problems or summary.failed else 0
+
+
 def cmd_report(args) -> int:
     from reports.build import build_report
 
@@ -437,6 +450,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="run the tasks on an existing Dask cluster (workers started with "
                             "`dask worker ADDRESS --nthreads 1 --resources timing=1`)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("metrics", help="recompute every record's metrics from the stored arrays (no method runs)",
+                       description="Recompute the metrics of every record of RESULTS from its stored arrays and its "
+                                   "scene's reference images, rewriting each record atomically (same key, new "
+                                   "metric fields and checksum), then metrics.json and results.csv: a new metric "
+                                   "needs no `run --force`. Records that are not valid are named and left for "
+                                   "`run` to recompute (exit 1).")
+    p.add_argument("results", help="result folder written by `penumbra run`")
+    p.set_defaults(func=cmd_metrics)
 
     p = sub.add_parser("report", help="tables and figures from a result folder (never re-runs a method)")
     p.add_argument("results", help="result folder written by `penumbra run`")

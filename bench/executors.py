@@ -49,8 +49,11 @@ class InProcess:
     def share(value):
         return value
 
-    def as_completed(self, futures):
+    def as_completed(self, futures, started=None):
+        """``started(future)`` is called as each task begins (here, one at a time)."""
         for f in futures:
+            if started is not None:
+                started(f)
             f.result()
             yield f
 
@@ -105,7 +108,9 @@ class DaskExecutor:
         """A value many tasks take (a cached truth): sent to the cluster once."""
         return self.client.scatter(value)
 
-    def as_completed(self, futures):
+    def as_completed(self, futures, started=None):
+        """``started`` is not called: the workers run many tasks at once and
+        say nothing when one begins; progress counts finished tasks."""
         from distributed import as_completed
 
         yield from as_completed(futures)

@@ -36,20 +36,29 @@ from .progress import Progress
 from .provenance import provenance
 from methods.paths import REPO_ROOT
 
-# What runs to make a cell's numbers besides the method's own module: the
-# shared run path (G-buffer, shading, occluder bound), exact clipping (the
-# reference every error is also taken against) and the metrics, with all they
-# import; and the harness that scores and stores a cell (this module and the
-# store: their own files, not their imports, or a progress-bar change would
-# recompute every store).
-CELL_CODE = ("methods.run", "methods.algorithms.exact", "bench.metrics")
+# What runs to make a cell's images besides the method's own module: the
+# shared run path (G-buffer, shading, occluder bound) and exact clipping (the
+# reference every error is also taken against), with all they import; and
+# the harness that scores and stores a cell (this module and the store:
+# their own files, not their imports, or a progress-bar change would
+# recompute every store). The metrics are hashed apart (``metrics_code``):
+# a record whose images are current but whose metric code changed is
+# re-scored from its stored arrays (``bench.rescore``), not re-run.
+CELL_CODE = ("methods.run", "methods.algorithms.exact")
 HARNESS_CODE = ("bench.runner", "bench.store", "bench.tasks")
+METRICS_CODE = ("bench.metrics",)
 
 
 def cell_code(name: str) -> tuple[str, list[str]]:
     """Hash and files of every project module a cell of method ``name``
     imports, transitively (``methods.code_hash``), and of the harness."""
     return code_hash([get_method(name).__module__, *CELL_CODE], also=HARNESS_CODE)
+
+
+def metrics_code() -> tuple[str, list[str]]:
+    """Hash and files of the metric code (``bench.metrics`` and all it
+    imports, FLIP's module included): a record holds it as ``metrics_code``."""
+    return code_hash(list(METRICS_CODE))
 
 
 def cell_key(scene_hash: str, cell: Cell, code: str, truth_key: str | None) -> str:
@@ -62,6 +71,12 @@ def cell_identity(cell: Cell, matrix: Matrix) -> str:
     spp = cell.spp_or(matrix.spp)
     truth = {"spp": spp, "seed": matrix.seed, "estimator": matrix.estimator} if spp else None
     return store.identity(cell.scene_path, cell.image_size, cell.method, cell.params, truth)
+
+
+def _short_label(c: Cell) -> str:
+    """A cell as progress shows it: the parameters the matrix sets, not every default."""
+    given = ",".join(f"{k}={v}" for k, v in sorted(dict(c.given).items()))
+    return f"{Path(c.scene_path).stem}@{c.image_size or 'scene size'} {c.method}" + (f"({given})" if given else "")
 
 
 def _say(message: str) -> None:
@@ -93,12 +108,15 @@ def _remove_old_formats(out: Path) -> None:
 
 def _reference_arrays(out: Path, ref_key: str, exact: dict, truth: dict | None) -> dict:
     """The truth and exact images of a scene once, for the report's image
-    grids; an intact file of the same content is kept (the bytes are
-    deterministic, so its checksum is the one earlier records hold)."""
+    grids and for re-scoring its cells from the store alone; an intact file
+    of the same content is kept (the bytes are deterministic, so its
+    checksum is the one earlier records hold)."""
     arrays = {"exact_radiance": exact["radiance"], "exact_visibility": exact["visibility"], "valid": exact["valid"]}
     if truth is not None:
         arrays.update({"truth_radiance": truth["mean"]["radiance"], "truth_visibility": truth["mean"]["visibility"],
-                       "truth_radiance_var": truth["var"]["radiance"]})
+                       "truth_radiance_var": truth["var"]["radiance"],
+                       # with these, every metric can be recomputed from the store alone (bench.rescore)
+                       "truth_visibility_var": truth["var"]["visibility"], "truth_valid": truth["valid"]})
     data = npz_bytes(arrays)
     digest = sha256(data)
     path = store.reference_path(out, ref_key)
@@ -165,9 +183,11 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
 
     from . import tasks
 
-    progress = Progress(len(matrix.cells), label=f"run {matrix.name}")
+    progress = Progress(len(matrix.cells), label=f"run {matrix.name}", unit="cells")
     done = skipped = failed = 0
     codes: dict[str, tuple[str, list[str]]] = {"exact": cell_code("exact")}
+    scoring = metrics_code()[0]
+    rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
     plans, jobs = [], []
     by_scene = groupby(matrix.cells, key=lambda c: (c.scene_path, c.image_size, c.spp_or(matrix.spp)))
@@ -188,12 +208,21 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             keys[c] = cell_key(scene.content_hash(), c, codes[c.method][0], truth_key)
             record, why = store.valid_record(out, cell_identity(c, matrix), keys[c])
             if record is not None and not force:
-                kept.append(record)
-                continue
+                if record.get("reason") or record.get("metrics_code") == scoring:
+                    kept.append(record)
+                    continue
+                if isinstance(record.get("arrays"), dict):
+                    kept.append(record)
+                    rescore.append(record)
+                    continue
+                # failed without arrays: nothing to re-score, so the cell runs again under the new metrics
             if why and why != "stale":
                 _say(f"{store.record_path(out, cell_identity(c, matrix))}: {why}; recomputing")
             todo.append(c)
         skipped += len(scene_cells) - len(todo)
+        if len(scene_cells) > len(todo):
+            done += len(scene_cells) - len(todo)
+            progress.update(done, item=f"{scene.name}: {len(scene_cells) - len(todo)} cell(s) done before", free=True)
         plan = _ScenePlan(scene, spp, settings, truth_key, ref_key, keys, kept)
         kept_reference = next((r["reference_arrays"] for r in kept if r.get("reference_arrays")), None)
         plan.kept_reference = kept_reference
@@ -201,8 +230,6 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         if plan.reference_problem:
             _say(f"{scene.name} {scene.camera.width}x{scene.camera.height}: {plan.reference_problem}; rewriting it")
         if not todo and not plan.reference_problem:
-            done += len(scene_cells)
-            progress.update(done, item=f"{scene.name} (done before)")
             continue
         if not tasks.prepared_scene(scene).gbuffer.count:  # before any task: a run refuses it at once, anywhere
             raise store.StoreError(f"{scene.source}: camera: sees no surface at {scene.camera.width}x"
@@ -220,15 +247,21 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             future = executor.submit(tasks.cells, scene, method, build_params, [c.render_params for c in cells],
                                      matrix.repeats, plan.exact, plan.truth, variant, timing=True)
             jobs.append((future, plan, method, cells))
-    progress.update(done, item=f"{len(jobs)} task(s) on {executor.name}")
+    progress.update(done, item=f"{len(jobs)} task(s) on {executor.name}", free=True)
     by_future = {id(f): (plan, method, cells) for f, plan, method, cells in jobs}
-    for future in executor.as_completed([f for f, *_ in jobs]):
+
+    def started(future):  # in-process: the task now running (its scene's truth and exact images first, if due)
+        plan, method, cells = by_future[id(future)]
+        more = f" (+{len(cells) - 1} sharing its build)" if len(cells) > 1 else ""
+        progress.update(item=f"running {_short_label(cells[0])}{more}", transient=True)
+
+    for future in executor.as_completed([f for f, *_ in jobs], started=started):
         plan, method, cells = by_future[id(future)]
         truth, noise_floor, reference = _scene_ready(plan, out, executor)
         for c, result in zip(cells, executor.result(future)):
             record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
                                   plan.spp, noise_floor)
-            record.update(result["fields"])
+            record.update(result["fields"], metrics_code=scoring)
             if result["arrays"] is not None:
                 data = npz_bytes(result["arrays"])
                 path = store.array_path(out, record["identity"])
@@ -240,11 +273,34 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
                 _say(f"{c.label()}: FAILED: {record['failure']}")
             store.write_record(out, record)
             done += 1
-            progress.update(done, item=c.label())
+            progress.update(done, item=_short_label(c))
     for plan in plans:  # groups whose cells were all kept but whose reference images must be rewritten
         _scene_ready(plan, out, executor)
+    failed += _rescore(out, rescore, scoring)
     progress.close()
     return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name}
+
+
+def _rescore(out: Path, records: list[dict], scoring: str) -> int:
+    """Re-score kept records from their stored arrays (after any reference
+    file was rewritten above); returns how many came out failed."""
+    from .rescore import RescoreError, rescored
+
+    if records:
+        _say(f"{out}: re-scoring {len(records)} record(s) from their stored arrays (the metric code changed)")
+    failed = 0
+    for record in records:
+        try:
+            new = rescored(out, record, scoring)
+        except RescoreError as exc:
+            _say(f"{exc}; it keeps its old metrics (rerun with --force to recompute it)")
+            failed += 1
+            continue
+        store.write_record(out, new)
+        if new.get("failure"):
+            failed += 1
+            _say(f"{new['label']}: FAILED: {new['failure']}")
+    return failed
 
 
 def _scene_ready(plan: _ScenePlan, out: Path, executor):

@@ -40,7 +40,7 @@ from methods.work import Work
 RECORD_FORMAT = 3
 STORE_FORMAT = 2
 JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
-                "image_size", "arrays", "reference_arrays", "code_files", "work")
+                "image_size", "arrays", "reference_arrays", "code_files", "work", "metric_fields")
 
 
 class StoreError(ValueError):

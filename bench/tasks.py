@@ -170,5 +170,6 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
             results.append({"fields": fields, "arrays": None})
             continue
         fields.update(scores)
+        fields["metric_fields"] = sorted(scores)  # what a re-score replaces (bench.rescore)
         results.append({"fields": fields, "arrays": {k: result.images[k] for k in ("radiance", "visibility", "valid")}})
     return results

@@ -15,18 +15,19 @@ from pathlib import Path
 import pytest
 
 from bench import runner
+from bench.metrics import registry
 from bench.executors import DaskExecutor, ExecutorError
 from bench.matrix import load_matrix
 from bench.store import read_store
 
-METRIC_PREFIXES = ("rmse_", "mse_", "mae_", "max_", "p99_", "relmse_", "bias_corrected_", "truth_noise_")
 DASK = Path(sys.executable).with_name("dask")
 
 
 def _scores(out):
     view = read_store(out)
     assert view.complete and not view.skipped
-    return {r["identity"]: {k: v for k, v in r.items() if k.startswith(METRIC_PREFIXES)} for r in view.records}
+    columns = registry()  # every metric the registry has, FLIP included
+    return {r["identity"]: {k: v for k, v in r.items() if k in columns} for r in view.records}
 
 
 def _run(out, cache, monkeypatch, executor=None):
@@ -49,10 +50,16 @@ def in_process(tmp_path_factory):
     return _scores(out / "store")
 
 
-def test_local_cluster_gives_the_same_cells_and_identical_errors(in_process, tmp_path, monkeypatch):
+def test_local_cluster_gives_the_same_cells_and_identical_errors(in_process, tmp_path, monkeypatch, capsys):
     summary = _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(workers=2))
     assert summary["executor"].startswith("dask")
     assert _scores(tmp_path / "store") == in_process
+    assert any("flip_radiance_truth" in v for v in in_process.values())
+    # progress counts the cells as the workers' results arrive, with elapsed time and ETA
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("run smoke")]
+    n = summary["cells"]
+    assert lines[-2].startswith(f"run smoke {n}/{n} cells, ") and "ETA 0s" in lines[-2]
+    assert lines[-1].startswith(f"run smoke: finished {n}/{n} cells in ")
     workers = {r["ran_on"]["worker"] for r in read_store(tmp_path / "store").records}
     assert None not in workers and len(workers) >= 1
     assert (tmp_path / "cache" / "manifest.json").is_file()  # the client stored the worker's truth

@@ -54,9 +54,13 @@ def test_method_code_covers_sibling_modules_it_imports():
         files = set(runner.cell_code(name)[1])
         assert "methods/visibility.py" in files, name
         assert {"methods/run.py", "methods/gbuffer.py", "methods/shading.py", "methods/algorithms/exact.py",
-                "methods/clipping.py", "bench/metrics.py", "methods/__init__.py"} <= files, name
+                "methods/clipping.py", "methods/__init__.py"} <= files, name
+        # the metrics are hashed apart: a record with current images is re-scored, not re-run
+        assert "bench/metrics.py" not in files, name
     # a method's key does not depend on methods it does not import
     assert "methods/algorithms/pcf.py" not in runner.cell_code("light_buffer")[1]
+    # the metric code: the registry, FLIP's module and the tone map it scores through
+    assert {"bench/metrics.py", "bench/image_metrics.py", "bench/tonemap.py"} <= set(runner.metrics_code()[1])
 
 
 def test_truth_code_covers_the_methods_modules_it_runs():

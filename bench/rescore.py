@@ -1,0 +1,145 @@
+"""``penumbra metrics DIR``: every record's metrics recomputed from the
+stored arrays, without running a method, so a new or changed metric needs
+no ``run --force``.
+
+A record's metrics come from its own arrays (``arrays/<identity>.npz``:
+radiance, visibility, valid) and its scene's reference images
+(``arrays/reference-<k>.npz``: exact clipping, and the truth's mean,
+variance and valid mask), through ``bench.metrics.compute``, the function
+the runner calls: the values are the ones a fresh run computes, bit for
+bit. Only the metric fields change (those the record lists in
+``metric_fields``), with ``metrics_code`` (the hash of the metric code,
+``bench.runner.metrics_code``) and the checksum; every other field, the
+key included, stays. Each record is rewritten atomically, so an
+interrupted rescore leaves every record valid, some already rescored.
+
+``run`` does the same for a record whose key is current but whose
+``metrics_code`` is not (see ``bench.runner``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from methods.atomic import file_lock, write_json
+
+from . import metrics as metric_registry
+from . import store
+from .progress import Progress
+
+# what a reference file holds for the metrics, beside exact clipping's images
+TRUTH_ARRAYS = ("truth_radiance", "truth_visibility", "truth_radiance_var", "truth_visibility_var", "truth_valid")
+COUNT_FIELDS = ("pixels", "penumbra_pixels")
+NONFINITE_METRIC = "non-finite metric"  # how a failure by a metric starts (as ``bench.tasks`` words it)
+
+
+class RescoreError(ValueError):
+    """A record whose metrics cannot be recomputed from what is stored."""
+
+
+def _load(out: Path, ref: dict, what: str) -> dict[str, np.ndarray]:
+    why = store.file_problem(out, ref)
+    if why:
+        raise RescoreError(f"{what}: {why}")
+    try:
+        with np.load(Path(out) / ref["file"], allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:  # intact by checksum, so only a file npz cannot read
+        raise RescoreError(f"{what}: {ref['file']} cannot be read as arrays ({exc})") from None
+
+
+def images(out: Path, record: dict) -> tuple[dict, dict, dict | None]:
+    """``(test, exact, truth)`` of a scored record, as ``compute`` takes them."""
+    where = f"record {record.get('identity')}"
+    if not isinstance(record.get("arrays"), dict):
+        raise RescoreError(f"{where}: has no arrays to score")
+    if not isinstance(record.get("reference_arrays"), dict):
+        raise RescoreError(f"{where}: names no reference images (reference_arrays)")
+    test = _load(out, record["arrays"], where)
+    ref = _load(out, record["reference_arrays"], where)
+    missing = [k for k in ("radiance", "visibility", "valid") if k not in test]
+    missing_ref = [k for k in ("exact_radiance", "exact_visibility", "valid") if k not in ref]
+    if record.get("truth_key"):
+        missing_ref += [k for k in TRUTH_ARRAYS if k not in ref]
+    if missing or missing_ref:
+        names = [f"{record['arrays']['file']}: {', '.join(missing)}"] if missing else []
+        names += [f"{record['reference_arrays']['file']}: {', '.join(missing_ref)}"] if missing_ref else []
+        raise RescoreError(f"{where}: the stored arrays lack {'; '.join(names)} (written by an older penumbra): "
+                           "rerun `penumbra run` to recompute the cell")
+    exact = {"radiance": ref["exact_radiance"], "visibility": ref["exact_visibility"], "valid": ref["valid"]}
+    truth = None
+    if record.get("truth_key"):
+        truth = {"mean": {"radiance": ref["truth_radiance"], "visibility": ref["truth_visibility"]},
+                 "var": {"radiance": ref["truth_radiance_var"], "visibility": ref["truth_visibility_var"]},
+                 "valid": ref["truth_valid"]}
+    return test, exact, truth
+
+
+def rescored(out: Path, record: dict, code: str) -> dict:
+    """``record`` with its metrics recomputed and ``metrics_code = code``
+    (a new dict; not written). A non-finite metric makes the cell failed,
+    as in a run. Raises ``RescoreError``."""
+    scores = metric_registry.compute(*images(out, record))
+    old = record.get("metric_fields")
+    if not isinstance(old, list):  # a record from before metric_fields: every column the registry knows
+        old = [*metric_registry.registry(), *COUNT_FIELDS]
+    new = {k: v for k, v in record.items() if k not in set(old)}
+    if str(new.get("failure") or "").startswith(NONFINITE_METRIC):
+        new["failure"] = None  # failed by an earlier rescore: this one decides again
+    bad = sorted(k for k, v in scores.items() if not np.isfinite(v))
+    if bad:
+        new.update(failure=f"{NONFINITE_METRIC}(s): {', '.join(bad[:4])}", metric_fields=[], metrics_code=code)
+        return new
+    new.update(scores)
+    new.update(metric_fields=sorted(scores), metrics_code=code)
+    return new
+
+
+@dataclass
+class Summary:
+    rescored: int = 0
+    unchanged: int = 0  # records with nothing to score: not applicable, or failed without arrays
+    failed: int = 0  # a metric came out non-finite: the cell is now failed
+    problems: list[str] = field(default_factory=list)  # records that are not valid or cannot be rescored
+
+
+def rescore_store(out: Path) -> Summary:
+    """Recompute the metrics of every valid record of the store ``out``
+    (under its lock: not while a run writes it), then rewrite
+    ``metrics.json`` and ``results.csv``. Records that are not valid, or
+    whose arrays cannot be read, are named in ``problems`` and left as
+    they are."""
+    from .runner import metrics_code
+
+    out = Path(out)
+    if not (out / "records").is_dir():
+        store.read_store(out)  # raises the store's own error: not a folder, no records/
+    code = metrics_code()[0]
+    summary = Summary()
+    with file_lock(out / ".lock", wait=False, what=f"result store {out}"):
+        paths = sorted((out / "records").glob("*.json"))
+        progress = Progress(len(paths), label=f"metrics {out}", unit="records")
+        for i, path in enumerate(paths):
+            record, why = store.check_record(out, path)
+            progress.update(i, item=(record or {}).get("label") or path.stem)
+            if record is None:
+                summary.problems.append(f"{path}: {why}; not rescored (rerun `penumbra run` to recompute it)")
+                continue
+            if record.get("reason") or not isinstance(record.get("arrays"), dict):
+                summary.unchanged += 1
+                continue
+            try:
+                new = rescored(out, record, code)
+            except RescoreError as exc:
+                summary.problems.append(f"{path}: {exc}")
+                continue
+            store.write_record(out, new)
+            summary.rescored += 1
+            summary.failed += bool(new.get("failure"))
+        progress.update(len(paths))
+        progress.close()
+        write_json(out / "metrics.json", metric_registry.registry())
+        store.write_table(out)
+    return summary
