@@ -187,7 +187,8 @@ def cmd_render_scenes(args) -> int:
         if old is not None and not args.force:
             if old.get("scene_hash") == scene.content_hash() and old.get("method") == args.method \
                     and old.get("code") == render_code(args.method) \
-                    and old.get("params") == resolved:
+                    and old.get("params") == resolved \
+                    and (old.get("reason") or (target / "radiance.exr").is_file()):  # results before EXR: redo
                 rows.append((old, target))
                 continue
         prepared = prepare(scene)
@@ -225,6 +226,7 @@ def cmd_reference(args) -> int:
     from reference.cache import get_truth
 
     from methods.atomic import write_json, write_npz, write_png
+    from .output import write_exr
     from .tonemap import auto_exposure, tonemap
     from .progress import Progress
     from .provenance import provenance
@@ -272,11 +274,12 @@ def cmd_reference(args) -> int:
         write_npz(out / "result.npz", arrays)
         exposure = auto_exposure(truth.mean["radiance"], truth.valid)
         write_png(out / "radiance.png", tonemap(truth.mean["radiance"], exposure))
+        write_exr(out / "radiance.exr", truth.mean["radiance"])
         write_json(out / "result.json", {"method": "truth", "scene": scene.name, "scene_hash": scene.content_hash(),
                                          "key": key, "settings": truth.settings, "seconds": truth.seconds,
                                          "noise_floor": truth.noise_floor(), "exposure": exposure,
                                          "cache_file": str(path), "provenance": provenance()})
-        print(f"  wrote {out / 'result.npz'}")
+        print(f"  wrote {out / 'result.npz'}, radiance.png, radiance.exr")
     return 0
 
 
@@ -395,7 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render one scene with one method",
                        description="Render SCENE with METHOD; writes DIR/result.npz (radiance, irradiance, "
                                    "visibility, position, normal, valid), DIR/result.json (parameters, stage "
-                                   "times and bytes, scene hash, versions) and DIR/radiance.png.")
+                                   "times and bytes, scene hash, versions), DIR/radiance.png (tone-mapped) "
+                                   "and DIR/radiance.exr (linear RGB, float32).")
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("--method", required=True, help="method name (see `penumbra methods`)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="method parameter (repeatable)")
@@ -432,7 +436,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-lobe-sampling", action="store_true",
                    help="stratified estimator: equiangular light sampling only (no Phong-lobe strategy)")
     p.add_argument("--force", action="store_true", help="re-render even when cached")
-    p.add_argument("--out", help="also write DIR/result.npz (+ *_var and *_res arrays) and DIR/result.json")
+    p.add_argument("--out", help="also write DIR/result.npz (+ *_var and *_res arrays), DIR/result.json, "
+                                       "DIR/radiance.png and DIR/radiance.exr (linear RGB)")
     p.set_defaults(func=cmd_reference)
 
     p = sub.add_parser("run", help="run a benchmark matrix (resumable) into a result store",

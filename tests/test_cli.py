@@ -25,7 +25,20 @@ def test_render_writes_result(tmp_path, capsys):
     assert [s["name"] for s in meta["stages"]] == ["rendering", "shading"] and meta["stages"][0]["seconds"] > 0
     assert meta["provenance"]["versions"]["mitsuba"] == "3.9.1"
     assert (out / "radiance.png").stat().st_size > 1000
+    _assert_exr_holds(out / "radiance.exr", data["radiance"])
     assert not list(out.glob(".*.tmp"))
+
+
+def _assert_exr_holds(path, radiance):
+    """radiance.exr, read back by Mitsuba, is the stored linear radiance to float32 precision (bit for bit:
+    EXR stores float32 and no tone map or colour conversion is applied)."""
+    from methods.mitsuba_backend import mitsuba
+
+    mi = mitsuba()
+    bitmap = mi.Bitmap(str(path))
+    assert bitmap.pixel_format() == mi.Bitmap.PixelFormat.RGB and bitmap.component_format() == mi.Struct.Type.Float32
+    assert not bitmap.srgb_gamma()  # linear
+    np.testing.assert_array_equal(np.array(bitmap), np.asarray(radiance, dtype=np.float32))
 
 
 def test_render_scenes_resumes(tmp_path, capsys):
@@ -37,6 +50,10 @@ def test_render_scenes_resumes(tmp_path, capsys):
     first = (out / "fig15" / "result.json").stat().st_mtime_ns
     assert main(["render-scenes", str(scene), "--out", str(out)]) == 0
     assert (out / "fig15" / "result.json").stat().st_mtime_ns == first  # skipped, not redone
+    (out / "fig15" / "radiance.exr").unlink()  # a result written before radiance.exr existed: redone
+    assert main(["render-scenes", str(scene), "--out", str(out)]) == 0
+    assert (out / "fig15" / "radiance.exr").is_file()
+    first = (out / "fig15" / "result.json").stat().st_mtime_ns
     assert main(["render-scenes", str(scene), "--out", str(out), "--force"]) == 0
     assert (out / "fig15" / "result.json").stat().st_mtime_ns != first
 
@@ -78,6 +95,7 @@ def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, cap
     for k in ("radiance", "irradiance", "visibility"):
         assert data[k].shape[:2] == (24, 24) and data[f"{k}_var"].shape == data[k].shape
         assert np.all(data[f"{k}_var"] >= 0)
+    _assert_exr_holds(out / "radiance.exr", data["radiance"])
     meta = json.loads((out / "result.json").read_text())
     assert meta["settings"]["spp"] == 64 and meta["settings"]["sampler"] == "independent"
     assert main(["reference", str(scene), "--spp", "64"]) == 0
