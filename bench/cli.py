@@ -178,7 +178,7 @@ def cmd_render_scenes(args) -> int:
             raise CliError(f"{other[0]} (name {other[1]!r}) and {f} (name {scene.name!r}) would both write "
                            f"{out / folder}: give the scenes different names")
         folders.append(folder)
-    progress = Progress(len(scenes), label=f"render {args.method}")
+    progress = Progress(len(scenes), label=f"render {args.method}", unit="scenes")
     rows = []
     for i, (scene, folder) in enumerate(zip(scenes, folders)):
         target = out / folder

@@ -218,7 +218,7 @@ def run_stability(methods: list[str] | None = None, out: Path | None = None) -> 
     for m in methods:
         get_method(m)
     rows, cache = [], {}
-    progress = Progress(len(CASES), label="stability")
+    progress = Progress(len(CASES), label="stability", unit="cases")
     for i, case in enumerate(CASES):
         progress.update(i, item=f"{case.number} {case.name}")
         rows.extend(run_case(case, methods, cache))
