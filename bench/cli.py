@@ -195,6 +195,7 @@ def cmd_render_scenes(args) -> int:
         result = run_method(args.method, prepared, params)
         _refuse_nonfinite(result, scene)
         rows.append((write_result(target, result, scene, prepared.seconds), target))
+    progress.update(len(scenes))
     progress.close()
     for record, target in rows:
         _print_result(record, target)

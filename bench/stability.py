@@ -222,6 +222,7 @@ def run_stability(methods: list[str] | None = None, out: Path | None = None) -> 
     for i, case in enumerate(CASES):
         progress.update(i, item=f"{case.number} {case.name}")
         rows.extend(run_case(case, methods, cache))
+    progress.update(len(CASES))
     progress.close()
     if out:
         out = Path(out)
