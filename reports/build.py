@@ -508,9 +508,24 @@ class SceneImages:
 
 def _flip_maps(images: SceneImages, radiance: dict[str, np.ndarray], reference: np.ndarray, valid: np.ndarray,
                out: Path) -> list[dict]:
-    """FLIP maps of each tile against the reference (the truth, else exact).
-    Not wired yet: returns none (see ``SceneImages.flip``)."""
-    return []
+    """FLIP maps (``bench.image_metrics.flip_error_map``: LDR-FLIP of the
+    tone-mapped images at the reference's exposure) of each tile against the
+    reference (the truth, else exact), drawn on FLIP's 0..1 scale; computed
+    from the stored arrays, as the error maps are."""
+    from bench.image_metrics import flip_error_map
+
+    folder = Path(images.tiles[0]["image"]).parent.as_posix() if images.tiles else None
+    maps = []
+    for t in images.tiles:
+        key = t["key"]
+        if key == images.against or key not in radiance or folder is None:
+            continue
+        flip = flip_error_map(radiance[key], reference, valid)
+        name = f"{folder}/flip_{key}.png"
+        scene_images_lib.write_image(out / name, scene_images_lib.flip_rgb(flip, valid))
+        maps.append({"key": t["title"], "label": t["label"], "image": name,
+                     "mean": float(flip[valid].mean()) if valid.any() else None})
+    return maps
 
 
 def crop_geometry(width: int, height: int) -> tuple[int, int]:

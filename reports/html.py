@@ -19,8 +19,11 @@ import json
 import math
 from pathlib import Path
 
+from bench.image_metrics import FLIP_PPD
 from methods.atomic import write_bytes
 from reports.table import Cell, Table, fmt
+
+FLIP_PPD_TEXT = f"{FLIP_PPD:.2f} pixels per degree"
 
 MIN_DISPLAY_PX = 256  # the smallest an image is shown on the page, in CSS pixels
 VERDICT_CLASS = {"confirmed": "v-confirmed", "refuted": "v-refuted", "inconclusive": "v-inconclusive",
@@ -245,13 +248,14 @@ def images_block(images) -> str:
                        + _tile_img(t["error_map"], None, w, h, scale, f"{images.scene}: error map of {t['title']}")
                        + f"<figcaption><b>{esc(t['title'])}</b><br>{esc(t['label'])}</figcaption></figure>")
         out.append("</div>")
-    # FLIP maps (issue 15, item 3) go here: reports.build._flip_maps fills images.flip at merge
-    out.append("<!-- FLIP maps: one tile per entry of images.flip -->")
     if images.flip:
-        out.append('<h3>FLIP error maps</h3><div class="tiles">' + "".join(
+        out.append(f'<h3>FLIP error maps <span class="muted">(LDR-FLIP of the tone-mapped images against '
+                   f'{esc(images.against)}, at its exposure, {FLIP_PPD_TEXT}; magma from 0, black, to 1; the mean '
+                   'over the surface beside each; grey: no surface)</span></h3><div class="tiles">' + "".join(
             f'<figure class="tile" style="--w:{w * scale}px">'
             + _tile_img(f["image"], None, w, h, scale, f"{images.scene}: FLIP map of {f['key']}")
-            + f"<figcaption>{esc(f['key'])}: mean {esc(fmt(f.get('mean')))}</figcaption></figure>"
+            + f"<figcaption><b>{esc(f['key'])}</b><br>{esc(f.get('label', ''))}<br>mean FLIP "
+            f"{esc(fmt(f.get('mean')))}</figcaption></figure>"
             for f in images.flip) + "</div>")
     return f'<div id="images-{esc(anchor)}">' + "".join(out) + "</div>"
 

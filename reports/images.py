@@ -162,5 +162,18 @@ def crop_windows(exact_visibility: np.ndarray, valid: np.ndarray, errors: dict[s
     return out
 
 
+FLIP_CMAP = "magma"  # FLIP's own error maps are drawn in magma, 0 (black) to 1
+
+
+def flip_rgb(flip: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """A FLIP error map [H, W] (values in [0, 1]) as colours of ``FLIP_CMAP``
+    on FLIP's linear 0..1 scale, the same for every method and scene."""
+    import matplotlib
+
+    rgb = matplotlib.colormaps[FLIP_CMAP](np.clip(np.nan_to_num(flip, nan=0.0), 0.0, 1.0))[..., :3]
+    rgb[~valid] = NO_SURFACE_GREY
+    return rgb
+
+
 def write_image(path: Path, rgb: np.ndarray) -> None:
     write_png(path, rgb)

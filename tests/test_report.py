@@ -250,8 +250,17 @@ def test_the_page_is_self_contained_and_in_the_asked_order(small_report):
     pcf = re.findall(r"<td>(filter_size=[\d.]+)</td>", table1[table1.index("<b>pcf</b>"):])
     assert pcf == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"], pcf
     assert "<td>light_buffer</td><td>sectors=36</td>" in text and ">default<" not in text
-    # the marked place for FLIP maps
-    assert "FLIP maps" in text
+    # FLIP maps, one per method tile, from the stored arrays: their means are
+    # the stored FLIP metric of the tile's cell, computed by the same code from
+    # the same arrays (so to float rounding)
+    fig15 = text[text.index('id="scene-fig15"'):text.index('id="scene-fig21"')]
+    assert "FLIP error maps" in fig15
+    flip_means = [float(m) for m in re.findall(r"mean FLIP ([0-9.e-]+)</figcaption>", fig15)]
+    store = pd.read_csv(small_report.parent / "results.csv")
+    best = store[(store["scene"] == "fig15") & store["flip_radiance_truth"].notna()]
+    stored = set(np.round(best["flip_radiance_truth"], 3))
+    assert flip_means and all(0.0 <= m <= 1.0 for m in flip_means)
+    assert all(round(m, 3) in stored for m in flip_means), (flip_means, sorted(stored))
     # index.md and the CSVs are kept
     for name in ("index.md", "table1_stages.csv", "table2_sizes.csv", "claims.json"):
         assert (small_report / name).is_file()
