@@ -5,8 +5,12 @@ is timed apart) and its work counts where the records carry them. With
 ``--before`` a second store's best beside each row (the issue-14 closing
 note's before/after table).
 
-    python -m bench.benchmarks.best_settings out/paper [--before OLD_STORE] [--metric rmse_visibility_exact]
-        [--size 256x256] [--scenes fig15 fig18b ...]
+    python -m bench.benchmarks.best_settings out/paper [--before OLD_STORE | --before-csv OLD.csv]
+        [--metric rmse_visibility_exact] [--size 256x256] [--scenes fig15 fig18b ...] [--csv OUT.csv]
+
+A store of an older record format cannot be read by newer code: run this
+script from a checkout of the older commit with ``--csv``, then pass that
+file as ``--before-csv``.
 """
 
 from __future__ import annotations
@@ -62,6 +66,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("store")
     ap.add_argument("--before", help="an older store: its best setting per (scene, method) beside")
+    ap.add_argument("--before-csv", help="the same from a CSV this script wrote (--csv) for an older store")
+    ap.add_argument("--csv", help="also write the table (this store's rows only) as CSV")
     ap.add_argument("--metric", default="rmse_visibility_exact")
     ap.add_argument("--size", default="256x256")
     ap.add_argument("--scenes", nargs="*")
@@ -70,8 +76,10 @@ def main(argv=None) -> int:
     if args.scenes:
         after = after[after["scene"].isin(args.scenes)]
     cols = ["scene", "method", "settings", "best", args.metric, "render_s", "visibility_s", *WORK_COUNTS]
-    if args.before:
-        before = best_table(args.before, args.metric, args.size)
+    if args.csv:
+        after.to_csv(args.csv, index=False)
+    if args.before or args.before_csv:
+        before = best_table(args.before, args.metric, args.size) if args.before else pd.read_csv(args.before_csv)
         before = before[["scene", "method", "best", args.metric, "render_s"]].rename(
             columns={"best": "before: best", args.metric: f"before: {args.metric}", "render_s": "before: render_s"})
         after = after.merge(before, on=["scene", "method"], how="left")
