@@ -268,6 +268,13 @@ def speedup_table(df: pd.DataFrame) -> tuple[Table | None, pd.DataFrame, str]:
     return table, speeds, text
 
 
+def _visibility_seconds(stages: list) -> float | None:
+    """The rendering stage's warm median where the method times the shared
+    shading apart (a ``shading`` stage): its visibility work alone."""
+    names = {s.get("name"): s for s in stages}
+    return names["rendering"].get("warm_median") if "shading" in names and "rendering" in names else None
+
+
 def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]], pd.DataFrame]:
     """Table 2 style: rendering time against image size, per scene and
     setting that was run at several sizes; each column labelled with its
@@ -285,16 +292,19 @@ def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]
             keys = label_keys(params, quality.get(method))
             for p in sorted(params, key=lambda p: tuple(sort_value(p.get(k)) for k in keys)):
                 columns.append((method, json.dumps(p, sort_keys=True), f"{method} ({label(p, keys)})"))
-        table = Table(["image"] + [c[2] for c in columns])
+        # per setting two columns: the whole render (the report's measure, shading included) and the
+        # visibility work alone (the rendering stage, where the shared shading is timed apart)
+        table = Table(["image"] + [h for c in columns for h in (f"{c[2]} render", f"{c[2]} visibility")])
         for px in sorted(g["pixels_total"].unique()):
             size = g[g["pixels_total"] == px]["size"].iloc[0]
             row = [Cell(size, float(px))]
             for m, p, name in columns:
                 sel = g[(g["method"] == m) & (g["params_json"] == p) & (g["pixels_total"] == px)]
                 t = sel["render_seconds"].iloc[0] if len(sel) else None
-                row.append(t)
+                v = _visibility_seconds(sel["stages"].iloc[0]) if len(sel) else None
+                row += [t, v]
                 rows_csv.append({"scene": scene, "size": size, "method": m, "setting": name, "params": p,
-                                 "render (s)": t})
+                                 "render (s)": t, "visibility (s)": v})
             table.rows.append(row)
         out.append((scene, table))
     return out, pd.DataFrame(rows_csv)
@@ -748,7 +758,7 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
           "- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
           "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n"
           "- [speed-up against path tracing at equal error (CSV)](speedup_vs_path_tracing.csv)\n",
-          "".join(f"\n### {scene}: rendering time (s, warm median) against image size\n\n" + t.markdown()
+          "".join(f"\n### {scene}: rendering and visibility time (s, warm median) against image size\n\n" + t.markdown()
                   for scene, t in t2),
           "\n" + WORK_NOTE + "\n", t1_md,
           "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for fs in plots.values() for _, f in fs)

@@ -328,7 +328,9 @@ def write_page(path: Path, *, title: str, store_state: list[str], lede: str, cla
     body.append('<h2 id="table2">Table 2: rendering time against image size</h2>')
     if table2:
         for scene, table in table2:
-            body.append(table.html(caption=f"{scene}: rendering time (s, warm median) against image size"))
+            body.append(table.html(caption=f"{scene}: rendering time (s, warm median; the report's measure, "
+                                           "shading included) and visibility time (the rendering stage alone, "
+                                           "the shared shading timed apart) against image size"))
     else:
         body.append('<p class="muted">No setting of any scene ran at more than one image size.</p>')
     body.append('<h2 id="more-tables">Other tables</h2>')

@@ -369,3 +369,30 @@ def test_a_page_with_a_missing_image_or_a_script_error_fails_the_browser_check(t
     assert any("boom" in e for e in check.console_errors)
     assert any("undefinedFunction" in e for e in check.console_errors)
     assert any("missing.png" in e for e in check.console_errors)
+
+
+
+def test_table2_gives_render_and_visibility_time():
+    # Table 2 states both timings (issue 14): the whole render (the report's
+    # measure) and the rendering stage alone where the shared shading is timed
+    # apart; a method without a shading stage has no visibility time
+    import json
+
+    from reports.build import size_tables
+
+    rows = []
+    for px, side in ((100 * 100, "100x100"), (200 * 200, "200x200")):
+        for method, stages in (("psm", [("rendering", 0.1 * px / 1e4), ("shading", 0.05 * px / 1e4)]),
+                               ("other", [("rendering", 0.3 * px / 1e4)])):
+            rows.append({"scene": "s", "reason": None, "method": method, "params": {"resolution": 300},
+                         "params_json": json.dumps({"resolution": 300}), "size": side, "pixels_total": px,
+                         "render_seconds": sum(t for _, t in stages),
+                         "stages": [{"name": n, "kind": "render", "warm_median": t} for n, t in stages]})
+    tables, csv = size_tables(pd.DataFrame(rows), {"psm": "resolution", "other": "resolution"})
+    (scene, table), = tables
+    assert table.header == ["image", "other (resolution=300) render", "other (resolution=300) visibility",
+                            "psm (resolution=300) render", "psm (resolution=300) visibility"]
+    psm = csv[csv["method"] == "psm"].sort_values("size")
+    assert list(psm["render (s)"]) == pytest.approx([0.15, 0.6])
+    assert list(psm["visibility (s)"]) == pytest.approx([0.1, 0.4])
+    assert csv[csv["method"] == "other"]["visibility (s)"].isna().all()
