@@ -123,6 +123,24 @@ def test_view_interpolation_quadrature_matches_point_sampling_where_nothing_shad
         assert err(vi) < err(trap)
 
 
+def test_view_interpolation_where_its_maps_say_lit_matches_point_sampling_and_combine_visibility_is_exact():
+    """The lit-pixel claim as stated: wherever the method's own maps call a
+    pixel fully lit, its irradiance is point sampling's with K + 2 lights
+    (a map's false shadow next to an edge is a depth-map error, not the
+    quadrature's). ``combine = visibility`` scales the analytic shading of
+    the whole light, so there it equals exact clipping to rounding."""
+    prepared = prepare(load_scene(SCENES / "fig19d.toml").with_resolution(48, 48))
+    exact = run_method("exact", prepared).images
+    ps = run_method("point_sampling", prepared, {"points": 6}).images
+    vi = run_method("view_interpolation", prepared, {"views": 4}).images
+    lit = exact["valid"] & (exact["visibility"] >= 1.0) & (vi["visibility"] >= exact["visibility"])
+    assert lit.sum() > 300
+    np.testing.assert_allclose(vi["irradiance"][lit], ps["irradiance"][lit], rtol=1e-12, atol=0)
+    by_vis = run_method("view_interpolation", prepared, {"views": 4, "combine": "visibility"}).images
+    np.testing.assert_allclose(by_vis["irradiance"][lit], exact["irradiance"][lit], rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(by_vis["visibility"], vi["visibility"])  # the same tests, combined otherwise
+
+
 def test_light_positions_are_quadratures_of_the_light():
     from methods.algorithms.view_interpolation import light_positions
     for n in (2, 3, 6, 18):

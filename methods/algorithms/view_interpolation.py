@@ -9,7 +9,10 @@ sampling with as many lights; ``trapezoid``: the two end maps themselves
 and K morphed between them, end weights halved. (The report's "the
 resulting shadow images are combined" leaves the weights open; equal
 weights over positions that include both ends, what this method did,
-over-weight the ends.)
+over-weight the ends.) ``combine = visibility`` is the other reading of
+"combined": the weighted visible fraction times the analytic shading of the
+whole light. It is exact where nothing shadows, but forgets which part of
+the light is seen, so its penumbrae are 1-5x worse in radiance (README).
 
 In the light-aligned frame (``methods.shadow_maps``) a texel only moves
 along its row: its column at light position s is ``x - (s - s_src) l / z``.
@@ -26,8 +29,8 @@ import numpy as np
 
 from ..interface import Context, Method, Param
 from ..registry import register
-from ..segments import expand_ranges
-from ..shading import Shading, shade_point_samples
+from ..segments import Segments, expand_ranges
+from ..shading import Shading, shade_point_samples, shade_segments
 from ..shadow_maps import BIAS, SELF_TEST, MapFrame, fit_frame, receiver_texel, render_depth_map
 from ..visibility import map_visibility
 
@@ -131,6 +134,7 @@ def fill_holes(depth: np.ndarray, covered: np.ndarray, ids: np.ndarray | None = 
 
 
 QUADRATURES = ("midpoint", "trapezoid")
+COMBINES = ("lights", "visibility")
 
 
 def light_positions(n: int, quadrature: str) -> tuple[np.ndarray, np.ndarray]:
@@ -167,6 +171,10 @@ class ViewInterpolation(Method):
               str, choices=("none", "nearest")),
         Param("connect", 0.05, "build", "neighbouring texels whose depths differ by less than this fraction "
               "are one surface when warping", float, minimum=0.0, maximum=10.0),
+        Param("combine", "lights", "render", "how the positions' shadow tests become the image: lights (each "
+              "position shaded as a point light with its weight, the quadrature of the light's integral) | "
+              "visibility (the weighted visible fraction times the analytic shading of the whole unshadowed "
+              "light, as PCF combines)", str, choices=COMBINES),
         BIAS,
         SELF_TEST,
     )
@@ -216,7 +224,7 @@ class ViewInterpolation(Method):
         self.info["hole_texels"] = holes
         self.info["hole_filling"] = p["holes"]
 
-    def render(self, ctx: Context, bias: float) -> Shading:
+    def render(self, ctx: Context, combine: str, bias: float) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
             # out of the maps: shadow rays to those positions (counted)
@@ -224,4 +232,7 @@ class ViewInterpolation(Method):
             self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
         with ctx.stage("shading"):  # the shared shading apart: "rendering" is the depth tests alone
+            if combine == "visibility":
+                fraction = lit.astype(np.float64) @ self.weights
+                return shade_segments(ctx.scene, gb, Segments.full(gb.count)).scale(fraction)
             return shade_point_samples(ctx.scene, gb, self.positions, self.weights, lit)
