@@ -128,9 +128,11 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
     rel = baseline.get("rel_tol", DEFAULT_REL_TOL)
     sig = baseline.get("noise_sigmas", NOISE_SIGMAS)
     known = metric_registry()  # which way each error is a regression, and what it is measured against
+    gated = set(gated_metrics())  # what the registry gates now, whatever the baseline holds
     failures = [f"not a valid record: {p}" for p in view.problems()]
     warnings = []
     other_hosts = set()
+    ungated, unbased = set(), set()
     for cid, base in baseline["cells"].items():
         r = run.get(cid)
         if r is None:
@@ -150,6 +152,9 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
                 failures.append(f"{cid}: the baseline's {m} is not a metric of this penumbra's registry "
                                 "(bench/metrics.py; remake the baseline)")
                 continue
+            if m not in gated:  # the registry no longer gates it: not checked, and said once
+                ungated.add(m)
+                continue
             new = r.get(m)
             if not _finite(new):
                 failures.append(f"{cid}: {m} is {new!r}, not a finite number (baseline {old:.4g})")
@@ -164,12 +169,19 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
                 allowed = old * (1 - rel) - sig * noise - 1e-12
                 if new < allowed:
                     failures.append(f"{cid}: {m} fell from {old:.4g} to {new:.4g} (allowed {allowed:.4g})")
+        unbased |= {m for m in gated if m not in base.get("errors", {}) and _finite(r.get(m))}
         if base.get("host") and _host(r) and base["host"] != _host(r):
             other_hosts.add((base["host"], _host(r)))
         for t, old in base.get("times", {}).items():
             new = r.get(t)
             if _finite(new) and _finite(old) and old > 0 and new / old > TIME_WARN_RATIO:
                 warnings.append(f"{cid}: {t} {new:.3g} s is {new / old:.2f}x the baseline's {old:.3g} s")
+    for m in sorted(ungated):
+        warnings.append(f"the baseline holds {m}, which the registry no longer gates (bench/metrics.py): not "
+                        "checked; remake the baseline")
+    for m in sorted(unbased):
+        warnings.append(f"the registry gates {m}, but the baseline has no value of it for some cells: not "
+                        "checked there; remake the baseline (`penumbra baseline`)")
     for old_host, new_host in sorted(other_hosts):
         warnings.insert(0, f"times compared across hosts: the baseline's from {old_host}, this run's from {new_host} "
                            "(errors are compared as usual; time ratios across machines mean little)")

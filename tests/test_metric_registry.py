@@ -149,6 +149,31 @@ def test_a_baseline_metric_the_registry_lost_fails_clearly(tiny, tmp_path):
     assert any("gone_metric_radiance_exact is not a metric" in f for f in failures)
 
 
+def test_check_reads_the_registrys_gating_not_only_the_baseline(tiny, tmp_path, monkeypatch):
+    import bench.regression as regression
+
+    out = tmp_path / "res"
+    runner.run_matrix(tiny, out)
+    base = tmp_path / "base.json"
+    data = make_baseline(out, base)
+    cid = next(iter(data["cells"]))
+    # an error (higher is worse) whose baseline value is made 0: the run's value is a regression
+    name = next(m for m in sorted(data["cells"][cid]["errors"]) if metrics.direction(m) == "higher"
+                and data["cells"][cid]["errors"][m] > 0)
+    data["cells"][cid]["errors"][name] = 0.0
+    base.write_text(json.dumps(data))
+    assert any(name in f and "rose" in f for f in check(out, base)[0])
+    # the registry stops gating it: check no longer fails on it, and says so
+    monkeypatch.setattr(regression, "gated_metrics", lambda: [m for m in metrics.gated_metrics() if m != name])
+    failures, warnings = check(out, base)
+    assert not any(name in f for f in failures)
+    assert any(name in w and "no longer gates" in w for w in warnings)
+    # the registry gates a metric the baseline lacks: check warns that it cannot check it
+    monkeypatch.setattr(regression, "gated_metrics", lambda: [*metrics.gated_metrics(), "mse_radiance_exact"])
+    failures, warnings = check(out, base)
+    assert any("mse_radiance_exact" in w and "baseline has no value" in w for w in warnings)
+
+
 # --- penumbra metrics DIR --------------------------------------------------------------------------------
 
 
