@@ -84,7 +84,9 @@ def label_keys(params: list[dict], quality: str | None) -> list[str]:
 
 
 def label(p: dict, keys: list[str]) -> str:
-    return ", ".join(f"{k}={p.get(k)}" for k in keys) or "no parameters"
+    """The cell's values of ``keys``; a parameter the cell does not have (a
+    method leaves out what a setting does not read) is not shown."""
+    return ", ".join(f"{k}={p[k]}" for k in keys if k in p) or "no parameters"
 
 
 def setting_columns(df: pd.DataFrame, quality: dict[str, str | None]) -> pd.DataFrame:

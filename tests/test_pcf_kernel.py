@@ -110,3 +110,18 @@ def test_fig09_pcf_gives_both_blockers_the_same_penumbra(fig09, filter_size):
     assert abs(v[high].mean() - v[low].mean()) < 0.05
     e = exact["visibility"]
     assert abs(e[high].mean() - e[low].mean()) > 0.3
+
+
+def test_each_kernel_keeps_only_the_parameters_it_reads():
+    # a result's parameters (and so the report's labels) carry only what the
+    # setting reads: filter_size with the light kernel, filter with cells
+    from methods.registry import get_method
+    from reports.settings import label
+
+    pcf = get_method("pcf")
+    light = pcf.resolve_params({})[1]
+    cells = pcf.resolve_params({"kernel": "cells", "filter": 33})[1]
+    assert "filter_size" in light and "filter" not in light
+    assert "filter" in cells and "filter_size" not in cells
+    assert label(light, ["filter_size", "filter", "kernel"]) == "filter_size=1.0, kernel=light"
+    assert label(cells, ["filter_size", "filter", "kernel"]) == "filter=33, kernel=cells"

@@ -108,6 +108,8 @@ class PercentageCloserFiltering(Method):
             raise ParameterError(f"method {cls.name!r}, parameter 'samples': samples={render['samples']} needs "
                                  "jitter=true with kernel='cells' (without jitter the taps are the regular "
                                  "filter x filter_rows grid; set samples=0 or jitter=true)")
+        for name in (n for k, names in KERNEL_ONLY.items() if k != kernel for n in names):
+            del render[name]  # not read with this kernel: not in the result's parameters or its labels
         return build, render
 
     def build(self, ctx: Context) -> None:
@@ -138,8 +140,8 @@ class PercentageCloserFiltering(Method):
         return [(u * length_cells, dr) for u, dr in light_kernel_taps(samples or LIGHT_TAPS, filter_rows, jitter,
                                                                        seed)]
 
-    def render(self, ctx: Context, kernel: str, filter_size: float, filter: int, filter_rows: int, samples: int,
-               jitter: bool, seed: int, receiver_plane: bool, bias: float) -> Shading:
+    def render(self, ctx: Context, kernel: str, filter_rows: int, samples: int, jitter: bool, seed: int,
+               receiver_plane: bool, bias: float, filter_size: float = 0.0, filter: int = 0) -> Shading:
         gb = ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
             taps = self._tap_offsets(ctx, kernel, filter_size, filter, filter_rows, samples, jitter, seed)
