@@ -767,7 +767,12 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
           + (f"- [{summary}]({summary})\n" if summary else "")]
     write_bytes(out / "index.md", "".join(md).encode())
     sections = []
-    for scene in sorted(sizes):
+    def truthless(scene: str) -> bool:
+        g = df[df["scene"] == scene]
+        return not ("truth_spp" in g and (g["truth_spp"].fillna(0) > 0).any())
+
+    # scenes scored against the truth first (the report's), then those against exact clipping only (the series)
+    for scene in sorted(sizes, key=lambda sc: (truthless(sc), sc)):
         size = sizes[scene]
         g = df[(df["scene"] == scene) & (df["size"] == size)]
         e = _scene_error(g, err)
