@@ -51,11 +51,15 @@ def best_table(store: str, metric: str, size: str | None) -> pd.DataFrame:
                      "render_s": float(best["render_seconds"]),
                      "visibility_s": _visibility_seconds(best["stages"]),
                      **{k: work.get(k) for k in WORK_COUNTS}})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    for k in WORK_COUNTS:  # integers, null where not counted: a None among them must not make them floats
+        if k in table:
+            table[k] = table[k].astype("Int64")
+    return table
 
 
 def _fmt(x) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
+    if x is None or x is pd.NA or (isinstance(x, float) and math.isnan(x)):
         return "-"
     if isinstance(x, float):
         return f"{x:.4g}"

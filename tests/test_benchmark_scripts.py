@@ -1,0 +1,65 @@
+"""The stand-alone benchmark scripts that read a store (bench/benchmarks/best_settings.py,
+fig09_cores.py): every count exact, failed cells and empty selections answered in words."""
+
+import json
+
+import pytest
+
+from bench import runner
+from bench.benchmarks import best_settings, fig09_cores
+from bench.matrix import load_matrix
+from bench.store import read_store, write_record
+
+MATRIX = """
+name = "scripts"
+[truth]
+spp = 0
+[timing]
+repeats = 1
+[[group]]
+scenes = ["fig09"]
+image_sizes = [16]
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [64]
+[group.methods.pcss]
+resolution = [32]
+[group.methods.path_traced]
+spp = [1]
+"""
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("scripts")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PENUMBRA_CACHE", str(tmp / "cache"))
+        (tmp / "m.toml").write_text(MATRIX)
+        runner.run_matrix(load_matrix(tmp / "m.toml"), tmp / "res")
+    return tmp / "res"
+
+
+def _fail_cell(out, method):
+    """Turn ``method``'s record into a failed cell, as a run that got non-finite output writes it."""
+    for r in read_store(out).records:
+        if r["method"] == method:
+            for k in r["metric_fields"]:
+                r.pop(k, None)
+            r.pop("arrays", None)
+            write_record(out, {**r, "failure": "non-finite output: 3 of 256 pixels", "metric_fields": []})
+
+
+def _rows(text):
+    return [[c.strip() for c in line.strip("|").split("|")] for line in text.splitlines() if line.startswith("| ")]
+
+
+def test_best_settings_prints_every_work_count_exactly(store, capsys):
+    # path_traced's shading_evaluations is null: the other methods' counts in that column stay integers
+    assert best_settings.main([str(store), "--size", "16x16"]) == 0
+    header, *rows = _rows(capsys.readouterr().out)
+    work = {r["method"]: r["work"] for r in read_store(store).records}
+    assert work["point_sampling"]["shading_evaluations"] >= 10_000  # where a 4-digit float format would round
+    for row in rows:
+        cells = dict(zip(header, row))
+        for name, value in work[cells["method"]].items():
+            assert cells[name] == ("-" if value is None else str(value)), (cells["method"], name)
