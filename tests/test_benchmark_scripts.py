@@ -63,3 +63,16 @@ def test_best_settings_prints_every_work_count_exactly(store, capsys):
         cells = dict(zip(header, row))
         for name, value in work[cells["method"]].items():
             assert cells[name] == ("-" if value is None else str(value)), (cells["method"], name)
+
+
+def test_best_settings_with_nothing_selected_says_so(store):
+    for argv in (["--size", "64x64"], ["--size", "16x16", "--metric", "no_such_metric"]):
+        with pytest.raises(SystemExit) as exc:
+            best_settings.main([str(store), *argv])
+        assert "no scored cells" in str(exc.value) and str(store) in str(exc.value)
+
+
+def test_best_settings_on_no_store_is_a_clean_error(tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        best_settings.main([str(tmp_path / "nothing")])
+    assert "not a result folder" in str(exc.value)

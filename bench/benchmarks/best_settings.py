@@ -21,7 +21,7 @@ import math
 
 import pandas as pd
 
-from ..store import read_store
+from ..store import StoreError, read_store
 
 WORK_COUNTS = ("rays", "pair_tests", "crossings", "texels", "shading_evaluations")
 
@@ -36,8 +36,15 @@ def _visibility_seconds(stages: list) -> float:
 
 
 def best_table(store: str, metric: str, size: str | None) -> pd.DataFrame:
-    df = read_store(store).table()
-    df = df[df["reason"].isna()].copy() if "reason" in df else df
+    """Raises ``SystemExit`` with the reason when ``store`` is no store or
+    has no scored cell of ``metric`` at ``size``."""
+    try:
+        df = read_store(store).table()
+    except StoreError as exc:
+        raise SystemExit(f"best_settings: {exc}") from None
+    if df.empty:
+        raise SystemExit(f"best_settings: {store}: no valid records")
+    df = df[df["reason"].isna()].copy() if "reason" in df else df.copy()
     df["size"] = df["image_size"].map(lambda s: f"{s[0]}x{s[1]}")
     if size:
         df = df[df["size"] == size]
@@ -51,6 +58,10 @@ def best_table(store: str, metric: str, size: str | None) -> pd.DataFrame:
                      "render_s": float(best["render_seconds"]),
                      "visibility_s": _visibility_seconds(best["stages"]),
                      **{k: work.get(k) for k in WORK_COUNTS}})
+    if not rows:
+        sizes = ", ".join(sorted(set(read_store(store).table()["image_size"].map(lambda s: f"{s[0]}x{s[1]}"))))
+        raise SystemExit(f"best_settings: {store}: no scored cells with metric {metric!r}"
+                         + (f" at size {size}" if size else "") + f" (the store's sizes: {sizes})")
     table = pd.DataFrame(rows)
     for k in WORK_COUNTS:  # integers, null where not counted: a None among them must not make them floats
         if k in table:
