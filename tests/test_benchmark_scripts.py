@@ -76,3 +76,22 @@ def test_best_settings_on_no_store_is_a_clean_error(tmp_path):
     with pytest.raises(SystemExit) as exc:
         best_settings.main([str(tmp_path / "nothing")])
     assert "not a result folder" in str(exc.value)
+
+
+def test_fig09_cores_leaves_a_failed_cell_out_and_names_it(store, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "res"
+    shutil.copytree(store, out)
+    _fail_cell(out, "pcss")
+    assert fig09_cores.main([str(out), "--size", "16x16"]) == 0
+    captured = capsys.readouterr()
+    methods = [r[0] for r in _rows(captured.out)]
+    assert "pcss" not in methods and {"exact", "point_sampling", "path_traced"} <= set(methods)
+    assert "pcss" in captured.err and "failed" in captured.err
+
+
+def test_fig09_cores_on_no_store_is_a_clean_error(tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        fig09_cores.main([str(tmp_path / "nothing")])
+    assert "not a result folder" in str(exc.value)

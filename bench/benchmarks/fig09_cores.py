@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from methods.paths import REPO_ROOT
 from methods.run import prepare
 from methods.scene_file import load_scene
 
-from ..store import read_store
+from ..store import StoreError, read_store
 
 CORE_HALF = 0.3  # the 0.6 x 0.6 centre of each 1.2 x 1.2 shadow
 HIGH_CORE, LOW_CORE = (-1.6, 1.0), (1.6, 1.0)
@@ -46,12 +47,22 @@ def main(argv=None) -> int:
     ap.add_argument("store")
     ap.add_argument("--size", default="256x256")
     args = ap.parse_args(argv)
-    view = read_store(args.store)
+    try:
+        view = read_store(args.store)
+    except StoreError as exc:
+        raise SystemExit(f"fig09_cores: {exc}") from None
     df = view.table()
+    if df.empty:
+        raise SystemExit(f"{args.store}: no valid records")
     df = df[(df["scene"] == "fig09") & df["reason"].isna()]
     df = df[[f"{s[0]}x{s[1]}" == args.size for s in df["image_size"]]]
+    # a failed cell has no arrays to measure: named, left out
+    failed = df["failure"].notna() if "failure" in df else df["scene"].map(lambda _: False)
+    for _, r in df[failed].iterrows():
+        print(f"fig09_cores: {r['label']}: failed ({r['failure']}); left out", file=sys.stderr)
+    df = df[~failed]
     if df.empty:
-        raise SystemExit(f"{args.store}: no fig09 cells at {args.size}")
+        raise SystemExit(f"{args.store}: no fig09 cells at {args.size}" + (" that did not fail" if failed.any() else ""))
     width, height = (int(x) for x in args.size.split("x"))
     high, low = core_masks(width, height)
     ref = df["reference_arrays"].iloc[0]
