@@ -190,6 +190,18 @@ def render_depth_map(caster: RayCaster, frame: MapFrame, s: float, with_ids: boo
     return depth, tri.reshape(frame.resolution, frame.resolution).astype(np.int32)
 
 
+def centre_map(caster: RayCaster, light, points: np.ndarray, resolution: int, self_test: str):
+    """The filtering methods' one ordinary map from the light's centre, in a
+    frame fitted to ``points``: ``(frame, depth, ids)``, ``ids`` the triangle
+    per cell with ``self_test = id`` (else None)."""
+    frame = fit_frame(light, points, resolution)
+    if self_test == "id":
+        depth, ids = render_depth_map(caster, frame, 0.5, with_ids=True)
+    else:
+        depth, ids = render_depth_map(caster, frame, 0.5), None
+    return frame, depth, ids
+
+
 def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
                       bias: float) -> np.ndarray:
     """Depth bias ``bias * texel(depth) * (1 + min(tan(theta), 20))``, theta

@@ -25,8 +25,7 @@ from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, depth_test, fit_frame, receiver_texel,
-                           render_depth_map)
+from ..shadow_maps import BIAS, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, receiver_texel
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -114,12 +113,9 @@ class PercentageCloserFiltering(Method):
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:
-            self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, self.build_params["resolution"])
+            self.frame, self.map, self.ids = centre_map(ctx.caster, ctx.scene.light, ctx.gbuffer.position,
+                                                        self.build_params["resolution"], self.build_params["self_test"])
             self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-            if self.build_params["self_test"] == "id":
-                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE, with_ids=True)
-            else:
-                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE), None
             id_bytes = 0 if self.ids is None else self.ids.nbytes
             stage.bytes = self.map.nbytes + id_bytes
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size}

@@ -83,8 +83,8 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, depth_test, fit_frame, lookup, receiver_texel,
-                           render_depth_map, slope_scaled_bias)
+from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, lookup, receiver_texel,
+                           slope_scaled_bias)
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -121,12 +121,9 @@ class PercentageCloserSoftShadows(Method):
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:
-            self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, self.build_params["resolution"])
+            self.frame, self.map, self.ids = centre_map(ctx.caster, ctx.scene.light, ctx.gbuffer.position,
+                                                        self.build_params["resolution"], self.build_params["self_test"])
             self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
-            if self.build_params["self_test"] == "id":
-                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE, with_ids=True)
-            else:
-                self.map, self.ids = render_depth_map(ctx.caster, self.frame, CENTRE), None
             # the nearest record of each row: no blocker of a point in that row is nearer (inf: empty row)
             self.row_nearest = self.map.min(axis=1)
             id_bytes = 0 if self.ids is None else self.ids.nbytes
