@@ -803,27 +803,23 @@ def _truth_text(g: pd.DataFrame) -> str:
             f"(radiance) {fmt(noise[0])}.")
 
 
-def _store_lines(view: StoreView) -> list[str]:
+def _store_lines(view: StoreView, markdown: bool = False) -> list[str]:
+    """The store's completeness and skipped records, as sentences (with
+    Markdown emphasis for ``index.md``)."""
+    bold = (lambda t: f"**{t}**") if markdown else (lambda t: t)
+    code = (lambda t: f"`{t}`") if markdown else (lambda t: t)
     lines = []
     if not view.complete:
-        lines.append("This store is incomplete: " + "; ".join(view.completeness()) + ".")
+        lines.append(bold("This store is incomplete") + ": " + "; ".join(view.completeness()) + ".")
     elif view.matrices:
         lines.append("Store complete: " + "; ".join(view.completeness()) + ".")
     if view.skipped:
-        lines.append(f"{len(view.skipped)} record(s) skipped as not valid: " +
-                     "; ".join(f"{Path(f).name} ({why})" for f, why in view.skipped[:10]) +
+        lines.append(bold(f"{len(view.skipped)} record(s) skipped") + " as not valid: " +
+                     "; ".join(f"{code(Path(f).name)} ({why})" for f, why in view.skipped[:10]) +
                      (" ..." if len(view.skipped) > 10 else "") + ".")
     return lines
 
 
 def _store_state(view: StoreView) -> str:
-    lines = []
-    if not view.complete:
-        lines.append("**This store is incomplete**: " + "; ".join(view.completeness()) + ".")
-    elif view.matrices:
-        lines.append("Store complete: " + "; ".join(view.completeness()) + ".")
-    if view.skipped:
-        lines.append(f"**{len(view.skipped)} record(s) skipped** as not valid: " +
-                     "; ".join(f"`{Path(f).name}` ({why})" for f, why in view.skipped[:10]) +
-                     (" ..." if len(view.skipped) > 10 else "") + ".")
+    lines = _store_lines(view, markdown=True)
     return ("\n" + "\n\n".join(lines) + "\n") if lines else ""
