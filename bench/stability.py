@@ -43,6 +43,8 @@ class Case:
     transform: tuple | None = None
     contact: tuple | None = None  # (x0, x1, y0, y1) of a footprint on z = 0: measure the contact-shadow gap
     size: int | None = None  # image size override
+    # closed form: the largest relative irradiance error allowed to approximate methods (None: 1e-6, as analytic)
+    tol_closed_approx: float | None = None
 
 
 def _long_light(scene, gb):
@@ -51,6 +53,14 @@ def _long_light(scene, gb):
     x = gb.position
     h2 = (x[:, 1] - light.end0[1]) ** 2 + (x[:, 2] - light.end0[2]) ** 2
     return np.pi * light.intensity[0] * (light.end0[2] - x[:, 2]) / (2 * h2)
+
+
+def _unshadowed(scene, gb):
+    # the closed form of the unoccluded line light (the report's integral over the whole light, horizon applied)
+    from methods.segments import Segments
+    from methods.shading import shade_segments
+
+    return shade_segments(scene, gb, Segments.full(gb.count)).irradiance[:, 0]
 
 
 def _short_light(scene, gb):
@@ -98,6 +108,12 @@ CASES = [
          "long_light_posts", "applicability"),
     Case("17", "overlapping blockers at different depths", "equals exact clipping (one average blocker "
          "depth, as PCSS takes, is wrong for both)", "crossed_depths", "exact"),
+    Case("18", "tube flush in a ceiling, inside a baffle, along a fin's edge", "surfaces holding the light hide "
+         "nothing: irradiance equals the unshadowed closed form to 1e-6 (approximations: to their quadrature, 5e-2; "
+         "a false shadow is an error of 1)", "flush_tube", "closed_form", expected=_unshadowed,
+         tol_closed_approx=0.05),
+    Case("18", "the flush tube over a blocker", "equals exact clipping (only the blocker shades)",
+         "flush_tube_blocker", "exact"),
 ]
 
 
@@ -188,10 +204,14 @@ def run_case(case: Case, methods: list[str], cache: dict) -> list[dict]:
             gb = prepared.gbuffer
             want = case.expected(prepared.scene, gb)
             got = result.images["irradiance"][..., 0].reshape(-1)[gb.pixel].astype(np.float64)
-            err = float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-30))) if np.any(want) else \
+            # relative per pixel, the denominator floored at 1e-6 of the peak: the images are float32, and
+            # where the closed form is 0 up to rounding (a surface holding the light) its relative error is noise
+            floor = 1e-6 * float(np.abs(want).max())
+            err = float(np.max(np.abs(got - want) / np.maximum(np.abs(want), floor))) if np.any(want) else \
                 float(np.max(np.abs(got)))
+            tol = case.tol_closed_approx if case.tol_closed_approx is not None and not cls.analytic else 1e-6
             row.update(error_rad=err, nonfinite=nonfinite,
-                       status="passed" if nonfinite == 0 and err <= 1e-6 else "failed")
+                       status="passed" if nonfinite == 0 and err <= tol else "failed")
         else:
             vis, rad = _errors(result.images, exact)
             tol_vis, tol_rad = (ANALYTIC_TOL, ANALYTIC_TOL) if cls.analytic else (case.tol_vis, case.tol_rad)

@@ -55,12 +55,30 @@ light's line) moves them by ``h cot(angle)``, at most ~1e-8 of S: that is
 what keeps a surface through x from hiding anything, as it does off the
 line. ``tests/test_clipping.py`` sweeps h from 1e-3 to 0. The rule is
 covariant under rotation, uniform scale and translation, because S is.
+
+Triangles whose plane contains the light's line
+-----------------------------------------------
+A tube flush in a ceiling, a light along a triangle's edge or inside a
+triangle: every ray from a point off that plane to a light point meets the
+plane only at the light point itself, which is not between the two, so the
+triangle hides nothing, from every point (a point in the plane has the
+light on its horizon, where the horizon hides it). The strip test cannot
+see this: the triangle's cut lies on the light's line, ``beta = h`` up to
+rounding, and the rounding puts some cuts just inside the strip, where
+they project onto the whole light (a speckle of false shadow). So such
+triangles are decided before the strip test (and in the on-line limit),
+by both light ends' distances to the triangle's plane
+(``methods.in_plane.light_line_in_plane``): "in the plane" when they are
+below the rounding of the inputs and of the distance itself, i.e. when
+float64 cannot tell the ends from the plane. A light 1e-12 (relative) off the plane is resolved
+and clipped as usual: behind the plane it is hidden, in front it is not.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .in_plane import light_line_in_plane
 from .scene import Light
 from .segments import Segments, complement_of_union
 from .work import count
@@ -76,6 +94,7 @@ BETA_MIN = 1e-7
 # farther end) get the on-line limit (module docstring).
 H_EPS = 1e-8
 
+
 _EDGES = ((0, 1), (1, 2), (2, 0))
 _EDGE_PAIRS = ((0, 1), (1, 2), (2, 0))
 
@@ -90,9 +109,11 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
     """Occluded light-parameter interval ``[lo, hi]`` of each (point, triangle)
     pair: ``x [K, 3]``, ``tris [K, 3, 3]``. No occlusion gives ``lo >= hi``.
     Each pair is one ``pair_tests`` work count (``methods.work``), whoever
-    clips: exact clipping, the light buffer, a fallback."""
+    clips: exact clipping, the light buffer, a fallback. A triangle whose
+    plane contains the light's line hides nothing (module docstring)."""
     count(pair_tests=len(x))
     u, length = light.axis, light.length
+    can_hide = ~light_line_in_plane(light, tris)
     along, h, v, m, near = _line_plane_frame(light, x)
     d = tris - x[:, None, :]
     delta = np.einsum("kij,kj->ki", d, m)
@@ -126,7 +147,7 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
         l_leave = np.where(flat, np.where((b1 >= beta_min) & (b1 < h), 1.0, -np.inf),
                            np.minimum(1.0, np.maximum(l_min, l_max)))
         valid &= l_leave > l_enter
-        valid &= ~near
+        valid &= ~near & can_hide
         with np.errstate(invalid="ignore", divide="ignore"):  # masked lanes may hold inf * 0
             pa_a = a1 + l_enter * (a2 - a1)
             pa_b = b1 + l_enter * (b2 - b1)
@@ -139,6 +160,8 @@ def occluded_intervals(light: Light, x: np.ndarray, tris: np.ndarray) -> tuple[n
     if near.any():
         k = np.nonzero(near)[0]
         lo[k], hi[k] = _on_line_intervals(u, d[k])
+        lo[k] = np.where(can_hide[k], lo[k], np.inf)
+        hi[k] = np.where(can_hide[k], hi[k], -np.inf)
     t_foot = along / length
     return t_foot + lo / length, t_foot + hi / length
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from methods.code_hash import code_hash
+from methods.in_plane import light_in_plane_warning
 from methods.mitsuba_backend import versions
 from methods.paths import REPO_ROOT
 from methods.scene import Scene
@@ -116,7 +117,12 @@ def _writable(directory: Path) -> str | None:
 
 def render_with(scene: Scene, settings: dict, progress=None, prebuilt=None) -> Truth:
     """Render the truth of ``settings`` (``truth_settings``): what a cache
-    miss runs, here or on a worker of a distributed run."""
+    miss runs, here or on a worker of a distributed run. Warns (stderr)
+    where the light lies in a surface's plane: float32 shadow rays are
+    unreliable there (``methods.in_plane.light_in_plane_warning``)."""
+    caveat = light_in_plane_warning(scene)
+    if caveat:
+        _warn(f"warning: truth of {scene.name}: {caveat}")
     return render_truth(scene, settings["spp"], settings["seed"], sampler=settings["sampler"],
                         light_model=settings["light_model"], tube_radius=settings["tube_radius"],
                         batches=settings["batches"], progress=progress, estimator=settings["estimator"],

@@ -127,4 +127,17 @@ scene("crossed_depths", "17: overlapping blockers at different depths: a narrow 
                      name="high bar across the light"),
        quad([[-0.7, -0.5, 0.4], [0.7, -0.5, 0.4], [0.7, 0.5, 0.4], [-0.7, 0.5, 0.4]],
             name="low plate along the light")], fov=25.0)
+fixtures = [quad([[-3, -3, 2], [3, -3, 2], [3, 3, 2], [-3, 3, 2]], "fixture", "ceiling"),
+            quad([[-1.5, 0, 1.7], [1.5, 0, 1.7], [1.5, 0, 2.3], [-1.5, 0, 2.3]], "fixture", "baffle"),
+            {"type": "triangle", "points": [[-1, 0, 2], [1, 0, 2], [0, 0.5, 1.6]], "material": "fixture",
+             "name": "fin"}]
+flush = dict(camera=((0, -2.9, 1.5), (0, 0, 0)), fov=60.0,
+             materials={"floor": {"kd": (0.6, 0.6, 0.6)}, "blocker": {"kd": (0.5, 0.4, 0.3)},
+                        "fixture": {"kd": (0.5, 0.5, 0.5)}})
+scene("flush_tube", "18: a tube flush in the ceiling, inside a baffle hanging across it and along a slanted fin's "
+      "edge: the light lies in three surfaces' planes, which hide nothing; the floor is unshadowed.", [floor(), *fixtures], **flush)
+scene("flush_tube_blocker", "18: the flush tube over Fig. 15's blocker: the fixtures hide nothing, the blocker "
+      "casts its penumbra.",
+      [floor(), *fixtures, {"type": "triangle", "points": [[-0.6, -0.5, 1], [0.6, -0.4, 1], [0.1, 0.6, 1]],
+                            "material": "blocker", "name": "blocker"}], **flush)
 print("wrote", len(list(OUT.glob("*.toml"))), "scenes to", OUT)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..in_plane import light_in_plane_warning
 from ..interface import Context, Method, Param
 from ..registry import register
 from ..shading import Shading, ShadingWork
@@ -52,6 +53,9 @@ class PathTraced(Method):
     def build(self, ctx: Context) -> None:
         from reference.convert import mitsuba_scene
 
+        caveat = light_in_plane_warning(ctx.scene)
+        if caveat:
+            self.warnings.append(caveat)
         with ctx.stage("mitsuba scene") as stage:
             self.prebuilt = mitsuba_scene(ctx.scene, 1)
             stage.bytes = int(ctx.scene.triangles.size * 4)  # float32 vertices handed to Mitsuba
