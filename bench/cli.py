@@ -380,6 +380,7 @@ def cmd_methods(args) -> int:
 
 
 def cmd_check_scene(args) -> int:
+    from methods.in_plane import light_in_plane_warning
     from methods.scene_file import load_scene
 
     for f in _scene_files(args.scenes):
@@ -387,6 +388,9 @@ def cmd_check_scene(args) -> int:
         curved = " curved" if s.has_curved_surfaces else ""
         print(f"{f}: ok: {s.name}, {s.triangle_count} triangles{curved}, "
               f"{s.camera.width}x{s.camera.height}, hash {s.content_hash()[:12]}")
+        caveat = light_in_plane_warning(s)
+        if caveat:
+            print(f"{f}: note: {caveat}")
     return 0
 
 

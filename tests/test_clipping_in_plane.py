@@ -19,7 +19,7 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from conftest import BASE_SCENE
+from conftest import BASE_SCENE, REPO
 from methods.clipping import visible_segments_from_pairs
 from methods.in_plane import IN_PLANE_EPS, light_in_plane_warning, light_line_in_plane
 from methods.run import prepare, run_method
@@ -268,3 +268,13 @@ def test_float32_renderers_warn_on_a_flush_light(capsys):
     err = capsys.readouterr().err
     assert "warning: truth of flush" in err and "ceiling" in err
     assert run_method("path_traced", prepare(scene_from_dict(BASE_SCENE | {"name": "plain"})), {"spp": 4}).warnings == []
+
+
+def test_check_scene_notes_a_flush_light(capsys):
+    from bench.cli import main
+
+    flush, plain = REPO / "scenes/stress/flush_tube.toml", REPO / "scenes/fig15.toml"
+    assert main(["check-scene", str(flush), str(plain)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    notes = [line for line in out if ": note: " in line]
+    assert len(notes) == 1 and notes[0].startswith(str(flush)) and "ceiling, baffle, fin" in notes[0]
