@@ -327,7 +327,7 @@ def cmd_report(args) -> int:
     results = _result_folder(args.results)
     out = _writable_folder(args.out or results / "report")
     index = build_report(results, out)
-    print(f"report: {index}")
+    print(f"report: {index.parent / 'index.html'} ({index.name} and the CSVs beside it)")
     return 0
 
 

@@ -79,6 +79,17 @@ def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _check_name(source: str, key: str, name) -> None:
+    """Matrix and group names follow the scene files' rule (length, no control characters)."""
+    from methods.scene_file import name_problem
+
+    if not isinstance(name, str):
+        raise MatrixError(source, key, f"expected a string, got {name!r}")
+    problem = name_problem(name)
+    if problem:
+        raise MatrixError(source, key, problem)
+
+
 def resolve_scene(name: str, source: str, key: str) -> str:
     candidates = [REPO_ROOT / "scenes" / f"{name}.toml", REPO_ROOT / name, Path(name)]
     for c in candidates:
@@ -117,6 +128,7 @@ def load_matrix(path: str | Path) -> Matrix:
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise MatrixError(src, key, f"expected a string, got {data[key]!r}")
+    _check_name(src, "name", data.get("name", path.stem))
     for k in truth:
         if k not in ("spp", "seed", "estimator"):
             raise MatrixError(src, f"truth.{k}", "unknown key (allowed: estimator, seed, spp)")
@@ -155,6 +167,8 @@ def load_matrix(path: str | Path) -> Matrix:
             if k not in ("name", "scenes", "image_sizes", "methods", "truth_spp"):
                 raise MatrixError(src, f"{gk}.{k}", "unknown key (allowed: image_sizes, methods, name, scenes, "
                                                     "truth_spp)")
+        if "name" in g:
+            _check_name(src, f"{gk}.name", g["name"])
         g_spp = g.get("truth_spp")
         if g_spp is not None and (not _is_int(g_spp) or g_spp < 0 or (g_spp and g_spp % replicates)):
             raise MatrixError(src, f"{gk}.truth_spp", f"must be 0 or a positive multiple of {replicates} (the "

@@ -4,12 +4,12 @@ the field, e.g. ``scenes/fig15.toml: objects[1].points[2]: not a finite number``
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from .paths import safe_name  # noqa: F401  (one rule for every name made a path)
 from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_grid_triangles,
                        quad_triangles, rotation_matrix, sphere_triangles)
 from .scene import Camera, Light, Material, Scene, SceneError, SceneObject
@@ -43,6 +43,14 @@ MAX_INTENSITY = 1e20
 # float32 steps at the scale of the coordinates; the stress case of a light
 # of length 1e-6 at height 2 (scenes/stress/short_light.toml) stays in.
 MIN_LIGHT_LENGTH_RATIO = 2.0 ** -21
+# Longest scene, object, material (and matrix, group) name, in characters. Names
+# are table labels and progress lines, and become folder and file names
+# (shortened with a hash beyond methods.paths.MAX_NAME_PART).
+MAX_NAME_LENGTH = 128
+# Unicode categories refused in names: controls (newline, escape: they break
+# progress lines and tables), format characters (bidirectional overrides that
+# show a name other than its bytes), line and paragraph separators.
+_NAME_REFUSED = ("Cc", "Cf", "Zl", "Zp", "Cs")
 _COORD_WHY = (f"beyond +-{MAX_COORDINATE:g}, where float32 ray casting cannot resolve the scene (ray offset "
               f"~(1 + |p|) * 8.9e-5)")
 _SIZE_WHY = "the float32 ray-casting bound on coordinates"
@@ -131,6 +139,27 @@ class _Reader:
             self.fail(field, f"expected a string, got {value!r}")
         return value
 
+    def name(self, value, field: str, what: str = "") -> str:
+        """A string that names something: bounded in length, no control characters."""
+        problem = name_problem(self.string(value, field))
+        if problem:
+            self.fail(field, problem + what)
+        return value
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot name a scene, object, material, matrix or group,
+    or None: longer than ``MAX_NAME_LENGTH`` characters, or holding a
+    control or format character (named by code point, never printed)."""
+    import unicodedata
+
+    if len(name) > MAX_NAME_LENGTH:
+        return f"too long: {len(name)} characters (at most {MAX_NAME_LENGTH})"
+    for i, c in enumerate(name):
+        if unicodedata.category(c) in _NAME_REFUSED:
+            return f"holds the control character U+{ord(c):04X} at position {i} (names must be printable)"
+    return None
+
 
 def load_scene(path: str | Path) -> Scene:
     """Read, validate and tessellate a scene file."""
@@ -156,7 +185,8 @@ def scene_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = 
                     default_name: str = "scene") -> Scene:
     r = _Reader(source)
     r.table(data, "", _TOP_KEYS, {"camera", "light", "materials", "objects"})
-    name = r.string(data.get("name", default_name), "name")
+    name = r.name(data.get("name", default_name), "name", "" if "name" in data else
+                  " (the scene has no name: its file name's stem stands in)")
     description = r.string(data.get("description", ""), "description")
     camera = _camera(r, data["camera"])
     light = _light(r, data["light"])
@@ -227,7 +257,10 @@ def _materials(r: _Reader, data) -> tuple[tuple[Material, ...], dict[str, int]]:
     if not isinstance(data, dict) or not data:
         r.fail("materials", "expected at least one [materials.NAME] table")
     materials, ids = [], {}
-    for name, m in data.items():
+    for i, (name, m) in enumerate(data.items()):
+        problem = name_problem(name)
+        if problem:
+            r.fail("materials", f"material {i + 1} (in file order): its name {problem}")
         field = f"materials.{name}"
         r.table(m, field, _MATERIAL_KEYS, {"kd"})
         kd = r.vector(m["kd"], f"{field}.kd", lo=0.0, hi=1.0)
@@ -256,7 +289,7 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
     if material not in material_ids:
         r.fail(f"{field}.material", f"unknown material {material!r} (defined: {', '.join(material_ids)})")
     info = {"type": kind, "material": material, "curved": False,
-            "name": r.string(obj.get("name", f"{kind}{field[len('objects'):]}"), f"{field}.name")}
+            "name": r.name(obj.get("name", f"{kind}{field[len('objects'):]}"), f"{field}.name")}
     if kind == "triangle":
         return r.points(obj["points"], f"{field}.points", 3)[None], info
     if kind == "quad":
@@ -338,18 +371,3 @@ def _check_triangles(r: _Reader, tris: np.ndarray, field: str):
     bad = np.nonzero(twice_area <= DEGENERATE_TRIANGLE_RATIO * longest ** 2)[0]
     if bad.size:
         r.fail(field, f"degenerate triangle(s) with zero area: index {bad[:5].tolist()} of this object")
-
-
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
-
-
-def safe_name(name: str, fallback: str) -> str:
-    """A scene (or matrix) name made safe as one path component: characters
-    other than ``[A-Za-z0-9._-]`` become ``_``, leading dots are stripped (no
-    ``..``, no hidden files); an empty result falls back to ``fallback`` (e.g.
-    the file's stem), itself made safe, and then to ``"scene"``."""
-    for candidate in (name, fallback):
-        cleaned = _UNSAFE.sub("_", str(candidate)).lstrip(".")
-        if cleaned:
-            return cleaned
-    return "scene"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from reports.claims import claims_markdown, evaluate, fallback_share, stage_name
 from reports.axes import legible_log_axis
 from reports.settings import in_setting_order, label, label_keys, quality_params, read_method_registry, \
     setting_columns, sort_value
-from reports.table import Cell, Table, fmt
+from reports.table import Cell, Table, fmt, md_escape
 
 ERROR = "rmse_radiance_truth"  # the headline error; falls back to exact where there is no truth
 ERROR_VIS = "rmse_visibility_exact"
@@ -42,11 +43,11 @@ CROP_TARGET_PX = 240  # and at least this wide on the page
 
 def _file_part(name: str) -> str:
     """A scene name as part of a file name in the report folder: never a
-    path (the same rule as ``methods.scene_file.safe_name``, which this
-    package does not import)."""
-    import re
+    path, never too long (``methods.paths.safe_name``: a long name is
+    shortened with a hash)."""
+    from methods.paths import safe_name
 
-    return re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "scene"
+    return safe_name(name)
 
 
 def _error_column(df: pd.DataFrame) -> str:
@@ -156,18 +157,18 @@ def stage_tables(df: pd.DataFrame, err: str) -> tuple[str, pd.DataFrame]:
     """Per scene and method, in Markdown; all rows as one CSV."""
     md, csv_rows = [], []
     for (scene, size), gs in sorted(df.groupby(["scene", "size"]), key=lambda kv: (kv[0][0], kv[1]["pixels_total"].iloc[0])):
-        md.append(f"\n### {scene} ({size})\n")
+        md.append(f"\n### {md_escape(scene)} ({md_escape(size)})\n")
         for method, g in gs.groupby("method", sort=True):
             applicable = _applicable(g)
             if applicable.empty:
-                md.append(f"\n**{method}**: not applicable: {g['reason'].iloc[0]}\n")
+                md.append(f"\n**{md_escape(method)}**: not applicable: {md_escape(g['reason'].iloc[0])}\n")
                 continue
             table, rows = stage_table(applicable, err, with_scene=False)
             csv_rows += rows
-            md.append(f"\n**{method}**\n\n" + table.markdown())
+            md.append(f"\n**{md_escape(method)}**\n\n" + table.markdown())
             warn = [w for ws in applicable["warnings"] for w in ws]
             if warn:
-                md.append(f"\nwarning: {warn[0]}\n")
+                md.append(f"\nwarning: {md_escape(warn[0])}\n")
     return "".join(md), pd.DataFrame(csv_rows)
 
 
@@ -487,7 +488,7 @@ def convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict) -> d
         ax.set_ylabel(e)
         ax.set_title(f"{scene} {size}: {method}")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-        name = f"convergence_{_file_part(scene)}_{size}_{method}.png"
+        name = f"convergence_{_file_part(scene)}_{size}_{_file_part(method)}.png"
         fig.savefig(out / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
         files.setdefault((scene, size), []).append((method, name))
@@ -745,12 +746,13 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
             "medians of the repeats (cold runs, with drjit's compilation, are in the records). "
             + (f"Truth noise floor (mean relative standard error of radiance): "
                f"{', '.join(f'{v:.2%}' for v in sorted(noise.unique()))}." if len(noise) else "No truth."))
-    md = [f"# penumbra report: {matrices}\n", _store_state(view), f"\n{lede}\n",
+    md = [f"# penumbra report: {md_escape(matrices)}\n", _store_state(view), f"\n{md_escape(lede)}\n",
           ("\n## Failed cells (not scored)\n\n" + failures.markdown()) if failures else "",
           ("\n## What the truth can resolve\n\n" + RESOLUTION_TEXT.format(err=err) + "\n\n" + resolve.markdown())
           if resolve else "",
           "\n", claims_markdown(claim_entries),
-          (f"\n## Faster than path tracing at equal error?\n\n{speed_text}\n\n" + speed.markdown()) if speed else "",
+          (f"\n## Faster than path tracing at equal error?\n\n{md_escape(speed_text)}\n\n" + speed.markdown())
+          if speed else "",
           ("\n## Unmatched critical points and fallback points\n\n" + MATCHING_TEXT + "\n\n" + matching.markdown())
           if matching else "",
           "\n## Tables\n\n- [the page: claims, tables and one section per scene with images](index.html)\n"
@@ -758,8 +760,8 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
           "- [stage times, Table 1 style (CSV)](table1_stages.csv)\n"
           "- [rendering time against image size, Table 2 style (CSV)](table2_sizes.csv)\n"
           "- [speed-up against path tracing at equal error (CSV)](speedup_vs_path_tracing.csv)\n",
-          "".join(f"\n### {scene}: rendering and visibility time (s, warm median) against image size\n\n" + t.markdown()
-                  for scene, t in t2),
+          "".join(f"\n### {md_escape(scene)}: rendering and visibility time (s, warm median) against image size\n\n"
+                  + t.markdown() for scene, t in t2),
           "\n" + WORK_NOTE + "\n", t1_md,
           "\n## Figures\n\n" + "".join(f"- [{f}]({f})\n" for fs in plots.values() for _, f in fs)
           + "".join(f"- [{f}]({f})\n" for fs in conv.values() for _, f in fs)
@@ -806,16 +808,18 @@ def _truth_text(g: pd.DataFrame) -> str:
 def _store_lines(view: StoreView, markdown: bool = False) -> list[str]:
     """The store's completeness and skipped records, as sentences (with
     Markdown emphasis for ``index.md``)."""
-    bold = (lambda t: f"**{t}**") if markdown else (lambda t: t)
-    code = (lambda t: f"`{t}`") if markdown else (lambda t: t)
+    esc = md_escape if markdown else (lambda t: t)
+    bold = (lambda t: f"**{esc(t)}**") if markdown else esc
+    # a file name as code where it is plain; any other (a backquote, a <) as escaped text
+    code = (lambda t: f"`{t}`" if re.fullmatch(r"[A-Za-z0-9._-]*", t) else esc(t)) if markdown else esc
     lines = []
     if not view.complete:
-        lines.append(bold("This store is incomplete") + ": " + "; ".join(view.completeness()) + ".")
+        lines.append(bold("This store is incomplete") + ": " + esc("; ".join(view.completeness())) + ".")
     elif view.matrices:
-        lines.append("Store complete: " + "; ".join(view.completeness()) + ".")
+        lines.append("Store complete: " + esc("; ".join(view.completeness())) + ".")
     if view.skipped:
         lines.append(bold(f"{len(view.skipped)} record(s) skipped") + " as not valid: " +
-                     "; ".join(f"{code(Path(f).name)} ({why})" for f, why in view.skipped[:10]) +
+                     "; ".join(f"{code(Path(f).name)} ({esc(why)})" for f, why in view.skipped[:10]) +
                      (" ..." if len(view.skipped) > 10 else "") + ".")
     return lines
 

@@ -997,7 +997,9 @@ def _text(value) -> str:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    from reports.table import md_escape
+
+    return md_escape(text)
 
 
 def claims_markdown(entries: list[dict]) -> str:

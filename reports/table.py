@@ -26,6 +26,16 @@ def fmt(x, digits: int = 3) -> str:
     return str(x)
 
 
+def md_escape(text) -> str:
+    """Text copied into ``index.md`` (a name, a label, a reason): ``&``, ``<``
+    and ``>`` as entities, so that no name is inline HTML in a Markdown
+    renderer, ``|`` (and ``\\``, which would cancel its escape) escaped, so
+    that no name splits a table cell, and line breaks as spaces. Markdown
+    emphasis and links of the report's own text are left alone."""
+    text = html.escape(str(text), quote=False).replace("\\", "\\\\").replace("|", "\\|")
+    return text.replace("\r", " ").replace("\n", " ")
+
+
 @dataclass(frozen=True)
 class Cell:
     """Text shown, the value it sorts by (a number, or text), and optional
@@ -52,11 +62,8 @@ class Table:
     rows: list[list] = field(default_factory=list)
 
     def markdown(self) -> str:
-        def md(text: str) -> str:
-            return text.replace("|", "\\|").replace("\n", " ")
-
-        out = ["| " + " | ".join(md(h) for h in self.header) + " |", "|" + "---|" * len(self.header)]
-        out += ["| " + " | ".join(md(cell(c).text) for c in r) + " |" for r in self.rows]
+        out = ["| " + " | ".join(md_escape(h) for h in self.header) + " |", "|" + "---|" * len(self.header)]
+        out += ["| " + " | ".join(md_escape(cell(c).text) for c in r) + " |" for r in self.rows]
         return "\n".join(out) + "\n"
 
     def html(self, caption: str = "") -> str:

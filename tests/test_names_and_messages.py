@@ -1,0 +1,149 @@
+"""Issue 21, items 6 and 8 of "Found": names are bounded (length, control
+characters), long folder names are shortened with a hash, and index.md
+escapes the names it copies."""
+
+import copy
+import re
+from pathlib import Path
+
+import pytest
+
+from bench.cli import main
+from conftest import REPO
+from methods.scene import SceneError
+from methods.scene_file import MAX_NAME_LENGTH, load_scene, scene_from_dict
+from test_cli_errors import SCENE, matrix_file, replaced, scene_file
+
+def one_line_error(capsys, code, argv, *words):
+    """``main(argv)`` exits ``code`` with one line ``penumbra: error: ...`` holding every word."""
+    assert main(argv) == code
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+# --- item 6: names -------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("where", ["scene", "object", "material"])
+@pytest.mark.parametrize("bad, words", [
+    ("x" * (MAX_NAME_LENGTH + 1), [f"too long: {MAX_NAME_LENGTH + 1} characters (at most {MAX_NAME_LENGTH})"]),
+    ("red\x1b[31mname", ["control character U+001B at position 3"]),
+    ("two\nlines", ["control character U+000A at position 3"]),
+    ("abc\u202eevil", ["control character U+202E at position 3"]),  # a bidirectional override (Cf)
+])
+def test_names_are_bounded_and_printable(base_scene_dict, where, bad, words):
+    d = copy.deepcopy(base_scene_dict)
+    if where == "scene":
+        d["name"], field = bad, "s.toml: name: "
+    elif where == "object":
+        d["objects"][0]["name"], field = bad, "s.toml: objects[0].name: "
+    else:
+        d["materials"][bad] = d["materials"].pop("floor")
+        for o in d["objects"]:
+            o["material"] = bad
+        field = "s.toml: materials: material 1 (in file order): its name "
+    with pytest.raises(SceneError) as err:
+        scene_from_dict(d, source="s.toml")
+    message = str(err.value)
+    assert message.startswith(field), message
+    assert all(w in message for w in words), message
+    assert bad not in message  # the name itself is not echoed (no escape sequence reaches the terminal)
+
+
+def test_a_name_of_the_longest_length_is_accepted(base_scene_dict):
+    d = copy.deepcopy(base_scene_dict)
+    d["name"] = "ü" * MAX_NAME_LENGTH  # characters, not bytes
+    assert scene_from_dict(d).name == d["name"]
+
+
+def test_the_stem_that_stands_in_for_a_missing_name_is_bounded_too(tmp_path):
+    path = tmp_path / ("s" * 200 + ".toml")
+    path.write_text(SCENE.replace('name = "tiny"\n', ""))
+    with pytest.raises(SceneError, match=r": name: too long: 200 characters .*file name's stem stands in"):
+        load_scene(path)
+
+
+def test_matrix_and_group_names_are_bounded(tmp_path, capsys):
+    long = "m" * (MAX_NAME_LENGTH + 1)
+    path = matrix_file(tmp_path)
+    Path(path).write_text(Path(path).read_text().replace('name = "m"', f'name = "{long}"'))
+    one_line_error(capsys, 2, ["run", path, "--out", str(tmp_path / "o")], "m.toml: name: too long")
+    path = matrix_file(tmp_path, group_extra='name = "g\\u0007"')
+    one_line_error(capsys, 2, ["run", path, "--out", str(tmp_path / "o")], "m.toml: group[0].name",
+                   "control character U+0007")
+    assert not (tmp_path / "o").exists()
+
+
+def test_long_folder_names_are_shortened_with_a_hash():
+    from methods.paths import MAX_NAME_PART, safe_name
+
+    a, b = "a" * 120 + "1", "a" * 120 + "2"
+    assert len(safe_name(a)) == MAX_NAME_PART and safe_name(a) != safe_name(b)
+    assert re.fullmatch(r"a{67}-[0-9a-f]{12}", safe_name(a))
+    assert safe_name("x" * MAX_NAME_PART) == "x" * MAX_NAME_PART  # up to the limit: unchanged
+    assert safe_name("../../escaped", "f") == "_.._escaped"
+
+
+def test_render_scenes_refuses_a_bad_name_before_rendering_anything(tmp_path, capsys):
+    good = scene_file(tmp_path, name="a.toml")
+    bad = scene_file(tmp_path, replaced('name = "tiny"', f'name = "{"n" * 300}"'), name="b.toml")
+    one_line_error(capsys, 2, ["render-scenes", good, bad, "--out", str(tmp_path / "o")],
+                   "b.toml: name: too long: 300 characters")
+    assert not (tmp_path / "o").exists()
+
+
+def test_render_scenes_writes_a_long_name_into_a_short_folder(tmp_path, capsys):
+    name = "<b>|" + "z" * (MAX_NAME_LENGTH - 4)
+    scene = scene_file(tmp_path, replaced('name = "tiny"', f'name = "{name}"'))
+    assert main(["render-scenes", scene, "--out", str(tmp_path / "o")]) == 0
+    [folder] = (tmp_path / "o").iterdir()
+    assert len(folder.name) == 80 and folder.name.startswith("_b__zzz") and (folder / "result.json").is_file()
+
+
+HOSTILE = '<script>alert(1)</script> | <img src=x onerror=alert(2)> & ' + "y" * 60
+
+
+def test_report_escapes_names_in_index_md_and_keeps_file_names_short(tmp_path, capsys):
+    """A store whose scene, matrix and group names are HTML and table syntax:
+    ``index.md`` copies them escaped, every file of the report has a short
+    name, and ``report`` prints the page's path, index.html."""
+    text = (REPO / "scenes" / "fig15.toml").read_text().replace("[256, 256]", "[16, 16]")
+    text = re.sub(r'^name = .*$', lambda m: f'name = "{HOSTILE}"', text, count=1, flags=re.M)
+    (tmp_path / "s.toml").write_text(text)
+    (tmp_path / "m.toml").write_text(
+        f'name = "m | <b>bold</b>"\n[truth]\nspp = 0\n[timing]\nrepeats = 1\n[[group]]\nname = "<i>g</i>"\n'
+        f'scenes = ["{tmp_path / "s.toml"}"]\n[group.methods.exact]\n[group.methods.point_sampling]\n'
+        "points = [2, 4]\n")
+    store = tmp_path / "store"
+    assert main(["run", str(tmp_path / "m.toml"), "--out", str(store)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(store)]) == 0
+    out = capsys.readouterr().out
+    assert f"report: {store / 'report' / 'index.html'} " in out, out
+    index = (store / "report" / "index.md").read_text()
+    for raw in ("<script", "<img", "<b>", "<i>", "& y"):
+        assert raw not in index, raw
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; \\| &lt;img src=x onerror=alert(2)&gt; &amp; yyy" in index
+    assert "# penumbra report: m \\| &lt;b&gt;bold&lt;/b&gt;" in index
+    # every table row has as many unescaped cell separators as its header
+    for table in re.findall(r"(?m)((?:^\|.*\|\n)+)", index):
+        rows = table.splitlines()
+        widths = {len(re.findall(r"(?<!\\)\|", r)) for r in rows}
+        assert len(widths) == 1, rows
+    names = [p.name for p in (store / "report").rglob("*")]
+    assert (store / "report" / "index.html").is_file()
+    assert max(len(n.encode()) for n in names) < 160, max(names, key=len)
+    assert any(n.startswith("images__script_alert_1_") and re.search(r"-[0-9a-f]{12}_16x16\.png$", n) for n in names)
+
+
+def test_md_escape():
+    from reports.table import Table, md_escape
+
+    assert md_escape("a|b<c>&d\ne") == "a\\|b&lt;c&gt;&amp;d e"
+    assert md_escape("x\\|y") == "x\\\\\\|y"  # a backslash cannot cancel the pipe's escape
+    assert Table(["<h>"], [["<td>|"]]).markdown() == "| &lt;h&gt; |\n|---|\n| &lt;td&gt;\\| |\n"
