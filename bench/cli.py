@@ -503,9 +503,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_MITSUBA_COMMANDS = {"render", "render-scenes", "reference", "run", "stability"}
+
+
 def main(argv: list[str] | None = None) -> int:
     from methods.interface import ParameterError
-    from methods.mitsuba_backend import BackendError
+    from methods.mitsuba_backend import BackendError, check_variant
     from methods.scene import SceneError
 
     from .executors import ExecutorError
@@ -517,6 +520,8 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error (2): argparse has printed it
         return exc.code if isinstance(exc.code, int) else 2
     try:
+        if args.command in _MITSUBA_COMMANDS:
+            check_variant()  # an unsupported PENUMBRA_MI_VARIANT is refused before any work (exit 3)
         return args.func(args)
     except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)

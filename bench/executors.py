@@ -139,11 +139,41 @@ class DaskExecutor:
                     pass
 
 
+def check_scheduler_address(address: str) -> str:
+    """``--scheduler`` as ``tcp://HOST:PORT`` (or ``HOST:PORT``, Dask's
+    default protocol), checked before Dask parses it: Dask raises
+    ValueError or TypeError for a missing or non-numeric port and for the
+    ``inproc://`` (same process only) and ``ucx://`` (ucx-py) protocols.
+    Raises ``ExecutorError``; returns the address."""
+    shown = f"--scheduler {address!r}"
+    if not address.strip():
+        raise ExecutorError(f"{shown}: empty (give tcp://HOST:PORT, or leave --scheduler out to run in-process)")
+    protocol, sep, rest = address.partition("://")
+    if not sep:
+        protocol, rest = "tcp", address
+    if protocol != "tcp":
+        raise ExecutorError(f"{shown}: protocol {protocol + '://'!r} is not supported (use tcp://HOST:PORT)")
+    if rest.startswith("["):  # [IPv6]:PORT
+        host, close, port = rest[1:].partition("]")
+        port = port[1:] if close and port.startswith(":") else None
+    else:
+        host, colon, port = rest.rpartition(":")
+        port = port if colon else None
+    if port is None:
+        raise ExecutorError(f"{shown}: no port (expected tcp://HOST:PORT)")
+    if not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        raise ExecutorError(f"{shown}: port {port!r} is not a number in 1..65535")
+    if not host or any(c.isspace() or c in "/?#@[]" or (c == ":" and not rest.startswith("[")) for c in host):
+        raise ExecutorError(f"{shown}: {'no host' if not host else f'host {host!r} is not a host name or address'} "
+                            "(expected tcp://HOST:PORT)")
+    return address
+
+
 def make_executor(workers: int | None = None, scheduler: str | None = None):
-    if workers and scheduler:
+    if workers and scheduler is not None:
         raise ExecutorError("--workers and --scheduler exclude each other")
-    if scheduler:
-        return DaskExecutor(scheduler=scheduler)
+    if scheduler is not None:  # "" is an error, not the in-process default
+        return DaskExecutor(scheduler=check_scheduler_address(scheduler))
     if workers:
         if workers < 1:
             raise ExecutorError(f"--workers {workers}: must be at least 1")

@@ -1,9 +1,11 @@
-"""Issue 21, items 6 and 8 of "Found": names are bounded (length, control
-characters), long folder names are shortened with a hash, and index.md
-escapes the names it copies."""
+"""Issue 21, items 6-8 of "Found": names are bounded and escaped, and the
+``--scheduler`` forms and unsupported Mitsuba variants are one-line errors."""
 
 import copy
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,6 +15,10 @@ from conftest import REPO
 from methods.scene import SceneError
 from methods.scene_file import MAX_NAME_LENGTH, load_scene, scene_from_dict
 from test_cli_errors import SCENE, matrix_file, replaced, scene_file
+
+EXE = REPO / ".venv" / "bin" / "penumbra"
+CMD = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "bench.cli"]
+
 
 def one_line_error(capsys, code, argv, *words):
     """``main(argv)`` exits ``code`` with one line ``penumbra: error: ...`` holding every word."""
@@ -147,3 +153,62 @@ def test_md_escape():
     assert md_escape("a|b<c>&d\ne") == "a\\|b&lt;c&gt;&amp;d e"
     assert md_escape("x\\|y") == "x\\\\\\|y"  # a backslash cannot cancel the pipe's escape
     assert Table(["<h>"], [["<td>|"]]).markdown() == "| &lt;h&gt; |\n|---|\n| &lt;td&gt;\\| |\n"
+
+
+# --- item 7: --scheduler and variants ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("address, words", [
+    ("nonsense", ["--scheduler 'nonsense': no port"]),
+    ("tcp://h:abc", ["port 'abc' is not a number in 1..65535"]),
+    ("tcp://h:0", ["port '0' is not a number in 1..65535"]),
+    ("inproc://x", ["protocol 'inproc://' is not supported"]),
+    ("ucx://h:1234", ["protocol 'ucx://' is not supported"]),
+    ("", ["--scheduler '': empty"]),
+    ("  ", ["empty"]),
+    ("tcp://:8786", ["no host"]),
+    ("tcp://h:1:2", ["host 'h:1' is not a host name or address"]),
+])
+def test_bad_scheduler_addresses_are_one_line_errors(tmp_path, capsys, address, words):
+    one_line_error(capsys, 2, ["run", matrix_file(tmp_path), "--out", str(tmp_path / "o"), "--scheduler", address],
+                   *words)
+    assert not (tmp_path / "o").exists()
+
+
+def test_good_scheduler_addresses_pass_the_check():
+    from bench.executors import check_scheduler_address
+
+    for address in ("tcp://127.0.0.1:8786", "localhost:8786", "tcp://[::1]:8786", "tcp://node-7.cluster:1"):
+        assert check_scheduler_address(address) == address
+
+
+def _penumbra(args, variant, cwd):
+    env = dict(os.environ, PENUMBRA_MI_VARIANT=variant)
+    return subprocess.run(CMD + args, capture_output=True, text=True, cwd=cwd, env=env, timeout=300)
+
+
+@pytest.mark.parametrize("variant, command", [
+    ("scalar_rgb", "render"), ("scalar_rgb", "run"), ("llvm_ad_mono", "reference"), ("llvm_ad_mono", "run"),
+    ("llvm_ad_spectral", "reference"), ("llvm_ad_spectral", "run"), ("no_such_variant", "render-scenes"),
+])
+def test_unsupported_variants_are_refused_up_front(tmp_path, variant, command):
+    scene = scene_file(tmp_path)
+    out = str(tmp_path / "o")
+    args = {"render": ["render", scene, "--method", "exact", "--out", out],
+            "render-scenes": ["render-scenes", scene, "--out", out],
+            "reference": ["reference", scene, "--spp", "32", "--force", "--out", out],
+            "run": ["run", matrix_file(tmp_path), "--out", out]}[command]
+    res = _penumbra(args, variant, tmp_path)
+    assert res.returncode == 3, res.stderr
+    assert "Traceback" not in res.stdout + res.stderr and "bad_cast" not in res.stderr
+    assert res.stderr.strip() == (f"penumbra: error: PENUMBRA_MI_VARIANT={variant!r}: variant not supported "
+                                  "(supported: llvm_ad_rgb, cuda_ad_rgb; the suite's kernels need a vectorized "
+                                  "RGB variant)")
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_empty_variant_is_the_default(monkeypatch):
+    from methods import mitsuba_backend as mb
+
+    monkeypatch.setenv("PENUMBRA_MI_VARIANT", "")
+    assert mb.check_variant() == mb.DEFAULT_VARIANT == "llvm_ad_rgb"

@@ -37,7 +37,7 @@ if ! have_llvm; then
   say "no libLLVM >= 16 found; installing Debian's libllvm19"
   apt_install libllvm19 || die "cannot install libllvm19 (no apt-get, or not root). Install a shared libLLVM >= 16 \
 (Debian/Ubuntu: 'apt-get install libllvm19'; elsewhere your distribution's LLVM 16-20 package) or point \
-DRJIT_LIBLLVM_PATH at one; or run with PENUMBRA_MI_VARIANT=scalar_rgb (no LLVM, much slower)."
+DRJIT_LIBLLVM_PATH at one; or, on a machine with an NVIDIA GPU, run with PENUMBRA_MI_VARIANT=cuda_ad_rgb."
   have_llvm || die "libllvm19 was installed but no libLLVM >= 16 is visible to the loader"
 fi
 
