@@ -87,7 +87,7 @@ def _parse_sets(items: list[str] | None) -> dict:
         if "=" not in item:
             raise CliError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        params[key.strip()] = value.strip()
+        params[key.strip()] = value  # not stripped: a number with spaces is refused, not read
     return params
 
 
@@ -100,7 +100,9 @@ def _scene_files(paths: list[str]) -> list[Path]:
         elif path.is_file():
             files.append(path)
         else:
-            raise CliError(f"{p}: no such scene file or folder")
+            from methods.scene_file import not_a_regular_file
+
+            raise CliError(f"{p}: {not_a_regular_file(path) or 'no such scene file or folder'}")
     if not files:
         raise CliError(f"no scene files (*.toml) in {', '.join(paths)}")
     return files
@@ -411,6 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--exposure", type=float, default=None, help="tone-mapping scale for radiance.png "
                                                                 "(default: automatic, stored in result.json)")
+    p.add_argument("--allow-outside-meshes", action="store_true",
+                   help="accept mesh paths outside the scene file's folder (absolute, or out by .. or a link)")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("render-scenes", help="render every scene of a folder with one method (the main job)",
@@ -422,6 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="method parameter (repeatable)")
     p.add_argument("--out", default="out/render", help="output folder (default: out/render)")
     p.add_argument("--force", action="store_true", help="re-render scenes that already have a result")
+    p.add_argument("--allow-outside-meshes", action="store_true",
+                   help="accept mesh paths outside the scene file's folder (absolute, or out by .. or a link)")
     p.set_defaults(func=cmd_render_scenes)
 
     p = sub.add_parser("reference", help="render (or take from the cache) the Mitsuba ground truth of a scene",
@@ -443,6 +449,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="re-render even when cached")
     p.add_argument("--out", help="also write DIR/result.npz (+ *_var and *_res arrays), DIR/result.json, "
                                        "DIR/radiance.png and DIR/radiance.exr (linear RGB)")
+    p.add_argument("--allow-outside-meshes", action="store_true",
+                   help="accept mesh paths outside the scene file's folder (absolute, or out by .. or a link)")
     p.set_defaults(func=cmd_reference)
 
     p = sub.add_parser("run", help="run a benchmark matrix (resumable) into a result store",
@@ -459,6 +467,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="run the tasks on an existing Dask cluster (workers started with "
                             "`dask worker ADDRESS --nthreads 1 --resources timing=1`)")
+    p.add_argument("--allow-outside-meshes", action="store_true",
+                   help="accept mesh paths outside the scene file's folder (absolute, or out by .. or a link)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("metrics", help="recompute every record's metrics from the stored arrays (no method runs)",
@@ -499,6 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("check-scene", help="validate scene files and print what they contain")
     p.add_argument("scenes", nargs="+", help="scene files or folders")
+    p.add_argument("--allow-outside-meshes", action="store_true",
+                   help="accept mesh paths outside the scene file's folder (absolute, or out by .. or a link)")
     p.set_defaults(func=cmd_check_scene)
     return parser
 
@@ -509,6 +521,7 @@ _MITSUBA_COMMANDS = {"render", "render-scenes", "reference", "run", "stability"}
 def main(argv: list[str] | None = None) -> int:
     from methods.interface import ParameterError
     from methods.mitsuba_backend import BackendError, check_variant
+    from methods.scene_file import outside_meshes
     from methods.scene import SceneError
 
     from .executors import ExecutorError
@@ -522,7 +535,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command in _MITSUBA_COMMANDS:
             check_variant()  # an unsupported PENUMBRA_MI_VARIANT is refused before any work (exit 3)
-        return args.func(args)
+        with outside_meshes(getattr(args, "allow_outside_meshes", False)):
+            return args.func(args)
     except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2

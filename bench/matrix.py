@@ -93,6 +93,10 @@ def _check_name(source: str, key: str, name) -> None:
 def resolve_scene(name: str, source: str, key: str) -> str:
     candidates = [REPO_ROOT / "scenes" / f"{name}.toml", REPO_ROOT / name, Path(name)]
     for c in candidates:
+        if c.exists() and not c.is_file():
+            from methods.scene_file import not_a_regular_file
+
+            raise MatrixError(source, key, f"scene {name!r}: {c} {not_a_regular_file(c) or 'is not a regular file'}")
         if c.is_file():
             return str(c.resolve().relative_to(REPO_ROOT)) if c.resolve().is_relative_to(REPO_ROOT) else str(c.resolve())
     raise MatrixError(source, key, f"no scene {name!r} (looked for scenes/{name}.toml and the path itself)")
@@ -106,6 +110,10 @@ def load_matrix(path: str | Path) -> Matrix:
     if not path.is_file() and (MATRICES / f"{path}.toml").is_file():
         path = MATRICES / f"{path}.toml"
     src = str(path)
+    from methods.scene_file import not_a_regular_file
+
+    if not_a_regular_file(path):
+        raise MatrixError(src, "file", not_a_regular_file(path))
     try:
         raw = path.read_bytes()
         data = tomllib.loads(raw.decode("utf-8"))
@@ -193,9 +201,15 @@ def load_matrix(path: str | Path) -> Matrix:
                 raise MatrixError(src, mk, "expected a table of parameter = value or [values]")
             keys = sorted(sweep)
             lists = [sweep[k] if isinstance(sweep[k], list) else [sweep[k]] for k in keys]
+            params = cls.param_map()
             for k, values in zip(keys, lists):
                 if not values:
                     raise MatrixError(src, f"{mk}.{k}", "an empty sweep")
+                typed = params[k].type if k in params else str
+                for v in values:  # TOML values are typed: "16" is a string, not the number 16 ("1_6" was 16)
+                    if typed is not str and isinstance(v, str):
+                        raise MatrixError(src, f"{mk}.{k}", f"expected {typed.__name__}, got the string {v!r} "
+                                                            f"(write it without quotes)")
             for combo in itertools.product(*lists):
                 given = dict(zip(keys, combo))
                 try:

@@ -127,6 +127,16 @@ def _decode(data: bytes, offset: int = 0) -> str:
             from None
 
 
+def _number(kind, token: str, what: str, lineno: int):
+    """``kind(token)``, or a MeshFormatError that names the line and what was
+    expected, never the token: a parse error must not print the contents of
+    the file read (a mesh path may name any file)."""
+    try:
+        return kind(token)
+    except ValueError:
+        raise MeshFormatError(f"line {lineno}: {what}") from None
+
+
 def _load_obj(path: Path) -> np.ndarray:
     vertices, polygons = [], []
     for lineno, line in enumerate(_decode(path.read_bytes()).splitlines(), 1):
@@ -137,11 +147,12 @@ def _load_obj(path: Path) -> np.ndarray:
             if parts[0] == "v":
                 if len(parts) < 4:  # x y z, then optional w or colours
                     raise MeshFormatError(f"line {lineno}: a vertex needs 3 coordinates, got {len(parts) - 1}")
-                vertices.append([float(x) for x in parts[1:4]])
+                what = "vertex coordinate {} is not a number"
+                vertices.append([_number(float, x, what.format(k), lineno) for k, x in enumerate(parts[1:4], 1)])
             elif parts[0] == "f":
                 poly = []
-                for tok in parts[1:]:
-                    i = int(tok.split("/")[0])
+                for k, tok in enumerate(parts[1:], 1):
+                    i = _number(int, tok.split("/")[0], f"face vertex {k} is not an integer index", lineno)
                     if i == 0:
                         raise MeshFormatError(f"line {lineno}: face index 0 (OBJ indices start at 1)")
                     poly.append(i - 1 if i > 0 else len(vertices) + i)
@@ -150,8 +161,8 @@ def _load_obj(path: Path) -> np.ndarray:
                 polygons.append(poly)
         except MeshFormatError:
             raise
-        except ValueError as exc:
-            raise MeshFormatError(f"line {lineno}: {exc}") from exc
+        except ValueError:  # never the exception's text: it quotes the file's contents
+            raise MeshFormatError(f"line {lineno}: not readable") from None
     v = np.array(vertices, dtype=np.float64).reshape(-1, 3)
     return _fan(v, polygons)
 

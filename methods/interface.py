@@ -8,6 +8,7 @@ A sweep over a *render* parameter reuses one build (ann-benchmarks'
 
 from __future__ import annotations
 
+import re
 import time
 from abc import ABC, abstractmethod
 from contextlib import contextmanager
@@ -27,6 +28,13 @@ class ParameterError(ValueError):
     """An unknown method, an unknown parameter, or a value out of range."""
 
 
+# The text forms a number given as a string (``--set KEY=VALUE``) may take.
+_NUMBER_TEXT = {
+    int: re.compile(r"[+-]?[0-9]+"),
+    float: re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?|[+-]?(inf|infinity|nan)", re.IGNORECASE),
+}
+
+
 @dataclass(frozen=True)
 class Param:
     name: str
@@ -42,10 +50,18 @@ class Param:
         """Validate (and, from CLI strings, convert) a value."""
         where = f"method {method!r}, parameter {self.name!r}"
         if isinstance(value, str) and self.type is not str:
+            text = value
             try:
+                # only plain ASCII forms: Python's int() and float() would also read "1_6" as 16, " 16 ",
+                # and digits of other scripts
+                if self.type is not bool and not _NUMBER_TEXT[self.type].fullmatch(text):
+                    raise ValueError(text)
                 value = {"true": True, "false": False}[value.lower()] if self.type is bool else self.type(value)
             except (ValueError, KeyError):
-                raise ParameterError(f"{where}: cannot read {value!r} as {self.type.__name__}") from None
+                hint = {int: " (an optional sign and digits only: no underscores or spaces)",
+                        float: " (sign, digits, point and exponent only: no underscores or spaces)"}
+                raise ParameterError(f"{where}: cannot read {text!r} as {self.type.__name__}"
+                                     + hint.get(self.type, "")) from None
         if self.type is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if self.type is int and isinstance(value, float) and value.is_integer():

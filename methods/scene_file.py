@@ -3,8 +3,12 @@ the field, e.g. ``scenes/fig15.toml: objects[1].points[2]: not a finite number``
 
 from __future__ import annotations
 
+import contextvars
 import math
+import os
+import stat
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -161,10 +165,48 @@ def name_problem(name: str) -> str | None:
     return None
 
 
+# Mesh paths outside the scene file's folder (absolute, or leading out by
+# ``..`` or a symbolic link) are refused unless the command was given
+# ``--allow-outside-meshes``: a scene file from elsewhere must not read the
+# user's other files.
+_OUTSIDE_MESHES = contextvars.ContextVar("penumbra_allow_outside_meshes", default=False)
+
+
+@contextmanager
+def outside_meshes(allow: bool = True):
+    """Within this block, mesh paths may lie outside the scene's folder (``--allow-outside-meshes``)."""
+    token = _OUTSIDE_MESHES.set(bool(allow))
+    try:
+        yield
+    finally:
+        _OUTSIDE_MESHES.reset(token)
+
+
+def not_a_regular_file(path: str | Path) -> str | None:
+    """What ``path`` is when it exists but is no regular file (after
+    symbolic links): "is a directory", "is a FIFO", ... (reading a FIFO would
+    block, a directory cannot be read); None for a regular file or nothing."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None  # missing (or unreadable): the reader says so
+    if stat.S_ISREG(mode):
+        return None
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return f"is {kind}, not a regular file"
+    return "is not a regular file"
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read, validate and tessellate a scene file."""
     path = Path(path)
     source = str(path)
+    kind = not_a_regular_file(path)
+    if kind:
+        raise SceneError(source, "file", kind)
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -317,6 +359,17 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
     # mesh
     rel = r.string(obj["path"], f"{field}.path")
     path = (base_dir / rel) if not Path(rel).is_absolute() else Path(rel)
+    if not _OUTSIDE_MESHES.get():  # checked before the file is looked at: says nothing of files outside
+        folder = base_dir.resolve()
+        if Path(rel).is_absolute() or not path.resolve().is_relative_to(folder):
+            lexical = Path(os.path.normpath(folder / rel)).is_relative_to(folder)
+            what = ("is an absolute path" if Path(rel).is_absolute() else "leads outside the scene's folder"
+                    + (" through a symbolic link" if lexical else ""))
+            r.fail(f"{field}.path", f"{rel!r} {what}: mesh paths are relative to the scene's folder "
+                                    f"({folder}) and stay in it, unless the command is given --allow-outside-meshes")
+    kind = not_a_regular_file(path)
+    if kind:
+        r.fail(f"{field}.path", f"mesh file {str(path)!r} {kind}")
     if not path.is_file():
         r.fail(f"{field}.path", f"mesh file {str(path)!r} not found")
     try:

@@ -1,5 +1,8 @@
-"""Issue 21, items 6-8 of "Found": names are bounded and escaped, and the
-``--scheduler`` forms and unsupported Mitsuba variants are one-line errors."""
+"""Issue 21, items 6-9 of "Found": names are bounded and escaped, the
+``--scheduler`` forms and unsupported Mitsuba variants are one-line errors,
+and messages say what is wrong (a FIFO, a directory, a device; a string
+where a number belongs; a mesh outside the scene's folder; an OBJ line that
+does not parse, without its contents)."""
 
 import copy
 import os
@@ -13,11 +16,12 @@ import pytest
 from bench.cli import main
 from conftest import REPO
 from methods.scene import SceneError
-from methods.scene_file import MAX_NAME_LENGTH, load_scene, scene_from_dict
+from methods.scene_file import MAX_NAME_LENGTH, load_scene, outside_meshes, scene_from_dict
 from test_cli_errors import SCENE, matrix_file, replaced, scene_file
 
 EXE = REPO / ".venv" / "bin" / "penumbra"
 CMD = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "bench.cli"]
+TRI = "v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n"
 
 
 def one_line_error(capsys, code, argv, *words):
@@ -30,6 +34,10 @@ def one_line_error(capsys, code, argv, *words):
     for w in words:
         assert w in lines[0], (w, lines[0])
     return lines[0]
+
+
+def mesh_scene(tmp, mesh_path, name="s.toml"):
+    return scene_file(tmp, SCENE + f'[[objects]]\ntype = "mesh"\npath = "{mesh_path}"\nmaterial = "floor"\n', name)
 
 
 # --- item 6: names -------------------------------------------------------------------------------------------------
@@ -212,3 +220,147 @@ def test_an_empty_variant_is_the_default(monkeypatch):
 
     monkeypatch.setenv("PENUMBRA_MI_VARIANT", "")
     assert mb.check_variant() == mb.DEFAULT_VARIANT == "llvm_ad_rgb"
+
+
+# --- item 8: messages that say what is wrong -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda p: os.mkfifo(p), "is a FIFO (named pipe), not a regular file"),
+    (lambda p: p.mkdir(), "is a directory, not a regular file"),
+])
+def test_a_mesh_that_is_not_a_regular_file_says_what_it_is(tmp_path, capsys, make, words):
+    make(tmp_path / "m.obj")
+    one_line_error(capsys, 2, ["check-scene", mesh_scene(tmp_path, "m.obj")],
+                   "s.toml: objects[2].path: mesh file", "m.obj", words)
+
+
+def test_a_mesh_symlink_to_a_device(tmp_path, capsys):
+    (tmp_path / "m.obj").symlink_to("/dev/null")
+    scene = mesh_scene(tmp_path, "m.obj")
+    one_line_error(capsys, 2, ["check-scene", scene], "objects[2].path: 'm.obj' leads outside the scene's folder "
+                                                      "through a symbolic link", "--allow-outside-meshes")
+    one_line_error(capsys, 2, ["check-scene", scene, "--allow-outside-meshes"],
+                   "objects[2].path: mesh file", "is a character device, not a regular file")
+
+
+@pytest.mark.parametrize("command", ["check-scene", "render", "reference"])
+def test_a_scene_path_that_is_a_fifo_or_a_device_is_named_as_such(tmp_path, command):
+    os.mkfifo(tmp_path / "f.toml")
+    (tmp_path / "d.toml").symlink_to("/dev/zero")
+    for name, words in (("f.toml", "is a FIFO (named pipe), not a regular file"),
+                        ("d.toml", "is a character device, not a regular file")):
+        args = {"check-scene": [command, name], "render": [command, name, "--method", "exact", "--out", "o"],
+                "reference": [command, name, "--spp", "32"]}[command]
+        res = subprocess.run(CMD + args, capture_output=True, text=True, cwd=tmp_path, timeout=120)  # never blocks
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert res.stderr.startswith(f"penumbra: error: {name}: ") and words in res.stderr, res.stderr
+        assert "not found" not in res.stderr and not (tmp_path / "o").exists()
+
+
+def test_a_matrix_whose_file_or_scene_is_a_fifo(tmp_path, capsys):
+    os.mkfifo(tmp_path / "pipe.toml")
+    one_line_error(capsys, 2, ["run", str(tmp_path / "pipe.toml"), "--out", str(tmp_path / "o")],
+                   "pipe.toml: file: is a FIFO")
+    path = matrix_file(tmp_path)
+    Path(path).write_text(re.sub(r'scenes = \[".*"\]', f'scenes = ["{tmp_path / "pipe.toml"}"]',
+                                 Path(path).read_text()))
+    one_line_error(capsys, 2, ["run", path, "--out", str(tmp_path / "o")], "m.toml: group[0].scenes",
+                   "is a FIFO (named pipe), not a regular file")
+
+
+@pytest.mark.parametrize("value, words", [
+    ('["1_6"]', "expected int, got the string '1_6' (write it without quotes)"),
+    ('"16"', "expected int, got the string '16'"),
+    ("[4, \"8\"]", "got the string '8'"),
+])
+def test_matrix_values_must_have_their_type(tmp_path, capsys, value, words):
+    path = matrix_file(tmp_path)
+    Path(path).write_text(Path(path).read_text().replace("[group.methods.exact]\n",
+                                                         f"[group.methods.point_sampling]\npoints = {value}\n"))
+    one_line_error(capsys, 2, ["run", path, "--out", str(tmp_path / "o")],
+                   "m.toml: group[0].methods.point_sampling.points", words)
+
+
+def test_matrix_string_parameters_stay_strings(tmp_path):
+    from bench.matrix import load_matrix
+
+    path = matrix_file(tmp_path)
+    Path(path).write_text(Path(path).read_text().replace(
+        "[group.methods.exact]\n", '[group.methods.point_sampling]\npoints = [4]\nplacement = ["uniform"]\n'))
+    [cell] = load_matrix(path).cells
+    assert cell.params["points"] == 4 and cell.params["placement"] == "uniform"
+
+
+@pytest.mark.parametrize("text", ["1_6", " 16", "16 ", "\u0661\u0666", "16.0", "0x10", ""])
+def test_set_refuses_numbers_python_would_stretch_to_read(tmp_path, capsys, text):
+    one_line_error(capsys, 2, ["render", scene_file(tmp_path), "--method", "point_sampling", "--set",
+                               f"points={text}", "--out", str(tmp_path / "o")],
+                   f"'points': cannot read {text!r} as int (an optional sign and digits only")
+    assert not (tmp_path / "o").exists()
+
+
+def test_set_reads_the_documented_forms():
+    from methods.registry import get_method
+
+    ps, pcf = get_method("point_sampling"), get_method("pcf")
+    assert ps.resolve_params({"points": "16"})[1]["points"] == 16
+    assert ps.resolve_params({"points": "+8"})[1]["points"] == 8
+    for text, value in (("0.5", 0.5), ("2", 2.0), ("1e-1", 0.1), (".25", 0.25), ("3.", 3.0)):
+        assert pcf.resolve_params({"filter_size": text})[1]["filter_size"] == value
+    from methods.interface import ParameterError
+
+    for text in ("1_0.5", "0.5 ", "nan"):
+        with pytest.raises(ParameterError, match="filter_size"):
+            pcf.resolve_params({"filter_size": text})
+
+
+def test_mesh_paths_stay_in_the_scene_folder_unless_allowed(tmp_path, capsys):
+    outside = tmp_path / "outside.obj"
+    outside.write_text(TRI)
+    folder = tmp_path / "scene"
+    (folder / "meshes").mkdir(parents=True)
+    (folder / "meshes" / "in.obj").write_text(TRI)
+    (folder / "link.obj").symlink_to(outside)
+    assert main(["check-scene", mesh_scene(folder, "meshes/in.obj")]) == 0
+    capsys.readouterr()
+    for rel, words in ((str(outside), f"'{outside}' is an absolute path"),
+                       ("../outside.obj", "'../outside.obj' leads outside the scene's folder:"),
+                       ("meshes/../../outside.obj", "leads outside the scene's folder:"),
+                       ("link.obj", "leads outside the scene's folder through a symbolic link")):
+        scene = mesh_scene(folder, rel)
+        line = one_line_error(capsys, 2, ["check-scene", scene], "s.toml: objects[2].path: ", words,
+                              f"relative to the scene's folder ({folder.resolve()})", "--allow-outside-meshes")
+        assert "not found" not in line
+        assert main(["check-scene", scene, "--allow-outside-meshes"]) == 0
+        capsys.readouterr()
+    # refused before the file is looked at: a missing file outside is not reported as missing
+    line = one_line_error(capsys, 2, ["check-scene", mesh_scene(folder, "../nothing.obj")], "leads outside")
+    assert "not found" not in line
+    # the library default is the same; the context manager is what --allow-outside-meshes sets
+    with pytest.raises(SceneError, match="leads outside"):
+        load_scene(mesh_scene(folder, "../outside.obj"))
+    with outside_meshes():
+        assert load_scene(mesh_scene(folder, "../outside.obj")).triangle_count == 4
+
+
+@pytest.mark.parametrize("command", ["render", "reference", "run", "render-scenes"])
+def test_every_command_that_reads_scenes_takes_the_flag(command):
+    from bench.cli import build_parser
+
+    args = {"render": ["render", "s.toml", "--method", "exact", "--out", "o"], "reference": ["reference", "s.toml"],
+            "run": ["run", "smoke"], "render-scenes": ["render-scenes"]}[command]
+    assert build_parser().parse_args(args + ["--allow-outside-meshes"]).allow_outside_meshes is True
+    assert build_parser().parse_args(args).allow_outside_meshes is False
+
+
+@pytest.mark.parametrize("content, words", [
+    ("v 0 0 1\nv 1 SECRET 1\nv 0 1 1\nf 1 2 3\n", "line 2: vertex coordinate 2 is not a number"),
+    ("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 SECRET\n", "line 4: face vertex 3 is not an integer index"),
+    ("v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 SECRET/2 3\n", "line 4: face vertex 2 is not an integer index"),
+])
+def test_obj_parse_errors_name_the_line_not_its_contents(tmp_path, capsys, content, words):
+    (tmp_path / "m.obj").write_text(content)
+    line = one_line_error(capsys, 2, ["check-scene", mesh_scene(tmp_path, "m.obj")],
+                          f"objects[2].path: {tmp_path / 'm.obj'}: {words}")
+    assert "SECRET" not in line
