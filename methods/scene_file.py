@@ -4,6 +4,7 @@ the field, e.g. ``scenes/fig15.toml: objects[1].points[2]: not a finite number``
 from __future__ import annotations
 
 import contextvars
+import errno
 import math
 import os
 import stat
@@ -188,8 +189,12 @@ def not_a_regular_file(path: str | Path) -> str | None:
     block, a directory cannot be read); None for a regular file or nothing."""
     try:
         mode = os.stat(path).st_mode
-    except OSError:
-        return None  # missing (or unreadable): the reader says so
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "is a loop of symbolic links"
+        return "is a dangling symbolic link" if os.path.islink(path) else None  # missing: the reader says so
+    except ValueError:
+        return None  # a NUL in the name: the reader says so
     if stat.S_ISREG(mode):
         return None
     for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
@@ -358,10 +363,12 @@ def _object(r: _Reader, obj, field: str, base_dir: Path, material_ids: dict[str,
         return sphere_triangles(r.position(obj["center"], f"{field}.center"), radius, sub), info
     # mesh
     rel = r.string(obj["path"], f"{field}.path")
+    if "\0" in rel:
+        r.fail(f"{field}.path", "holds a NUL character (no file name can)")
     path = (base_dir / rel) if not Path(rel).is_absolute() else Path(rel)
     if not _OUTSIDE_MESHES.get():  # checked before the file is looked at: says nothing of files outside
-        folder = base_dir.resolve()
-        if Path(rel).is_absolute() or not path.resolve().is_relative_to(folder):
+        folder = Path(os.path.realpath(base_dir))  # realpath, not resolve(): a symbolic link loop is no error here
+        if Path(rel).is_absolute() or not Path(os.path.realpath(path)).is_relative_to(folder):
             lexical = Path(os.path.normpath(folder / rel)).is_relative_to(folder)
             what = ("is an absolute path" if Path(rel).is_absolute() else "leads outside the scene's folder"
                     + (" through a symbolic link" if lexical else ""))

@@ -244,6 +244,16 @@ def test_a_mesh_symlink_to_a_device(tmp_path, capsys):
                    "objects[2].path: mesh file", "is a character device, not a regular file")
 
 
+def test_a_mesh_link_loop_a_dangling_link_and_a_nul(tmp_path, capsys):
+    (tmp_path / "loop.obj").symlink_to("loop.obj")
+    (tmp_path / "dangling.obj").symlink_to("nothing.obj")
+    for mesh, words in (("loop.obj", "loop.obj' is a loop of symbolic links"),
+                        ("dangling.obj", "dangling.obj' is a dangling symbolic link"),
+                        ("a\\u0000b.obj", "holds a NUL character")):
+        for extra in ([], ["--allow-outside-meshes"]):
+            one_line_error(capsys, 2, ["check-scene", mesh_scene(tmp_path, mesh), *extra], "objects[2].path: ", words)
+
+
 @pytest.mark.parametrize("command", ["check-scene", "render", "reference"])
 def test_a_scene_path_that_is_a_fifo_or_a_device_is_named_as_such(tmp_path, command):
     os.mkfifo(tmp_path / "f.toml")
