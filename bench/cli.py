@@ -205,9 +205,11 @@ def cmd_render_scenes(args) -> int:
 
 
 def _previous_result(path: Path) -> dict | None:
-    """A finished result.json, or None (missing, unreadable or not ours: render again)."""
+    """A finished result.json, or None (missing, unreadable, too deep or not ours: render again)."""
+    from methods.limits import read_json
+
     try:
-        old = json.loads(path.read_bytes())
+        old = read_json(path)
     except (OSError, ValueError):
         return None
     return old if isinstance(old, dict) else None
@@ -215,10 +217,11 @@ def _previous_result(path: Path) -> dict | None:
 
 def _paper_truth() -> dict:
     """The paper matrix's truth settings: the defaults of ``reference``."""
-    import tomllib
+    from methods.limits import loads_toml
 
+    paper = REPO_ROOT / "bench" / "matrices" / "paper.toml"
     try:
-        truth = tomllib.loads((REPO_ROOT / "bench" / "matrices" / "paper.toml").read_text()).get("truth", {})
+        truth = loads_toml(paper.read_text(), str(paper)).get("truth", {})
     except (OSError, ValueError):
         truth = {}
     return {"spp": int(truth.get("spp", 2048)), "estimator": str(truth.get("estimator", "stratified"))}

@@ -27,6 +27,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from methods import limits
 from methods.paths import REPO_ROOT
 
 MATRICES = REPO_ROOT / "bench" / "matrices"
@@ -114,9 +115,12 @@ def load_matrix(path: str | Path) -> Matrix:
 
     if not_a_regular_file(path):
         raise MatrixError(src, "file", not_a_regular_file(path))
+    too_large = limits.file_size_problem(path, limits.MAX_MATRIX_BYTES)
+    if too_large:
+        raise MatrixError(src, "file", f"{too_large}: not a matrix file")
     try:
         raw = path.read_bytes()
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = limits.loads_toml(raw.decode("utf-8"), src)
     except OSError as exc:
         raise MatrixError(src, "file", f"cannot read ({exc.strerror or exc})") from exc
     except UnicodeDecodeError as exc:
@@ -124,6 +128,9 @@ def load_matrix(path: str | Path) -> Matrix:
             from None
     except tomllib.TOMLDecodeError as exc:
         raise MatrixError(src, "file", f"not valid TOML ({exc})") from exc
+    except limits.NestingError:
+        raise MatrixError(src, "file", f"nested deeper than {limits.MAX_NESTING} levels (the limit on nesting)") \
+            from None
     allowed = {"name", "description", "truth", "timing", "group"}
     for k in data:
         if k not in allowed:

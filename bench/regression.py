@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from methods import limits
 from methods.atomic import write_json
 
 from .metrics import gated_metrics, registry as metric_registry
@@ -95,9 +96,11 @@ def make_baseline(results: Path, out: Path, rel_tol: float = DEFAULT_REL_TOL) ->
 
 def _read_baseline(path: Path) -> dict:
     try:
-        baseline = json.loads(Path(path).read_bytes().decode("utf-8"))
+        baseline = limits.read_json(path)
     except OSError as exc:
         raise StoreError(f"{path}: cannot read the baseline ({exc.strerror or exc})") from None
+    except limits.LimitError as exc:
+        raise StoreError(f"{exc}: not a baseline file") from None
     except (UnicodeDecodeError, ValueError) as exc:
         raise StoreError(f"{path}: not a baseline file ({exc})") from None
     if not isinstance(baseline, dict) or not isinstance(baseline.get("cells"), dict):

@@ -24,6 +24,7 @@ import time
 from itertools import groupby
 from pathlib import Path
 
+from methods import limits
 from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from methods.code_hash import code_hash
 from methods.registry import describe as method_registry, get_method
@@ -91,7 +92,7 @@ def _remove_old_formats(out: Path) -> None:
         try:
             if not p.is_file() or p.stat().st_size > store.MAX_RECORD_BYTES:
                 continue
-            fmt = json.loads(p.read_bytes().decode("utf-8")).get("format", 1)
+            fmt = limits.loads_json(p.read_bytes(), str(p)).get("format", 1)
         except (OSError, ValueError, AttributeError):
             continue  # corrupt: named and replaced when its cell runs
         if isinstance(fmt, int) and fmt > store.RECORD_FORMAT:

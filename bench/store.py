@@ -31,6 +31,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from methods import limits
 from methods.atomic import json_bytes, sha256, write_bytes, write_json
 from methods.work import Work
 
@@ -123,7 +124,9 @@ def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tup
             return None, "not a regular file"
         if path.stat().st_size > MAX_RECORD_BYTES:
             return None, f"larger than {MAX_RECORD_BYTES >> 20} MiB: not a record"
-        record = json.loads(path.read_bytes().decode("utf-8"))
+        record = limits.loads_json(path.read_bytes(), str(path))
+    except limits.NestingError:
+        return None, f"nested deeper than {limits.MAX_NESTING} levels: not a record"
     except UnicodeDecodeError as exc:
         return None, f"not valid UTF-8 (byte {exc.object[exc.start]:#04x} at offset {exc.start})"
     except json.JSONDecodeError as exc:
@@ -216,7 +219,7 @@ def read_meta(out: Path) -> dict:
     if not path.exists():
         return {"format": STORE_FORMAT, "matrices": {}}
     try:
-        meta = json.loads(path.read_bytes().decode("utf-8"))
+        meta = limits.read_json(path)
         if not isinstance(meta, dict) or not isinstance(meta.get("matrices"), dict):
             raise ValueError("not a store description")
         if meta.get("format", STORE_FORMAT) != STORE_FORMAT:
@@ -225,6 +228,8 @@ def read_meta(out: Path) -> dict:
             if not isinstance(m, dict) or not isinstance(m.get("cells"), list) \
                     or not all(isinstance(c, str) for c in m["cells"]):
                 raise ValueError(f"matrices.{name}.cells: expected a list of identities")
+    except limits.LimitError as exc:
+        raise StoreError(f"{exc}; move it away and rerun `penumbra run` to rebuild it") from None
     except (OSError, ValueError) as exc:
         raise StoreError(f"{path}: unreadable ({exc}); move it away and rerun `penumbra run` to rebuild it") \
             from None

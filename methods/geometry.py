@@ -97,7 +97,13 @@ class MeshFormatError(ValueError):
 
 
 def load_mesh(path: Path) -> np.ndarray:
-    """Triangles of an OBJ (v/f, polygons fan-split) or ASCII PLY file."""
+    """Triangles of an OBJ (v/f, polygons fan-split) or ASCII PLY file, of
+    at most ``methods.limits.MAX_MESH_BYTES`` (checked before reading)."""
+    from .limits import MAX_MESH_BYTES, file_size_problem
+
+    too_large = file_size_problem(path, MAX_MESH_BYTES)
+    if too_large:
+        raise MeshFormatError(f"{too_large}: not read")
     suffix = path.suffix.lower()
     if suffix == ".obj":
         return _load_obj(path)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .paths import safe_name  # noqa: F401  (one rule for every name made a path)
+from . import limits
 from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_grid_triangles,
                        quad_triangles, rotation_matrix, sphere_triangles)
 from .scene import Camera, Light, Material, Scene, SceneError, SceneObject
@@ -212,6 +213,9 @@ def load_scene(path: str | Path) -> Scene:
     kind = not_a_regular_file(path)
     if kind:
         raise SceneError(source, "file", kind)
+    too_large = limits.file_size_problem(path, limits.MAX_SCENE_BYTES)
+    if too_large:
+        raise SceneError(source, "file", f"{too_large}: not a scene file")
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -222,9 +226,12 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(source, "file", f"not valid UTF-8 (byte 0x{raw[exc.start]:02x} at offset {exc.start})") \
             from None
     try:
-        data = tomllib.loads(text)
+        data = limits.loads_toml(text, source)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(source, "file", f"not valid TOML ({exc})") from exc
+    except limits.NestingError:
+        raise SceneError(source, "file", f"nested deeper than {limits.MAX_NESTING} levels (the limit on "
+                                         "nesting)") from None
     return scene_from_dict(data, source=source, base_dir=path.parent, default_name=path.stem)
 
 

@@ -20,6 +20,7 @@ import pandas as pd
 from bench.metrics import pareto_front
 from bench.store import StoreError, StoreView, file_problem, read_store
 from methods.atomic import write_bytes, write_json
+from methods.limits import read_json
 from methods.work import COUNTS as WORK_COUNTS
 from reports import images as scene_images_lib
 from reports.claims import claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
@@ -734,7 +735,7 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     summary = summary_figure(df, err, out)
     registry = {}
     try:
-        registry = json.loads((results / "metrics.json").read_bytes().decode("utf-8"))
+        registry = read_json(results / "metrics.json")
     except (OSError, ValueError):
         say(f"{results / 'metrics.json'}: missing or unreadable; metric descriptions left out")
     if not isinstance(registry, dict):

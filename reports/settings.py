@@ -22,6 +22,8 @@ from typing import Callable
 
 import pandas as pd
 
+from methods.limits import read_json
+
 METHODS_FILE = "methods.json"
 
 
@@ -30,7 +32,7 @@ def read_method_registry(results: Path, say: Callable[[str], None]) -> dict[str,
     missing or unreadable."""
     path = Path(results) / METHODS_FILE
     try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
+        data = read_json(path)
     except (OSError, ValueError):
         say(f"{path}: missing or unreadable; each method's quality parameter is derived from the store")
         return {}

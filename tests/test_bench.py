@@ -180,12 +180,13 @@ def test_check_fails_on_a_better_baseline(tiny, tmp_path):
 def test_report_reads_only_stored_results(tiny, tmp_path):
     out = tmp_path / "res"
     run_matrix(tiny, out)
-    # methods.atomic (writes), methods.work (the work counts' names and checks) and methods.paths (the
-    # repository root and safe_name, the rule for a name made a file name): plain Python, no method code,
-    # are the only project modules outside reports/ and bench/ a report may load
+    # methods.atomic (writes), methods.work (the work counts' names and checks), methods.paths (the
+    # repository root and safe_name, the rule for a name made a file name) and methods.limits (the depth-
+    # and size-checked JSON reader): plain Python, no method code, are the only project modules outside
+    # reports/ and bench/ a report may load
     code = ("import sys; from reports.build import build_report; p = build_report(sys.argv[1]); "
             "bad = [m for m in sys.modules if (m.startswith('methods.') and m not in ('methods.atomic', "
-            "'methods.work', 'methods.paths')) "
+            "'methods.work', 'methods.paths', 'methods.limits')) "
             "or m.startswith('mitsuba') or m.startswith('drjit')];"
             "assert not bad, bad; print(p)")
     res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, cwd=REPO)

@@ -1,0 +1,254 @@
+"""Bounds up front (README, "Limits"): each a clean exit 2 before any work,
+one line naming the file and field (or option) and the limit; a
+``MemoryError`` named by command or cell; readers that survive hostile
+JSON and TOML (deep nesting), naming the file, and ``run`` recomputing
+such a record."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from bench import runner
+from bench.cli import main
+from bench.matrix import load_matrix
+from bench.store import read_store, record_path
+from conftest import REPO
+from methods import limits
+from methods.registry import available, get_method
+from methods.scene_file import load_scene, scene_from_dict
+from test_cli_errors import SCENE, replaced, scene_file, with_mesh
+
+DEEP_JSON = "[" * 100_000 + "]" * 100_000
+DEEP_TOML = {  # 5000 deep, each way TOML nests
+    "inline arrays": "x = " + "[" * 5000 + "]" * 5000 + "\n",
+    "inline tables": "x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n",
+    "dotted keys": "a" + ".a" * 5000 + " = 1\n",
+    "table headers": "[a" + ".a" * 5000 + "]\nb = 1\n",
+}
+
+
+def one_error_line(capsys, *words):
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+def refused(tmp_path, capsys, argv, *words):
+    """``argv`` exits 2 with one line holding ``words``, and writes nothing."""
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert main(argv) == 2
+    line = one_error_line(capsys, *words)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    return line
+
+
+def matrix(tmp_path, methods: str, sizes: str = "[16]", scene: str | None = None) -> str:
+    scene = scene or scene_file(tmp_path)
+    path = tmp_path / "m.toml"
+    path.write_text(f'name = "m"\n[truth]\nspp = 0\n[timing]\nrepeats = 1\n[[group]]\nname = "g"\n'
+                    f'scenes = ["{scene}"]\nimage_sizes = {sizes}\n{methods}\n')
+    return str(path)
+
+
+SMALL = """
+name = "small"
+[truth]
+spp = 0
+[timing]
+repeats = 1
+[[group]]
+scenes = ["fig15"]
+image_sizes = [16]
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [2, 4]
+"""
+
+
+@pytest.fixture(scope="module")
+def built_store(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("store")
+    (tmp / "small.toml").write_text(SMALL)
+    runner.run_matrix(load_matrix(tmp / "small.toml"), tmp / "res")
+    return tmp
+
+
+@pytest.fixture
+def store(built_store, tmp_path):
+    """A copy of a finished store of three cells, and its matrix beside it."""
+    shutil.copy(built_store / "small.toml", tmp_path / "small.toml")
+    shutil.copytree(built_store / "res", tmp_path / "res")
+    return tmp_path / "res"
+
+
+# --- file sizes -----------------------------------------------------------------------------------------------
+
+def sparse(path: Path, size: int) -> str:
+    with open(path, "wb") as f:
+        f.truncate(size)
+    return str(path)
+
+
+def test_a_huge_mesh_is_refused_by_its_size_unread(tmp_path, capsys):
+    scene = with_mesh(tmp_path, "m.obj", "")
+    sparse(tmp_path / "m.obj", 2 << 30)  # the issue's 2 GB sparse .obj: refused by stat, never read
+    refused(tmp_path, capsys, ["check-scene", scene], scene, "objects[2].path", "larger than the limit",
+            limits.gib(limits.MAX_MESH_BYTES))
+
+
+def test_a_mesh_at_the_limit_is_read(tmp_path, capsys):
+    scene = with_mesh(tmp_path, "m.obj", "")
+    text = "v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n"
+    (tmp_path / "m.obj").write_text(text + "#" * (limits.MAX_MESH_BYTES - len(text) - 1) + "\n")
+    assert (tmp_path / "m.obj").stat().st_size == limits.MAX_MESH_BYTES
+    assert main(["check-scene", scene]) == 0
+
+
+def test_a_huge_scene_or_matrix_file_is_refused_by_its_size(tmp_path, capsys):
+    scene = sparse(tmp_path / "s.toml", limits.MAX_SCENE_BYTES + 1)
+    refused(tmp_path, capsys, ["check-scene", scene], scene, "file", "larger than the limit",
+            limits.gib(limits.MAX_SCENE_BYTES))
+    path = sparse(tmp_path / "m.toml", limits.MAX_MATRIX_BYTES + 1)
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out")], path, "file", "larger than the limit")
+
+
+def test_a_huge_baseline_is_refused_by_its_size(store, tmp_path, capsys):
+    base = sparse(tmp_path / "base.json", limits.MAX_JSON_BYTES + 1)
+    assert main(["check", str(store), "--baseline", base]) == 2
+    one_error_line(capsys, base, "larger than the limit")
+
+
+# --- nesting -------------------------------------------------------------------------------------------------
+
+def test_nesting_depth_is_counted_without_recursion():
+    assert limits.depth(1) == 0 and limits.depth([]) == 1 and limits.depth({"a": [1, {"b": []}]}) == 4
+    ok = "[" * limits.MAX_NESTING + "]" * limits.MAX_NESTING
+    assert limits.depth(limits.loads_json(ok, "x")) == limits.MAX_NESTING
+    deeper = "[" + ok + "]"  # parsed fine by json, refused by the bound
+    with pytest.raises(limits.NestingError, match=f"x: nested deeper than {limits.MAX_NESTING}"):
+        limits.loads_json(deeper, "x")
+    with pytest.raises(limits.NestingError):
+        limits.loads_json(DEEP_JSON, "x")
+    for text in DEEP_TOML.values():
+        with pytest.raises(limits.NestingError):
+            limits.loads_toml(text, "x")
+
+
+@pytest.mark.parametrize("form", list(DEEP_TOML))
+def test_a_deep_scene_file_is_one_line(tmp_path, capsys, form):
+    scene = scene_file(tmp_path, DEEP_TOML[form])
+    refused(tmp_path, capsys, ["check-scene", scene], scene, "file", f"nested deeper than {limits.MAX_NESTING}")
+
+
+@pytest.mark.parametrize("form", list(DEEP_TOML))
+def test_a_deep_matrix_file_is_one_line(tmp_path, capsys, form):
+    path = tmp_path / "m.toml"
+    path.write_text(DEEP_TOML[form])
+    refused(tmp_path, capsys, ["run", str(path), "--out", str(tmp_path / "out")], str(path), "file",
+            f"nested deeper than {limits.MAX_NESTING}")
+
+
+def test_a_deep_scene_file_is_one_line_at_the_terminal(tmp_path):
+    exe = REPO / ".venv" / "bin" / "penumbra"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    scene = scene_file(tmp_path, DEEP_TOML["inline arrays"])
+    res = subprocess.run(cmd + ["check-scene", scene], capture_output=True, text=True, cwd=REPO)
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr == f"penumbra: error: {scene}: file: nested deeper than {limits.MAX_NESTING} levels (the " \
+                         "limit on nesting)\n"
+
+
+# --- hostile JSON in a store ------------------------------------------------------------------------------------
+
+def test_a_deep_record_is_named_by_every_reader_and_recomputed(store, tmp_path, capsys):
+    victim = next(r for r in read_store(store).records if r["method"] == "point_sampling")
+    path = record_path(store, victim["identity"])
+    base = tmp_path / "base.json"
+    assert main(["baseline", str(store), "--out", str(base)]) == 0
+    path.write_text(DEEP_JSON)
+    why = f"nested deeper than {limits.MAX_NESTING} levels"
+    capsys.readouterr()
+    assert main(["report", str(store)]) == 0
+    out, err = capsys.readouterr()
+    assert str(path) in err and why in err and "Traceback" not in out + err
+    assert main(["metrics", str(store)]) == 1
+    out, err = capsys.readouterr()
+    assert str(path) in err and why in err and "Traceback" not in out + err
+    assert main(["check", str(store), "--baseline", str(base)]) == 1
+    out, err = capsys.readouterr()
+    assert victim["identity"] in out and "Traceback" not in out + err
+    assert main(["run", str(store.parent / "small.toml"), "--out", str(store)]) == 0
+    out, err = capsys.readouterr()
+    assert f"{path}: {why}: not a record; recomputing" in err and "Traceback" not in out + err
+    assert "(2 already done)" in out
+    view = read_store(store)
+    assert view.complete and not view.skipped
+
+
+def test_a_record_deeper_than_the_bound_but_parsable_is_not_valid(store, capsys):
+    victim = read_store(store).records[0]
+    path = record_path(store, victim["identity"])
+    record = json.loads(path.read_text())
+    nested = 1
+    for _ in range(limits.MAX_NESTING):
+        nested = [nested]
+    record["info"] = {"x": nested}
+    path.write_text(json.dumps(record))
+    assert any(f == str(path) and "nested deeper" in why for f, why in read_store(store).skipped)
+
+
+def test_a_deep_record_at_the_terminal(store):
+    victim = read_store(store).records[0]
+    record_path(store, victim["identity"]).write_text(DEEP_JSON)
+    exe = REPO / ".venv" / "bin" / "penumbra"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    res = subprocess.run(cmd + ["report", str(store)], capture_output=True, text=True, cwd=REPO)
+    assert res.returncode == 0 and "Traceback" not in res.stdout + res.stderr
+    assert f"{record_path(store, victim['identity'])}: nested deeper than" in res.stderr
+
+
+@pytest.mark.parametrize("name", ["metrics.json", "methods.json"])
+def test_a_deep_store_file_the_report_can_do_without_is_named(store, capsys, name):
+    (store / name).write_text(DEEP_JSON)
+    capsys.readouterr()
+    assert main(["report", str(store)]) == 0
+    out, err = capsys.readouterr()
+    assert f"{store / name}: missing or unreadable" in err and "Traceback" not in out + err
+
+
+def test_a_deep_store_description_is_one_line(store, capsys):
+    (store / "store.json").write_text(DEEP_JSON)
+    for command in (["report", str(store)], ["run", str(store.parent / "small.toml"), "--out", str(store)]):
+        capsys.readouterr()
+        assert main(command) == 2, command
+        one_error_line(capsys, str(store / "store.json"), "nested deeper than")
+
+
+def test_a_deep_baseline_is_one_line(store, tmp_path, capsys):
+    base = tmp_path / "base.json"
+    base.write_text(DEEP_JSON)
+    capsys.readouterr()
+    assert main(["check", str(store), "--baseline", str(base)]) == 2
+    one_error_line(capsys, str(base), "nested deeper than", "not a baseline file")
+
+
+def test_a_deep_previous_result_is_rendered_again(tmp_path, capsys):
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    scene_file(scenes, name="a.toml")
+    out = tmp_path / "out"
+    assert main(["render-scenes", str(scenes), "--out", str(out)]) == 0
+    result = out / "tiny" / "result.json"
+    result.write_text(DEEP_JSON)
+    assert main(["render-scenes", str(scenes), "--out", str(out)]) == 0
+    assert json.loads(result.read_text())["method"] == "exact"
