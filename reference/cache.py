@@ -98,7 +98,7 @@ def _load(npz: Path, meta_path: Path) -> Truth | None:
             resolution = {k: z[f"res_{k}"] for k in OUTPUTS}
             valid = z["valid"]
         return Truth(mean, var, valid, meta["settings"]["spp"], meta["seconds"], meta["settings"], resolution)
-    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError) as exc:  # deep JSON too
         _warn(f"cached truth {npz} is unreadable ({exc}); re-rendering")
         return None
 
@@ -212,7 +212,7 @@ def _write_manifest(directory: Path) -> None:
             try:
                 meta = json.loads(p.read_bytes().decode("utf-8"))
                 entry = {k: meta[k] for k in MANIFEST_FIELDS}
-            except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+            except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError):
                 continue  # a corrupt entry is not listed; the next get_truth of it re-renders
             entry["file"] = f"{p.stem}.npz"
             manifest[p.stem] = entry

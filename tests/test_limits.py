@@ -252,3 +252,18 @@ def test_a_deep_previous_result_is_rendered_again(tmp_path, capsys):
     result.write_text(DEEP_JSON)
     assert main(["render-scenes", str(scenes), "--out", str(out)]) == 0
     assert json.loads(result.read_text())["method"] == "exact"
+
+
+# --- the truth cache -------------------------------------------------------------------------------------------
+
+def test_a_deep_truth_cache_entry_is_rendered_again(tmp_path, monkeypatch, capsys):
+    from reference.cache import get_truth
+
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    scene = load_scene(scene_file(tmp_path)).with_resolution(4, 4)
+    get_truth(scene, 32, 0)
+    meta = next(p for p in (tmp_path / "cache").rglob("*.json") if p.name != "manifest.json")
+    meta.write_text(DEEP_JSON)
+    capsys.readouterr()
+    _, _, _, cached = get_truth(scene, 32, 0)
+    assert not cached and "re-rendering" in capsys.readouterr().err
