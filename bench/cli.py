@@ -295,10 +295,13 @@ def cmd_run(args) -> int:
 
     from methods.scene_file import safe_name
 
+    from methods.limits import check_workers
+
     from .executors import make_executor
 
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be at least 1")
+    check_workers(args.workers)
     matrix = load_matrix(args.matrix)
     out = _writable_folder(args.out or Path("out") / safe_name(matrix.name, Path(matrix.source).stem))
     start = time.perf_counter()
@@ -523,6 +526,7 @@ _MITSUBA_COMMANDS = {"render", "render-scenes", "reference", "run", "stability"}
 
 def main(argv: list[str] | None = None) -> int:
     from methods.interface import ParameterError
+    from methods.limits import LimitError, out_of_memory
     from methods.mitsuba_backend import BackendError, check_variant
     from methods.scene_file import outside_meshes
     from methods.scene import SceneError
@@ -540,7 +544,7 @@ def main(argv: list[str] | None = None) -> int:
             check_variant()  # an unsupported PENUMBRA_MI_VARIANT is refused before any work (exit 3)
         with outside_meshes(getattr(args, "allow_outside_meshes", False)):
             return args.func(args)
-    except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError) as exc:
+    except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError, LimitError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
     except MethodFailure as exc:

@@ -23,6 +23,7 @@ differ only in render parameters share one build."""
 from __future__ import annotations
 
 import itertools
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,7 @@ from methods import limits
 from methods.paths import REPO_ROOT
 
 MATRICES = REPO_ROOT / "bench" / "matrices"
+MAX_SIZE = math.isqrt(limits.MAX_PIXELS)  # square image sizes: 4096
 MAX_REPEATS = 1000  # a median of more warm runs says nothing new; a typo should not run for days
 
 
@@ -174,6 +176,7 @@ def load_matrix(path: str | Path) -> Matrix:
     m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")),
                estimator=estimator)
     seen = set()
+    planned = 0  # cells asked for so far, duplicates included (each is checked before it runs)
     for gi, g in enumerate(groups):
         gk = f"group[{gi}]"
         if not isinstance(g, dict):
@@ -192,9 +195,10 @@ def load_matrix(path: str | Path) -> Matrix:
         if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
             raise MatrixError(src, f"{gk}.scenes", "expected a non-empty list of scene names or paths")
         sizes = g.get("image_sizes", [None])
-        if not isinstance(sizes, list) or not sizes or not all(s is None or (_is_int(s) and 1 <= s <= 8192)
+        if not isinstance(sizes, list) or not sizes or not all(s is None or (_is_int(s) and 1 <= s <= MAX_SIZE)
                                                   for s in sizes):
-            raise MatrixError(src, f"{gk}.image_sizes", f"expected a list of sizes in 1..8192, got {sizes!r}")
+            raise MatrixError(src, f"{gk}.image_sizes", f"expected a list of sizes in 1..{MAX_SIZE} (at most "
+                                                        f"{limits.MAX_PIXELS} pixels), got {sizes!r}")
         methods = g.get("methods")
         if not isinstance(methods, dict) or not methods:
             raise MatrixError(src, f"{gk}.methods", "expected [group.methods.NAME] tables")
@@ -217,6 +221,10 @@ def load_matrix(path: str | Path) -> Matrix:
                     if typed is not str and isinstance(v, str):
                         raise MatrixError(src, f"{mk}.{k}", f"expected {typed.__name__}, got the string {v!r} "
                                                             f"(write it without quotes)")
+            planned += math.prod(len(v) for v in lists) * len(scenes) * len(sizes)
+            if planned > limits.MAX_MATRIX_CELLS:  # counted before the sweep is expanded
+                raise MatrixError(src, mk, f"the matrix reaches {planned} cells here, more than the limit of "
+                                           f"{limits.MAX_MATRIX_CELLS} per matrix")
             for combo in itertools.product(*lists):
                 given = dict(zip(keys, combo))
                 try:

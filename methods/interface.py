@@ -24,6 +24,13 @@ from .shading import Shading
 from .work import Work, count, counting
 
 
+# The largest ``chunk_pairs`` of the clipping methods (exact, light_buffer, polygonal_shadow_map): pairs
+# clipped per vectorized block, 16x exact's default. A block takes ~40 B per pair (measured: peak RSS of exact
+# on scenes/large/sphere20k.toml at 2^20 and 2^23 pairs), so under 1 GB; the parameter has no effect on the
+# result, only on memory, and a larger one only risks running out of it.
+MAX_CHUNK_PAIRS = 1 << 24
+
+
 class ParameterError(ValueError):
     """An unknown method, an unknown parameter, or a value out of range."""
 

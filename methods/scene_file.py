@@ -275,6 +275,9 @@ def _camera(r: _Reader, data) -> Camera:
         r.fail("camera.resolution", f"expected [width, height], got {res!r}")
     width = r.integer(res[0], "camera.resolution[0]", 1, MAX_RESOLUTION)
     height = r.integer(res[1], "camera.resolution[1]", 1, MAX_RESOLUTION)
+    if width * height > limits.MAX_PIXELS:
+        r.fail("camera.resolution", f"{width}x{height} = {width * height} pixels, more than the limit of "
+                                    f"{limits.MAX_PIXELS} (4096x4096)")
     forward = target - eye
     dist = np.linalg.norm(forward)
     if dist <= 1e-12 * max(1.0, np.abs(eye).max()):

@@ -20,6 +20,7 @@ from bench.matrix import load_matrix
 from bench.store import read_store, record_path
 from conftest import REPO
 from methods import limits
+from methods.interface import MAX_CHUNK_PAIRS
 from methods.registry import available, get_method
 from methods.scene_file import load_scene, scene_from_dict
 from test_cli_errors import SCENE, replaced, scene_file, with_mesh
@@ -89,6 +90,40 @@ def store(built_store, tmp_path):
     shutil.copy(built_store / "small.toml", tmp_path / "small.toml")
     shutil.copytree(built_store / "res", tmp_path / "res")
     return tmp_path / "res"
+
+
+# --- image pixels -------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("resolution", ["[8192, 8192]", "[4097, 4096]", "[16384, 1025]"])
+def test_an_image_beyond_the_pixel_limit_is_refused(tmp_path, capsys, resolution):
+    scene = scene_file(tmp_path, replaced("resolution = [16, 16]", f"resolution = {resolution}"))
+    refused(tmp_path, capsys, ["render", scene, "--method", "exact", "--out", str(tmp_path / "out")],
+            scene, "camera.resolution", str(limits.MAX_PIXELS))
+
+
+def test_the_pixel_limit_itself_is_accepted():
+    assert limits.MAX_PIXELS == 4096 * 4096
+    for width, height in ((4096, 4096), (16384, 1024)):
+        scene_text = replaced("resolution = [16, 16]", f"resolution = [{width}, {height}]")
+        scene = scene_from_dict(tomllib.loads(scene_text))
+        assert (scene.camera.width, scene.camera.height) == (width, height)
+
+
+def test_a_matrix_size_beyond_the_pixel_limit_is_refused(tmp_path, capsys):
+    path = matrix(tmp_path, "[group.methods.exact]", sizes="[4097]")
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out")], path, "image_sizes", "4096")
+    assert load_matrix(matrix(tmp_path, "[group.methods.exact]", sizes="[4096]")).cells[0].image_size == 4096
+
+
+# --- chunk_pairs ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["exact", "light_buffer", "polygonal_shadow_map"])
+def test_chunk_pairs_has_a_maximum(tmp_path, capsys, method):
+    scene = scene_file(tmp_path)
+    refused(tmp_path, capsys, ["render", scene, "--method", method, "--set", "chunk_pairs=1000000000000",
+                               "--out", str(tmp_path / "out")], method, "chunk_pairs", str(MAX_CHUNK_PAIRS))
+    cls = get_method(method)
+    assert cls.resolve_params({"chunk_pairs": MAX_CHUNK_PAIRS})[1]["chunk_pairs"] == MAX_CHUNK_PAIRS
 
 
 # --- file sizes -----------------------------------------------------------------------------------------------
@@ -166,6 +201,38 @@ def test_a_deep_scene_file_is_one_line_at_the_terminal(tmp_path):
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr == f"penumbra: error: {scene}: file: nested deeper than {limits.MAX_NESTING} levels (the " \
                          "limit on nesting)\n"
+
+
+# --- --workers ------------------------------------------------------------------------------------------------
+
+def test_workers_are_bounded_by_the_cores(tmp_path, capsys):
+    cores = len(os.sched_getaffinity(0))
+    most = limits.MAX_WORKERS_PER_CORE * cores
+    path = matrix(tmp_path, "[group.methods.exact]")
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out"), "--workers", str(most + 1)],
+            f"--workers {most + 1}", f"more than {most}", "--scheduler")
+    limits.check_workers(most)  # the bound itself is allowed
+
+
+# --- matrix cells ---------------------------------------------------------------------------------------------
+
+def test_matrix_cells_are_bounded_before_expansion(tmp_path, capsys):
+    # 10^6 combinations: counted, never expanded (expanding them would take minutes)
+    path = matrix(tmp_path, "[group.methods.point_sampling]\npoints = " + str(list(range(1, 1001)))
+                  + "\nseed = " + str(list(range(1000))))
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out")], path,
+            "group[0].methods.point_sampling", "1000000 cells", str(limits.MAX_MATRIX_CELLS))
+
+
+def test_the_cell_limit_counts_every_group_and_size(tmp_path):
+    at_limit = matrix(tmp_path, "[group.methods.point_sampling]\nseed = " + str(list(range(2500))), sizes="[8, 16]")
+    at_limit = Path(at_limit).read_text()
+    Path(tmp_path / "m.toml").write_text(at_limit + at_limit[at_limit.index("[[group]]"):])
+    assert len(load_matrix(tmp_path / "m.toml").cells) == 5000  # the second group repeats the first's cells
+    Path(tmp_path / "m.toml").write_text(at_limit.replace("[8, 16]", "[8, 16, 32]")
+                                         + at_limit[at_limit.index("[[group]]"):])
+    with pytest.raises(Exception, match="group\\[1\\].methods.point_sampling: the matrix reaches 12500 cells"):
+        load_matrix(tmp_path / "m.toml")
 
 
 # --- hostile JSON in a store ------------------------------------------------------------------------------------

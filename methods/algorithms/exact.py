@@ -4,7 +4,7 @@ by every triangle, for every point. The noise-free analytic reference."""
 from __future__ import annotations
 
 from ..clipping import exact_visible_segments
-from ..interface import Context, Method, Param
+from ..interface import MAX_CHUNK_PAIRS, Context, Method, Param
 from ..registry import register
 from ..shading import Shading, shade_segments
 
@@ -18,7 +18,8 @@ class ExactClipping(Method):
     render_stages = ("rendering", "shading")
     params = (
         Param("chunk_pairs", 1 << 20, "render", "point x triangle pairs clipped per vectorized block "
-              "(memory against speed; no effect on the result)", int, minimum=1),
+              "(memory against speed; no effect on the result)", int, minimum=1,
+              maximum=MAX_CHUNK_PAIRS),
     )
 
     def render(self, ctx: Context, chunk_pairs: int) -> Shading:

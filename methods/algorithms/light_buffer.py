@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..clipping import bounding_spheres, candidate_pairs, occluded_intervals
-from ..interface import Context, Method, Param
+from ..interface import MAX_CHUNK_PAIRS, Context, Method, Param
 from ..registry import register
 from ..segments import Segments, complement_of_union, expand_ranges
 from ..shading import Shading, shade_segments
@@ -83,7 +83,8 @@ class LightBuffer(Method):
               "the plane through the point and the light (a bounding-volume test in the spirit of Tanaka & "
               "Takahashi's; no effect on the result)", bool),
         Param("chunk_pairs", 1 << 20, "render", "point x candidate pairs clipped per vectorized block "
-              "(memory against speed; no effect on the result)", int, minimum=1),
+              "(memory against speed; no effect on the result)", int, minimum=1,
+              maximum=MAX_CHUNK_PAIRS),
     )
     build_stages = ("light buffer",)
     render_stages = ("rendering", "shading")

@@ -55,7 +55,7 @@ from ..clipping import exact_visible_segments
 from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_view_of, pair_by_points,
                                pair_by_primitive, sampled_counts, sampled_runs, scanline_count_in_front,
                                scanline_points, scanline_segments, segment_coordinates)
-from ..interface import Context, Method, Param, ParameterError
+from ..interface import MAX_CHUNK_PAIRS, Context, Method, Param, ParameterError
 from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ..registry import register
 from ..segments import Segments, blocks, expand_ranges
@@ -110,7 +110,8 @@ class PolygonalShadowMap(Method):
               minimum=1, maximum=4096),
         Param("seed", 0, "render", "seed of the fallback rays", int, minimum=0),
         Param("chunk_pairs", 1 << 21, "render", "point x critical-line pairs per vectorized block "
-              "(memory against speed; no effect on the result)", int, minimum=1),
+              "(memory against speed; no effect on the result)", int, minimum=1,
+              maximum=MAX_CHUNK_PAIRS),
     )
     build_stages = ("shadow map 0", "shadow map 1", "polygonal s.m.")  # scan-line mode: polygonal s.m. only
     render_stages = ("rendering", "shading")
