@@ -114,6 +114,7 @@ def cmd_render(args) -> int:
 
     from .output import write_result
 
+    from methods.limits import check_render_memory
     from methods.registry import get_method
 
     out = _writable_folder(args.out)
@@ -122,6 +123,7 @@ def cmd_render(args) -> int:
     scene = load_scene(args.scene)
     params = _parse_sets(args.set)
     get_method(args.method).resolve_params(params)  # fail before any work
+    check_render_memory(scene, args.method, params, args.scene)
     prepared = prepare(scene)
     result = run_method(args.method, prepared, params)
     _refuse_nonfinite(result, scene)
@@ -158,6 +160,7 @@ def _print_result(record: dict, out: Path) -> None:
 
 
 def cmd_render_scenes(args) -> int:
+    from methods.limits import check_render_memory
     from methods.registry import get_method
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene, safe_name
@@ -171,6 +174,8 @@ def cmd_render_scenes(args) -> int:
     resolved = json.loads(json.dumps({**build, **render}, sort_keys=True))  # as result.json stores them
     out = _writable_folder(args.out)
     scenes = [load_scene(f) for f in files]  # every file validated up front
+    for f, scene in zip(files, scenes):
+        check_render_memory(scene, args.method, params, str(f))
     # a scene's name becomes one folder under --out, never a path out of it
     folders, owner = [], {}
     for f, scene in zip(files, scenes):
@@ -298,11 +303,13 @@ def cmd_run(args) -> int:
     from methods.limits import check_workers
 
     from .executors import make_executor
+    from .limits import check_run
 
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be at least 1")
     check_workers(args.workers)
     matrix = load_matrix(args.matrix)
+    check_run(matrix, args.workers, args.scheduler)  # memory, before any work
     out = _writable_folder(args.out or Path("out") / safe_name(matrix.name, Path(matrix.source).stem))
     start = time.perf_counter()
     executor = make_executor(args.workers, args.scheduler)

@@ -166,6 +166,15 @@ class Method(ABC):
         scene at all; then it is skipped, not run."""
         return None
 
+    @classmethod
+    def estimated_bytes(cls, scene: Scene, params: dict) -> int:
+        """Estimated peak memory of this method's own data structures (maps,
+        buffers) on ``scene`` with these validated parameters, beyond the
+        shared per-pixel cost (``methods.limits.BYTES_PER_PIXEL``). Checked
+        against the free memory before any work (``methods.limits``); a
+        method whose memory grows with a parameter overrides it."""
+        return 0
+
     def build(self, ctx: Context) -> None:
         """Build the data structures, one ``ctx.stage(name)`` per build stage."""
 

@@ -35,6 +35,16 @@ MAX_TAN = 10.0
 MIN_DEPTH = 1e-6
 # cells of margin around the fitted points on every side of the maps
 PAD_CELLS = 1.5
+# Peak memory of ray casting one map, per cell, beside the map itself: the cell directions (float64) and
+# the caster's ray and hit buffers while ``render_depth_map`` runs. Measured (peak RSS, pcf on fig15): 74 B
+# per cell between 1024^2 and 2048^2 cells. The methods' ``estimated_bytes`` (methods.limits) use it.
+CAST_BYTES_PER_CELL = 80
+
+
+def map_cell_bytes(self_test: str) -> int:
+    """Bytes a stored map keeps per cell: float32 depth, and an int32
+    triangle id with ``self_test = id``."""
+    return 8 if self_test == "id" else 4
 
 # How every map method keeps a surface from shadowing itself: ``bias`` (a
 # depth comparison with the slope-scaled bias, as the report and Reeves et

@@ -115,6 +115,90 @@ def test_a_matrix_size_beyond_the_pixel_limit_is_refused(tmp_path, capsys):
     assert load_matrix(matrix(tmp_path, "[group.methods.exact]", sizes="[4096]")).cells[0].image_size == 4096
 
 
+# --- memory of maps and pixels against the free memory ----------------------------------------------------
+
+def test_point_shadow_maps_of_the_issue_are_refused_by_memory(tmp_path, capsys):
+    # 1024 maps of 8192^2 cells keep 275 GB (4 B a cell), twice that while stacked: more than any test machine
+    scene = scene_file(tmp_path)
+    line = refused(tmp_path, capsys, ["render", scene, "--method", "point_shadow_maps", "--set", "points=1024",
+                                      "--set", "resolution=8192", "--out", str(tmp_path / "out")],
+                   scene, "point_shadow_maps", "points=1024", "resolution=8192", "free")
+    assert "517.0 GiB" in line
+
+
+@pytest.mark.parametrize("method, params", [("pcf", {"resolution": 4096}), ("pcss", {"resolution": 4096}),
+                                            ("view_interpolation", {"resolution": 2048, "views": 8}),
+                                            ("polygonal_shadow_map", {"resolution": 4096}),
+                                            ("point_shadow_maps", {"resolution": 2048, "points": 64})])
+def test_a_map_beyond_the_free_memory_is_refused_before_any_work(tmp_path, capsys, monkeypatch, method, params):
+    scene = load_scene(scene_file(tmp_path))
+    need = sum(limits.render_bytes(scene, method, params))
+    assert need > 1 << 30
+    sets = [a for k, v in params.items() for a in ("--set", f"{k}={v}")]
+    argv = ["render", str(scene.source), "--method", method, *sets, "--out", str(tmp_path / "out")]
+    monkeypatch.setenv(limits.MEMORY_ENV, str(need - 1))
+    refused(tmp_path, capsys, argv, scene.source, method, limits.MEMORY_ENV, limits.gib(need))
+    monkeypatch.setenv(limits.MEMORY_ENV, str(need))  # exactly enough: accepted
+    assert limits.check_render_memory(scene, method, params, "x") == need
+
+
+def test_every_map_method_estimates_its_maps():
+    scene = load_scene(REPO / "scenes" / "fig15.toml")
+    estimated = set()
+    for name, cls in available().items():
+        if "resolution" not in cls.param_map():
+            continue
+        b, r = cls.resolve_params({"resolution": 512})
+        small = cls.estimated_bytes(scene, {**b, **r})
+        b, r = cls.resolve_params({"resolution": 1024})
+        large = cls.estimated_bytes(scene, {**b, **r})
+        assert large == 4 * small > 512 ** 2 * 4, name  # at least a float32 map, growing with its cells
+        estimated.add(name)
+    assert estimated == {"pcf", "pcss", "point_shadow_maps", "view_interpolation", "polygonal_shadow_map"}
+    # the maps the issue counts: 1024 x 8192^2 x 4 B kept (275 GB), twice while they are stacked
+    psm = get_method("point_shadow_maps")
+    b, r = psm.resolve_params({"points": 1024, "resolution": 8192})
+    assert psm.estimated_bytes(scene, {**b, **r}) >= 2 * 1024 * 8192 ** 2 * 4
+    b, r = psm.resolve_params({"points": 1024, "resolution": 8192, "self_test": "id"})
+    assert psm.estimated_bytes(scene, {**b, **r}) >= 2 * 1024 * 8192 ** 2 * 8
+    assert get_method("exact").estimated_bytes(scene, {}) == 0  # the default: pixels only
+
+
+def test_pixels_count_in_the_estimate(tmp_path):
+    scene = load_scene(scene_file(tmp_path)).with_resolution(1000, 2000)
+    assert limits.render_bytes(scene, "exact", {}) == (1000 * 2000 * limits.BYTES_PER_PIXEL, 0)
+
+
+def test_render_scenes_checks_every_scene_before_the_first(tmp_path, capsys, monkeypatch):
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    scene_file(scenes, name="a.toml")
+    scene_file(scenes, replaced("resolution = [16, 16]", "resolution = [4000, 4000]"), name="b.toml")
+    monkeypatch.setenv(limits.MEMORY_ENV, str(1 << 30))  # 16 Mpx x 400 B = 6 GB: b does not fit
+    refused(tmp_path, capsys, ["render-scenes", str(scenes), "--out", str(tmp_path / "out")],
+            str(scenes / "b.toml"), "4000x4000")
+
+
+def test_a_matrix_beyond_the_free_memory_is_refused_naming_the_group(tmp_path, capsys, monkeypatch):
+    path = matrix(tmp_path, "[group.methods.pcf]\nresolution = [256, 2048]")
+    scene = load_scene(scene_file(tmp_path)).with_resolution(16, 16)
+    need = sum(limits.render_bytes(scene, "pcf", {"resolution": 2048}))
+    monkeypatch.setenv(limits.MEMORY_ENV, str(need - 1))
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out")], path, "group 'g'",
+            "resolution=2048", limits.gib(need))
+    # two workers hold the two largest cells at once
+    small = sum(limits.render_bytes(scene, "pcf", {"resolution": 256}))
+    monkeypatch.setenv(limits.MEMORY_ENV, str(need + small - 1))
+    refused(tmp_path, capsys, ["run", path, "--out", str(tmp_path / "out"), "--workers", "2"], path,
+            "2 workers at once", limits.gib(need + small))
+    # with --scheduler the memory is the workers': not checked here (the cluster is refused later instead)
+    from bench.limits import check_run
+
+    check_run(load_matrix(path), None, "tcp://127.0.0.1:1")
+    monkeypatch.setenv(limits.MEMORY_ENV, str(need + small))
+    check_run(load_matrix(path), 2, None)
+
+
 # --- chunk_pairs ----------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("method", ["exact", "light_buffer", "polygonal_shadow_map"])

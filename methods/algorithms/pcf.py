@@ -25,7 +25,7 @@ from ..interface import Context, Method, Param, ParameterError
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import BIAS, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, receiver_texel
+from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, receiver_texel
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -110,6 +110,11 @@ class PercentageCloserFiltering(Method):
         for name in (n for k, names in KERNEL_ONLY.items() if k != kernel for n in names):
             del render[name]  # not read with this kernel: not in the result's parameters or its labels
         return build, render
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """One map from the light's centre, and its ray casting."""
+        return params["resolution"] ** 2 * (CAST_BYTES_PER_CELL + map_cell_bytes(params["self_test"]))
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:

@@ -83,7 +83,7 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import (BIAS, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, lookup, receiver_texel,
+from ..shadow_maps import (BIAS, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, depth_test, lookup, receiver_texel,
                            slope_scaled_bias)
 from ..visibility import shadow_ray_visibility
 
@@ -118,6 +118,11 @@ class PercentageCloserSoftShadows(Method):
     )
     build_stages = ("shadow map",)
     render_stages = ("rendering", "shading")
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """One map from the light's centre, and its ray casting."""
+        return params["resolution"] ** 2 * (CAST_BYTES_PER_CELL + map_cell_bytes(params["self_test"]))
 
     def build(self, ctx: Context) -> None:
         with ctx.stage("shadow map") as stage:

@@ -14,7 +14,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, SELF_TEST, map_cell_bytes, fit_frame, receiver_texel, render_depth_map
 from ..visibility import map_visibility
 
 
@@ -36,6 +36,13 @@ class PointShadowMaps(Method):
     )
     build_stages = ("shadow maps",)
     render_stages = ("rendering", "shading")
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """N maps kept, twice while they are stacked into one array, and the
+        ray casting of one."""
+        cells = params["resolution"] ** 2
+        return cells * (CAST_BYTES_PER_CELL + 2 * params["points"] * map_cell_bytes(params["self_test"]))
 
     def build(self, ctx: Context) -> None:
         p = self.build_params

@@ -76,6 +76,12 @@ UNMATCHED_WARNING = 0.05
 DEFAULT_TOLERANCE = 2.0
 
 
+# Peak memory of the two multi-level maps of the sampled mode, per cell of each, at one record per cell
+# (offsets, the record, the ray casting's buffers). Measured (peak RSS, fig15, a few layers): 99 B per cell of
+# each map between 1024^2 and 2048^2 cells.
+PSM_BYTES_PER_CELL = 100
+
+
 @register
 class PolygonalShadowMap(Method):
     name = "polygonal_shadow_map"
@@ -131,6 +137,15 @@ class PolygonalShadowMap(Method):
         if build["pairing"] == "primitive" and build["tolerance"] != DEFAULT_TOLERANCE:
             raise ParameterError(f"{where}, parameter 'tolerance': only pairing=report matches by distance")
         return build, render
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """At least: two multi-level maps of one record per cell and their
+        ray casting (sampled critical points); the scan-line mode stores no
+        maps. More layers take more, by the scene's depth complexity."""
+        if params["critical_points"] != "sampled":
+            return 0
+        return 2 * params["resolution"] ** 2 * PSM_BYTES_PER_CELL
 
     def build(self, ctx: Context) -> None:
         p = self.build_params

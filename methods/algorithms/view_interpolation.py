@@ -31,8 +31,14 @@ from ..interface import Context, Method, Param
 from ..registry import register
 from ..segments import Segments, expand_ranges
 from ..shading import Shading, shade_point_samples, shade_segments
-from ..shadow_maps import BIAS, SELF_TEST, MapFrame, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import BIAS, SELF_TEST, map_cell_bytes, MapFrame, fit_frame, receiver_texel, render_depth_map
 from ..visibility import map_visibility
+
+
+# Peak memory of warping one end map to an in-between position, per cell (the float64 depths and shifts,
+# the candidate records of both warps and their ray-cast end maps). Measured (peak RSS, fig15, views = 2):
+# 280 B per cell between 1024^2 and 2048^2 cells.
+WARP_BYTES_PER_CELL = 300
 
 
 def warp_map(frame: MapFrame, depth: np.ndarray, s_src: float, s: float, connect: float,
@@ -180,6 +186,12 @@ class ViewInterpolation(Method):
     )
     build_stages = ("shadow map 0", "shadow map 1", "interpolated maps")
     render_stages = ("rendering", "shading")
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """K + 2 maps kept and the warps of one position."""
+        maps = params["views"] + 2
+        return params["resolution"] ** 2 * (WARP_BYTES_PER_CELL + maps * map_cell_bytes(params["self_test"]))
 
     def build(self, ctx: Context) -> None:
         p = self.build_params
