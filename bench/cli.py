@@ -7,6 +7,7 @@ import json
 import math
 import os
 import secrets
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -317,7 +318,7 @@ def cmd_run(args) -> int:
         summary = run_matrix(matrix, out, force=args.force, executor=executor)
     finally:
         executor.close()
-    failed = f", {summary['failed']} FAILED (non-finite output; see the records)" if summary["failed"] else ""
+    failed = f", {summary['failed']} FAILED (see the lines above and the records)" if summary["failed"] else ""
     print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done{failed}) in "
           f"{time.perf_counter() - start:.1f} s on {summary['executor']} -> {summary['table']}")
     return 1 if summary["failed"] else 0
@@ -531,6 +532,10 @@ def build_parser() -> argparse.ArgumentParser:
 _MITSUBA_COMMANDS = {"render", "render-scenes", "reference", "run", "stability"}
 
 
+def _shortened(text: str, most: int = 300) -> str:
+    return text if len(text) <= most else text[:most - 3] + "..."
+
+
 def main(argv: list[str] | None = None) -> int:
     from methods.interface import ParameterError
     from methods.limits import LimitError, out_of_memory
@@ -554,6 +559,10 @@ def main(argv: list[str] | None = None) -> int:
     except (CliError, SceneError, ParameterError, MatrixError, StoreError, ExecutorError, LimitError) as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:  # the command and its settings, as typed (exit 1: the work failed, the input was valid)
+        command = " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+        print(f"penumbra: error: {out_of_memory('penumbra ' + _shortened(command))}", file=sys.stderr)
+        return 1
     except MethodFailure as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 1

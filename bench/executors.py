@@ -28,13 +28,18 @@ class _Lazy:
 
     def __init__(self, fn, args):
         self.fn, self.args = fn, args
-        self._done, self._value = False, None
+        self._done, self._value, self._error = False, None, None
 
     def result(self):
         if not self._done:
-            args = [a.result() if isinstance(a, _Lazy) else a for a in self.args]
-            self._value, self._done = self.fn(*args), True
-            self.args = ()
+            try:
+                args = [a.result() if isinstance(a, _Lazy) else a for a in self.args]
+                self._value = self.fn(*args)
+            except MemoryError as exc:  # kept (without its frames' arrays) and raised to each caller
+                self._error = exc.with_traceback(None)
+            self._done, self.args = True, ()
+        if self._error is not None:
+            raise self._error
         return self._value
 
 
@@ -54,7 +59,10 @@ class InProcess:
         for f in futures:
             if started is not None:
                 started(f)
-            f.result()
+            try:
+                f.result()
+            except MemoryError:  # raised again where the runner asks for this future's result
+                pass
             yield f
 
     @staticmethod

@@ -258,8 +258,17 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
 
     for future in executor.as_completed([f for f, *_ in jobs], started=started):
         plan, method, cells = by_future[id(future)]
-        truth, noise_floor, reference = _scene_ready(plan, out, executor)
-        for c, result in zip(cells, executor.result(future)):
+        try:
+            truth, noise_floor, reference = _scene_ready(plan, out, executor)
+            results = executor.result(future)
+        except MemoryError:  # a failed cell, named; nothing recorded, so the next run tries it again
+            more = f" (+{len(cells) - 1} sharing its build)" if len(cells) > 1 else ""
+            _say(f"{limits.out_of_memory(_short_label(cells[0]) + more)}: FAILED, not recorded")
+            failed += len(cells)
+            done += len(cells)
+            progress.update(done, item=_short_label(cells[0]))
+            continue
+        for c, result in zip(cells, results):
             record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
                                   plan.spp, noise_floor)
             record.update(result["fields"], metrics_code=scoring)

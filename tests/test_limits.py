@@ -319,6 +319,39 @@ def test_the_cell_limit_counts_every_group_and_size(tmp_path):
         load_matrix(tmp_path / "m.toml")
 
 
+# --- MemoryError ------------------------------------------------------------------------------------------------
+
+def test_memory_error_in_a_command_names_it(tmp_path, capsys, monkeypatch):
+    import methods.run
+
+    def exhausted(scene):
+        raise MemoryError
+
+    monkeypatch.setattr(methods.run, "prepare", exhausted)
+    scene = scene_file(tmp_path)
+    assert main(["render", scene, "--method", "pcf", "--set", "resolution=64", "--out", str(tmp_path / "o")]) == 1
+    one_error_line(capsys, f"penumbra render {scene} --method pcf --set resolution=64", "out of memory")
+
+
+def test_memory_error_in_a_cell_fails_that_cell_only(store, capsys, monkeypatch):
+    from methods.algorithms import point_sampling
+
+    def exhausted(self, ctx, **params):
+        raise MemoryError
+
+    monkeypatch.setattr(point_sampling.PointSampling, "render", exhausted)
+    matrix_file = str(store.parent / "small.toml")
+    capsys.readouterr()
+    assert main(["run", matrix_file, "--out", str(store), "--force"]) == 1
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    assert "fig15@16 point_sampling(points=2) (+1 sharing its build): out of memory" in err
+    assert "1 FAILED" not in out and "2 FAILED" in out  # both settings of the failed build, and only those
+    monkeypatch.undo()
+    summary = runner.run_matrix(load_matrix(matrix_file), store)  # not recorded: the next run tries again
+    assert summary["failed"] == 0 and read_store(store).complete
+
+
 # --- hostile JSON in a store ------------------------------------------------------------------------------------
 
 def test_a_deep_record_is_named_by_every_reader_and_recomputed(store, tmp_path, capsys):
