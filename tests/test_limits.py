@@ -451,3 +451,36 @@ def test_a_deep_truth_cache_entry_is_rendered_again(tmp_path, monkeypatch, capsy
     capsys.readouterr()
     _, _, _, cached = get_truth(scene, 32, 0)
     assert not cached and "re-rendering" in capsys.readouterr().err
+
+
+# --- the README states each limit as the code has it --------------------------------------------------------
+
+def test_the_readme_states_each_limit():
+    from methods.algorithms.polygonal_shadow_map import PSM_BYTES_PER_CELL
+    from methods.algorithms.view_interpolation import WARP_BYTES_PER_CELL
+    from methods.shadow_maps import CAST_BYTES_PER_CELL
+
+    readme = (REPO / "README.md").read_text()
+    section = readme[readme.index("## Limits"):readme.index("## Known limits")]
+
+    def spaced(n: int) -> str:
+        return f"{n:,}".replace(",", " ")
+
+    def mib(n: int) -> str:
+        return f"{n >> 20} MiB"
+
+    side = int(limits.MAX_PIXELS ** 0.5)
+    for text in (f"{side} × {side} = {spaced(limits.MAX_PIXELS)}", f"at most {side})",
+                 f"{limits.BYTES_PER_PIXEL} B per pixel", limits.MEMORY_ENV,
+                 f"2^24 = {spaced(MAX_CHUNK_PAIRS)} pairs", f"scene file, matrix file | {mib(limits.MAX_SCENE_BYTES)}",
+                 f"mesh file (OBJ, PLY) | {mib(limits.MAX_MESH_BYTES)}", f"| {mib(limits.MAX_JSON_BYTES)}; a store's",
+                 f"{limits.MAX_NESTING} levels", f"{limits.MAX_WORKERS_PER_CORE} per core",
+                 f"{spaced(limits.MAX_MATRIX_CELLS)} (the paper matrix", f"R² × ({CAST_BYTES_PER_CELL} + 4) B",
+                 f"R² × ({CAST_BYTES_PER_CELL} + 2N × 4) B", f"R² × ({WARP_BYTES_PER_CELL} + (K + 2) × 4) B",
+                 f"2 × R² × {PSM_BYTES_PER_CELL} B"):
+        assert text in section, text
+    assert limits.MAX_SCENE_BYTES == limits.MAX_MATRIX_BYTES and MAX_CHUNK_PAIRS == 1 << 24
+    assert len(load_matrix("paper").cells) == 491
+    from bench.store import MAX_RECORD_BYTES
+
+    assert f"a store's record {mib(MAX_RECORD_BYTES)}" in section
