@@ -14,7 +14,7 @@ from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from methods.work import COUNTS
 
-from ..matrix import REPO
+from methods.paths import REPO_ROOT as REPO
 
 
 def main(argv=None) -> int:
