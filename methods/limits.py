@@ -5,7 +5,7 @@ Every bound is one constant here, so that the README's table and the code
 cannot drift apart:
 
 - ``MAX_PIXELS``: pixels of one image (a scene's camera resolution, a
-  matrix's image sizes), 4096 x 4096;
+  matrix's image sizes, a benchmark script's ``--size``), 4096 x 4096;
 - ``BYTES_PER_PIXEL``: what one pixel costs in a render (G-buffer, shading,
   images), measured; with each method's own ``estimated_bytes`` (its maps)
   the estimate of a render, refused when above the free memory
@@ -191,6 +191,23 @@ def render_bytes(scene, method: str, params: dict | None) -> tuple[int, int]:
     build, render = cls.resolve_params(params)
     pixels = scene.camera.width * scene.camera.height
     return pixels * BYTES_PER_PIXEL, int(cls.estimated_bytes(scene, {**build, **render}))
+
+
+def image_side(text: str) -> int:
+    """An ``argparse`` type for a square image size (a script's ``--size``):
+    an integer from 1 to 4096, so that the image has at most ``MAX_PIXELS``."""
+    import argparse
+    import math
+
+    side = math.isqrt(MAX_PIXELS)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= side:
+        raise argparse.ArgumentTypeError(f"{value}: must be in 1..{side} (at most {MAX_PIXELS} pixels, the limit "
+                                         "on pixels)")
+    return value
 
 
 def memory_text(scene, method: str, params: dict | None) -> str:

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 
@@ -31,7 +32,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenes", nargs="+")
     ap.add_argument("--method", action="append", required=True, help="NAME[:k=v,k=v]")
-    ap.add_argument("--resolution", type=int, nargs="*", default=None, help="image sizes (square) to sweep")
+    ap.add_argument("--resolution", type=image_side, nargs="*", default=None, help="image sizes (square) to sweep")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
     print("| scene | image | triangles | method | params | stage | cold s | warm s median (min-max) "

@@ -17,6 +17,7 @@ import argparse
 
 import numpy as np
 
+from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.truth import render_truth
@@ -26,7 +27,7 @@ from methods.paths import REPO_ROOT
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scene", default=str(REPO_ROOT / "scenes" / "fig15.toml"))
-    ap.add_argument("--size", type=int, default=64)
+    ap.add_argument("--size", type=image_side, default=64)
     ap.add_argument("--spp", type=int, default=2048, help="32 batches; multijitter needs a cube per batch (2048 = 32 x 4^3)")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene).with_resolution(args.size, args.size)

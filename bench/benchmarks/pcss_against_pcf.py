@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from methods.limits import image_side
 from methods.run import build_method, prepare, render_method, result_from
 from methods.scene_file import load_scene
 
@@ -48,7 +49,7 @@ def timed(name: str, prepared, params: dict, repeats: int):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", nargs="+", default=["fig15", "fig19c", "fig21"])
-    ap.add_argument("--size", type=int, default=256)
+    ap.add_argument("--size", type=image_side, default=256)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--png", type=Path, help="folder for the visibility strips")
     args = ap.parse_args(argv)

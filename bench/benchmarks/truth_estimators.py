@@ -14,6 +14,7 @@ import argparse
 
 import numpy as np
 
+from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.stats import pixel_test
@@ -32,7 +33,7 @@ ESTIMATORS = (
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", nargs="+", default=["fig15", "fig18b", "fig19d"])
-    ap.add_argument("--sizes", nargs="+", type=int, default=[64, 128])
+    ap.add_argument("--sizes", nargs="+", type=image_side, default=[64, 128])
     ap.add_argument("--spp", type=int, default=2048)
     args = ap.parse_args(argv)
     print("| scene | size | estimator | RMSE | claimed | |t|>4 radiance | |t|>4 visibility | s |")

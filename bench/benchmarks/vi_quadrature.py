@@ -20,6 +20,7 @@ import argparse
 import numpy as np
 
 from methods.registry import get_method
+from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from methods.paths import REPO_ROOT
@@ -38,7 +39,7 @@ def penumbra_radiance_rmse(img: dict, exact: dict, valid: np.ndarray) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", nargs="+", default=["fig15", "fig21", "fig18b"])
-    ap.add_argument("--size", type=int, default=96)
+    ap.add_argument("--size", type=image_side, default=96)
     ap.add_argument("--views", type=int, nargs="+", default=[4, 16])
     args = ap.parse_args(argv)
     params = get_method("view_interpolation").param_map()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from methods.registry import available
+from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from methods.work import COUNTS
@@ -20,7 +21,7 @@ from methods.paths import REPO_ROOT as REPO
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scene", nargs="?", default=str(REPO / "scenes" / "fig18b.toml"))
-    ap.add_argument("--size", type=int, default=256, help="square image size")
+    ap.add_argument("--size", type=image_side, default=256, help="square image size")
     ap.add_argument("--method", action="append", help="methods to count (default: every registered one)")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene).with_resolution(args.size, args.size)
