@@ -243,5 +243,8 @@ def check_workers(workers: int | None) -> None:
 
 def out_of_memory(what: str) -> str:
     """The line for a ``MemoryError``, naming what ran out."""
-    avail, source = free_memory()
+    try:
+        avail, source = free_memory()
+    except LimitError:  # a malformed PENUMBRA_MEMORY_LIMIT: say what ran out all the same
+        return f"{what}: out of memory (MemoryError)"
     return f"{what}: out of memory (MemoryError; {gib(avail)} free now, {source})"

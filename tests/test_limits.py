@@ -346,7 +346,11 @@ def test_memory_error_in_a_command_names_it(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(methods.run, "prepare", exhausted)
     scene = scene_file(tmp_path)
     assert main(["render", scene, "--method", "pcf", "--set", "resolution=64", "--out", str(tmp_path / "o")]) == 1
-    one_error_line(capsys, f"penumbra render {scene} --method pcf --set resolution=64", "out of memory")
+    one_error_line(capsys, f"penumbra render {scene} --method pcf --set resolution=64", "out of memory", "free now")
+    monkeypatch.setenv(limits.MEMORY_ENV, "lots")  # refused as an input, but never in the way of this line
+    assert limits.out_of_memory("x") == "x: out of memory (MemoryError)"
+    with pytest.raises(limits.LimitError, match=f"{limits.MEMORY_ENV}='lots': expected a number of bytes"):
+        limits.free_memory()
 
 
 def test_memory_error_in_a_cell_fails_that_cell_only(store, capsys, monkeypatch):
