@@ -1,5 +1,8 @@
 """Ray casting with Mitsuba 3 (``mi.Scene.ray_intersect_preliminary`` /
-``ray_test``) over the scene's triangles, batched, numpy in and out.
+``ray_test``) over the scene's triangles: batched with numpy in and out
+(``first_hit``, ``all_hits``, ``occluded``), or as Dr.Jit code for the
+kernel layer (``ray_test``: float64 Dr.Jit rays in, an unevaluated mask out,
+so that the rays' set-up and the BVH traversal trace into one kernel).
 
 Every ray cast here is counted (``methods.work``: ``rays``), whoever casts
 it, so that a method's ray count needs no code of its own; each layer of
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels import download, opaque3, upload
 from .mitsuba_backend import mitsuba
 from .work import count
 
@@ -106,13 +110,27 @@ class RayCaster:
         order = np.lexsort((t, ray))
         return ray[order], t[order], tri[order], layers
 
+    def ray_test(self, origin, direction, tmax):
+        """Dr.Jit, not evaluated: whether anything is hit along each ray
+        before ``tmax``. ``origin`` and ``direction`` are world-space
+        ``Vector3d``, ``tmax`` a ``Float64``; the origin is taken relative to
+        the geometry's centre in float64, then everything is rounded to
+        Mitsuba's float32 rays. Counts one ray a lane."""
+        mi = self._mi
+        import drjit as dr
+
+        count(rays=dr.width(tmax))
+        ray = mi.Ray3f(mi.Point3f(origin - opaque3(self.origin_shift)), mi.Vector3f(direction))
+        ray.maxt = mi.Float(tmax)
+        return self._scene.ray_test(ray)
+
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tmax: np.ndarray) -> np.ndarray:
-        """Whether anything is hit along each ray before ``tmax``."""
+        """Whether anything is hit along each ray before ``tmax`` (numpy in and out)."""
         n = len(directions)
-        count(rays=n)
         origins = np.broadcast_to(origins, (n, 3))
         out = np.empty(n, dtype=bool)
         for lo in range(0, n, BATCH):
             hi = min(n, lo + BATCH)
-            out[lo:hi] = np.asarray(self._scene.ray_test(self._rays(origins[lo:hi], directions[lo:hi], tmax[lo:hi])))
+            out[lo:hi] = download(self.ray_test(upload(origins[lo:hi], "v3"), upload(directions[lo:hi], "v3"),
+                                                upload(tmax[lo:hi])))
         return out

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gbuffer import GBuffer
+from .kernels import point_shading
+from .kernels.shadow_rays import LitMask
 from .scene import Scene
 from .segments import Segments
 from .work import count
@@ -307,47 +309,23 @@ def shade_segments(scene: Scene, gb: GBuffer, visible: Segments) -> Shading:
 
 
 def shade_point_samples(scene: Scene, gb: GBuffer, t: np.ndarray, weight: np.ndarray,
-                        lit: np.ndarray) -> Shading:
+                        lit: np.ndarray | LitMask) -> Shading:
     """Shading from point lights at parameters ``t`` (``[N]``, or ``[P, N]``
     for per-point positions) with weights ``weight [N]`` (sum 1) standing
-    for the light's length, each seen or not per point (``lit [P, N]``): the
-    quadrature of the same integrals, so that N -> inf with any convergent
-    rule reaches ``shade_segments``. Light below a point's horizon adds
-    nothing and does not count as visible."""
-    work = ShadingWork()
-    x, nrm = gb.position, gb.normal
+    for the light's length, each seen or not per point (``lit [P, N]``, or
+    the shadow-ray kernel's ``LitMask``): the quadrature of the same
+    integrals, so that N -> inf with any convergent rule reaches
+    ``shade_segments``. Light below a point's horizon adds nothing and does
+    not count as visible. Runs as the Dr.Jit kernel
+    ``methods.kernels.point_shading``."""
     light = scene.light
     kd_all, ks_all, n_all = scene.material_arrays()
     kd, ks, n_exp = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
-    irr_geo = np.zeros(gb.count)
-    spec_geo = np.zeros(gb.count)
-    visibility = np.zeros(gb.count)
-    shiny = np.nonzero(ks.max(axis=1) > 0.0)[0]
-    r = 2.0 * np.einsum("ij,ij->i", nrm, gb.view)[:, None] * nrm - gb.view
-    targets = light.point(t)  # [N, 3] or [P, N, 3]
-    block = max(1, CHUNK * 8 // max(1, gb.count))
-    for k0 in range(0, t.shape[-1], block):  # blocks of light samples, vectorized over points
-        tk = targets[..., k0:k0 + block, :]
-        wk = weight[k0:k0 + block]
-        d = (tk[None] if tk.ndim == 2 else tk) - x[:, None, :]  # [P, k, 3]
-        dist2 = np.einsum("ijk,ijk->ij", d, d)
-        dist = np.sqrt(dist2)
-        cos_n = np.einsum("ijk,ik->ij", d, nrm) / dist
-        cos_axis = (d @ light.axis) / dist
-        sin_phi = np.sqrt(np.maximum(0.0, 1.0 - cos_axis * cos_axis))
-        seen = lit[:, k0:k0 + block] & (cos_n > 0.0)
-        g = np.where(seen, sin_phi * cos_n / dist2, 0.0) * (light.length * wk)[None, :]
-        irr_geo += g.sum(axis=1)
-        visibility += (seen * wk[None, :]).sum(axis=1)
-        work.diffuse_segments += int(seen.sum())
-        if shiny.size:
-            cos_a = np.einsum("ijk,ik->ij", d[shiny], r[shiny]) / dist[shiny]
-            with np.errstate(divide="ignore"):
-                lobe = np.where(cos_a > 0, np.exp(n_exp[shiny, None] * np.log(np.where(cos_a > 0, cos_a, 1.0))), 0.0)
-            spec_geo[shiny] += (g[shiny] * lobe).sum(axis=1)
-            work.specular_evaluations += int(cos_a.size)
-    intensity = light.intensity[None, :]
-    irradiance = irr_geo[:, None] * intensity
-    radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi))[:, None] * spec_geo[:, None] * intensity
+    t = np.asarray(t, dtype=np.float64)
+    irradiance, radiance, visibility, seen = point_shading.shade_point_samples(
+        gb.position, gb.normal, gb.view, kd, ks, n_exp, light.end0, light.end1, light.intensity, t,
+        np.asarray(weight, dtype=np.float64), lit)
+    shiny = int(np.count_nonzero(ks.max(axis=1) > 0.0)) if gb.count else 0
+    work = ShadingWork(diffuse_segments=seen, specular_evaluations=shiny * t.shape[-1])
     count(shading_evaluations=work.evaluations)
     return Shading(irradiance, radiance, visibility, work)

@@ -1,5 +1,6 @@
 """Visibility of light points, shared by the sampled methods: Mitsuba shadow
-rays from the G-buffer points to points on the light, and depth-map tests
+rays from the G-buffer points to points on the light (the Dr.Jit kernel
+``methods.kernels.shadow_rays``), and depth-map tests
 against one map per light position with a shadow ray where a point falls
 outside a map."""
 
@@ -8,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from .interface import Context
+from .kernels import shadow_rays
+from .kernels.shadow_rays import LitMask
 from .shadow_maps import depth_test
 
 # Shadow rays start this far off the surface along its normal, times the
@@ -17,27 +20,22 @@ from .shadow_maps import depth_test
 # and stop as far short of the light: float32 geometry would otherwise
 # shadow itself.
 RAY_OFFSET = 1e-5
-RAYS_PER_CALL = 1 << 21
+
+
+def shadow_ray_mask(ctx: Context, t: np.ndarray) -> LitMask:
+    """Whether the light point at ``t`` (``[N]`` or ``[P, N]``) is
+    unoccluded from each G-buffer point, left on the device as a
+    ``LitMask`` (``methods.kernels.shadow_rays``) for the shading kernel."""
+    gb, light = ctx.gbuffer, ctx.scene.light
+    eps = RAY_OFFSET * max(ctx.caster.extent, 1e-30)
+    return shadow_rays.shadow_ray_visibility(ctx.caster, gb.position, gb.normal, light.end0, light.end1,
+                                             np.asarray(t, dtype=np.float64), eps)
 
 
 def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
     """``lit [P, N]``: whether the light point at ``t`` (``[N]`` or ``[P, N]``)
     is unoccluded from each G-buffer point."""
-    gb, light = ctx.gbuffer, ctx.scene.light
-    eps = RAY_OFFSET * max(ctx.caster.extent, 1e-30)
-    origin = gb.position + gb.normal * eps
-    samples = t.shape[-1]
-    lit = np.empty((gb.count, samples), dtype=bool)
-    per_call = max(1, RAYS_PER_CALL // max(1, gb.count))
-    targets = light.point(t)  # [N, 3] or [P, N, 3]
-    for k in range(0, samples, per_call):  # P x (a block of samples) rays per Mitsuba call
-        block = targets[..., k:k + per_call, :]
-        d = (block[None] if block.ndim == 2 else block) - origin[:, None, :]
-        dist = np.linalg.norm(d, axis=2)
-        o = np.broadcast_to(origin[:, None, :], d.shape).reshape(-1, 3)
-        occ = ctx.caster.occluded(o, (d / dist[..., None]).reshape(-1, 3), np.maximum(dist - eps, 0.0).reshape(-1))
-        lit[:, k:k + per_call] = ~occ.reshape(dist.shape)
-    return lit
+    return shadow_ray_mask(ctx, t).numpy()
 
 
 def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float,

@@ -9,7 +9,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..visibility import shadow_ray_visibility
+from ..visibility import shadow_ray_mask
 
 @register
 class PointSampling(Method):
@@ -28,8 +28,8 @@ class PointSampling(Method):
     def render(self, ctx: Context, points: int, placement: str, seed: int) -> Shading:
         with ctx.stage(self.render_stage) as stage:
             t, weight = light_samples(points, placement, seed, ctx.gbuffer.count)
-            lit = shadow_ray_visibility(ctx, t)
+            lit = shadow_ray_mask(ctx, t)  # evaluated, left on the device for the shading kernel
             stage.bytes = lit.nbytes + t.nbytes
-            stage.detail = {"shadow_rays": int(lit.size)}
+            stage.detail = {"shadow_rays": lit.points * lit.samples}
         with ctx.stage("shading"):  # the shared shading apart: "rendering" is the shadow rays alone
             return shade_point_samples(ctx.scene, ctx.gbuffer, t, weight, lit)
