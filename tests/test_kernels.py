@@ -107,7 +107,7 @@ def _reference_shading(x, nrm, view, kd, ks, n_exp, t, weight, lit, intensity):
 def test_point_shading_against_the_per_lane_formula(rng, per_point, monkeypatch):
     inputs = _random_shading_inputs(rng, per_point=per_point)
     intensity = np.array([1.0, 0.5, 2.0])
-    monkeypatch.setattr(point_shading, "LANES", 400 * 4)  # blocks of 4 samples, the last one of 3
+    monkeypatch.setattr(point_shading, "LANES", 150)  # blocks of 150 points, the last one of 100
     irr, rad, vis, seen = point_shading.shade_point_samples(*inputs[:6], END0, END1, intensity, *inputs[6:])
     ref_irr, ref_rad, ref_vis, ref_seen = _reference_shading(*inputs, intensity)
     assert seen == ref_seen
@@ -128,7 +128,7 @@ def test_point_shading_takes_the_shadow_ray_mask_and_any_block_size(floor_points
     n_exp = np.full(len(x), 50.0)
     args = (x, n, view, kd, ks, n_exp, END0, END1, np.ones(3), t, weight)
     on_device = point_shading.shade_point_samples(*args, mask)
-    monkeypatch.setattr(point_shading, "LANES", 1)
+    monkeypatch.setattr(point_shading, "LANES", 700)  # five blocks of points, the last one short
     from_numpy = point_shading.shade_point_samples(*args, mask.numpy())
     assert on_device[3] == from_numpy[3]
     for a, b in zip(on_device[:3], from_numpy[:3]):
