@@ -95,3 +95,26 @@ def test_fig09_cores_on_no_store_is_a_clean_error(tmp_path):
     with pytest.raises(SystemExit) as exc:
         fig09_cores.main([str(tmp_path / "nothing")])
     assert "not a result folder" in str(exc.value)
+
+
+def test_store_parity_finds_no_change_in_a_copy_and_names_the_changed_cell(store, tmp_path, capsys):
+    import shutil
+
+    from bench.benchmarks import store_parity
+
+    assert store_parity.main([str(store), str(store)]) == 0
+    rows = {r[0]: r for r in _rows(capsys.readouterr().out)[1:]}
+    assert set(rows) == {"exact", "point_sampling", "pcss", "path_traced"}
+    assert all(r[2] == "0" and r[4] == "0" and r[5] == "equal" for r in rows.values())
+    out = tmp_path / "res"
+    shutil.copytree(store, out)
+    path = next(p for p in (out / "records").glob("*.json") if json.loads(p.read_text())["method"] == "point_sampling")
+    record = json.loads(path.read_text())
+    record["rmse_visibility_exact"] += 2e-6
+    record["work"]["rays"] += 1
+    path.write_text(json.dumps(record))
+    assert store_parity.main([str(store), str(out)]) == 1
+    rows = {r[0]: r for r in _rows(capsys.readouterr().out)[1:]}
+    assert float(rows["point_sampling"][2]) == pytest.approx(2e-6, rel=1e-6)
+    assert rows["point_sampling"][3] == "rmse_visibility_exact" and rows["point_sampling"][5] == "DIFFER"
+    assert rows["exact"][2] == "0" and rows["exact"][5] == "equal"
