@@ -21,6 +21,12 @@ class ExecutorError(RuntimeError):
     """The cluster cannot be reached or cannot run the tasks as asked."""
 
 
+class CodeMismatch(ExecutorError):
+    """A worker refused a task: its own code hash is not the client's
+    (another checkout, or files edited after it loaded them). Raised on the
+    worker (``bench.tasks.require_code``), passed through to the client."""
+
+
 class _Lazy:
     """An in-process future: computed on first ``result()``, its future
     arguments first. Lazy, so that the runner writes each cell as soon as it

@@ -180,13 +180,14 @@ def _value(x, executor):
 
 
 def _run_cells(matrix, out, force, run_id, executor) -> dict:
-    from reference.cache import cached_truth, truth_key as make_truth_key, truth_settings
+    from reference.cache import cached_truth, source_hash as truth_code, truth_key as make_truth_key, truth_settings
 
     from . import tasks
 
     progress = Progress(len(matrix.cells), label=f"run {matrix.name}", unit="cells")
     done = skipped = failed = 0
     codes: dict[str, tuple[str, list[str]]] = {"exact": cell_code("exact")}
+    truth_source = truth_code()[0]  # the truth's key holds it; a worker that renders a truth checks it
     scoring = metrics_code()[0]
     rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
@@ -240,13 +241,14 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             plan.truth_cached = cached is not None
             plan.truth_value = cached
             plan.truth = executor.share(cached) if cached is not None else executor.submit(tasks.truth, scene, settings,
-                                                                                           variant)
-        plan.exact = executor.submit(tasks.exact, scene, variant)
+                                                                                           variant, truth_source)
+        plan.exact = executor.submit(tasks.exact, scene, variant, codes["exact"][0])
         plans.append(plan)
         for (method, build_params), cells in groupby(todo, key=lambda c: (c.method, c.build_params)):
             cells = list(cells)
             future = executor.submit(tasks.cells, scene, method, build_params, [c.render_params for c in cells],
-                                     matrix.repeats, plan.exact, plan.truth, variant, timing=True)
+                                     matrix.repeats, plan.exact, plan.truth, variant, codes[method][0],
+                                     timing=True)
             jobs.append((future, plan, method, cells))
     progress.update(done, item=f"{len(jobs)} task(s) on {executor.name}", free=True)
     by_future = {id(f): (plan, method, cells) for f, plan, method, cells in jobs}

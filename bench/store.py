@@ -15,6 +15,10 @@ record whose key differs from the one wanted now is stale and recomputed.
 
 A record that ran carries ``work``: the machine-independent work counts of
 its build + render (``methods.work``), and each of its stages its own.
+Every record carries ``ran_code``, the hash of the code that produced it (a
+Dask worker's own), and ``method_source``, the code hash its key holds; a
+record where they differ is not valid (stale): ``run`` recomputes it,
+``check`` fails on it.
 
 Every record carries ``format`` (``RECORD_FORMAT``), the SHA-256 of its own
 content (``checksum``) and of each array file it names. A record that is
@@ -37,8 +41,11 @@ from methods.work import Work
 
 # 3: every record carries ``work``, the machine-independent work counts of
 # its build + render (``methods.work``), and each stage its own; format-2
-# records have none, so they are refused and recomputed, not migrated
-RECORD_FORMAT = 3
+# records have none, so they are refused and recomputed, not migrated.
+# 4: every record carries ``ran_code``, the hash of the code that ran it
+# (the worker's own, ``bench.tasks.require_code``); format-3 records have
+# none, so they go and are recomputed likewise
+RECORD_FORMAT = 4
 STORE_FORMAT = 2
 JSON_COLUMNS = ("params", "given_params", "build_params", "render_params", "stages", "warnings", "info",
                 "image_size", "arrays", "reference_arrays", "code_files", "work", "metric_fields")
@@ -113,7 +120,7 @@ class _FileChecks:
 MAX_RECORD_BYTES = 16 << 20  # a record is a few kB; anything this large is not one
 # what every reader relies on, with its type
 REQUIRED = {"identity": str, "key": str, "scene": str, "method": str, "params": dict, "image_size": list,
-            "stages": list, "warnings": list, "info": dict, "scene_hash": str}
+            "stages": list, "warnings": list, "info": dict, "scene_hash": str, "method_source": str, "ran_code": str}
 
 
 def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tuple[dict | None, str | None]:
@@ -147,6 +154,9 @@ def check_record(out: Path, path: Path, files: _FileChecks | None = None) -> tup
         why = _work_problem(record.get("work"))
         if why:
             return None, f"field 'work': {why}"
+    if record["ran_code"] != record["method_source"]:  # the key names the code the client asked for
+        return None, (f"ran code {record['ran_code']}, not its key's code {record['method_source']} (a worker on "
+                      "other code): stale")
     if record.get("identity") != path.stem:
         return None, f"names identity {record.get('identity')!r}, not its file name"
     if not record.get("reason") and not record.get("failure") and not isinstance(record.get("arrays"), dict):

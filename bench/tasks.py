@@ -10,7 +10,15 @@ on a Dask worker that cannot see the client's filesystem.
   it: cold and warm timings, metrics against exact and truth, the arrays.
 
 Each sets the Mitsuba variant it is given first, so a worker pool runs what
-the client asked for (e.g. ``cuda_ad_rgb`` on GPU workers)."""
+the client asked for (e.g. ``cuda_ad_rgb`` on GPU workers).
+
+Each carries the client's hash of the code it runs (``code``). On a Dask
+worker, ``require_code`` compares it with the worker's own hash of the same
+modules, taken from the worker's files by the same function, and refuses the
+task (``CodeMismatch``) when they differ, or when the worker's files changed
+on disk after it loaded them (it would run the code it loaded, not the
+files'). In-process the client's hash is this process's own: nothing to
+compare. A cell's record stores the hash of the code that ran (``ran_code``)."""
 
 from __future__ import annotations
 
@@ -19,14 +27,108 @@ import platform
 import resource
 import socket
 
-import numpy as np
+from methods.paths import REPO_ROOT
 
-from . import metrics as metric_registry
+CODE_PACKAGES = ("methods", "bench", "reference", "reports")  # methods.code_hash.PACKAGES
+
+
+def _file_state(path) -> tuple | None:
+    """What tells an edit of a file cheaply: modification time (ns), size and inode."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size, st.st_ino
+
+
+def _project_state() -> dict:
+    return {str(f): _file_state(f) for pkg in CODE_PACKAGES for f in (REPO_ROOT / pkg).rglob("*.py")}
+
+
+# the project's files as this process found them before it imported any of its code but ``methods.paths``
+# (a worker imports this module first, to unpickle its first task): the code it runs is these files'
+_LOADED = _project_state()
+
+import numpy as np  # noqa: E402 (after the snapshot above)
+
+from . import metrics as metric_registry  # noqa: E402
 
 
 def _use_variant(variant: str | None) -> None:
     if variant:
         os.environ["PENUMBRA_MI_VARIANT"] = variant
+
+
+def _code_of(spec: tuple) -> tuple[str, list[str]]:
+    """Hash and files of the code a task of ``spec`` runs, by the client's
+    own functions: ``("cell", method)`` (``bench.runner.cell_code``, the
+    exact task's too) or ``("truth",)`` (``reference.cache.source_hash``)."""
+    if spec[0] == "truth":
+        from reference.cache import source_hash
+
+        return source_hash()
+    from .runner import cell_code
+
+    return cell_code(spec[1])
+
+
+_OWN: dict = {}  # spec -> (hash, {file: state}): this process's hash of its own code, while its files are unchanged
+
+
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return None  # in-process
+
+
+def own_code(spec: tuple, expected: str | None = None) -> str:
+    """This process's hash of the code of ``spec``, from its own files,
+    computed once per process and spec; raises ``CodeMismatch`` (naming the
+    client's hash ``expected``) when one of those files changed on disk after
+    this process loaded its code (a ``stat`` of each file per call tells it;
+    the hash itself is not redone)."""
+    from .executors import CodeMismatch
+
+    cached = _OWN.get(spec)
+    if cached is not None:
+        files = cached[1]
+        changed = sorted(f for f, state in files.items() if _file_state(f) != state)
+    else:
+        digest, rel = _code_of(spec)
+        files = {str(REPO_ROOT / r): _file_state(REPO_ROOT / r) for r in rel}
+        changed = sorted(f for f, state in files.items() if _LOADED.get(f) != state)
+        if not changed:
+            _OWN[spec] = cached = (digest, files)
+    if changed:
+        now = _code_of(spec)[0]
+        names = ", ".join(os.path.relpath(f, REPO_ROOT) for f in changed[:3]) + (" ..." if len(changed) > 3 else "")
+        loaded = f"code {cached[0]}" if cached is not None else "its older code"
+        raise CodeMismatch(f"worker {_worker_address() or os.getpid()} ({REPO_ROOT}): {names} changed on disk after "
+                           f"it loaded them: it would run {loaded}, not its files' {now}"
+                           + (f" (the client's code is {expected})" if expected else "")
+                           + ": restart the worker; nothing of this task was recorded")
+    return cached[0]
+
+
+def require_code(spec: tuple, expected: str | None) -> str:
+    """The hash of the code that runs this task: on a Dask worker its own
+    (``own_code``), refused with ``CodeMismatch`` unless it is the client's
+    ``expected``; in-process, ``expected`` (the client is this process)."""
+    from .executors import CodeMismatch
+
+    address = _worker_address()
+    if address is None or expected is None:
+        return expected
+    mine = own_code(spec, expected)
+    if mine != expected:
+        what = f"method {spec[1]}" if spec[0] == "cell" else "the truth"
+        raise CodeMismatch(f"worker {address} runs code {mine} for {what} (its checkout: {REPO_ROOT}), the client's "
+                           f"code is {expected}: start the workers from the client's code (or the client from "
+                           "theirs); nothing of this task was recorded")
+    return mine
 
 
 def worker_identity() -> dict:
@@ -35,12 +137,7 @@ def worker_identity() -> dict:
 
     info = {"host": socket.gethostname(), "pid": os.getpid(), **{k: v for k, v in machine().items()
                                                                  if k in ("cpu", "cores", "memory_bytes")}}
-    try:
-        from distributed import get_worker
-
-        info["worker"] = get_worker().address
-    except (ImportError, ValueError):
-        info["worker"] = None  # in-process
+    info["worker"] = _worker_address()
     info["platform"] = platform.platform()
     return info
 
@@ -63,18 +160,20 @@ def prepared_scene(scene):
     return _PREPARED[key]
 
 
-def truth(scene, settings: dict, variant: str | None = None):
+def truth(scene, settings: dict, variant: str | None = None, code: str | None = None):
     from reference.cache import render_with
 
+    require_code(("truth",), code)
     _use_variant(variant)
     return render_with(scene, settings)
 
 
-def exact(scene, variant: str | None = None) -> dict:
+def exact(scene, variant: str | None = None, code: str | None = None) -> dict:
     from methods.run import run_method
 
     from .store import StoreError
 
+    require_code(("cell", "exact"), code)
     _use_variant(variant)
     prepared = prepared_scene(scene)
     if not prepared.gbuffer.count:
@@ -111,13 +210,14 @@ def nonfinite_counts(images: dict) -> dict[str, int]:
 
 
 def cells(scene, method: str, build_params: tuple, render_settings: list[tuple], repeats: int, exact_images: dict,
-          truth_render=None, variant: str | None = None) -> list[dict]:
+          truth_render=None, variant: str | None = None, code: str | None = None) -> list[dict]:
     """Build ``method`` once cold and ``repeats`` times warm, then for each
     render setting render cold and ``repeats`` times warm and score against
     ``exact_images`` and ``truth_render`` (a ``reference.truth.Truth`` or
     None). Returns, per render setting, ``{"fields": ..., "arrays": ... | None}``."""
     from methods.run import build_method, render_method, result_from
 
+    ran_code = require_code(("cell", method), code)
     _use_variant(variant)
     prepared = prepared_scene(scene)
     truth_images = None if truth_render is None else {"mean": truth_render.mean, "var": truth_render.var,
@@ -133,7 +233,7 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
     for render_params in render_settings:
         if method_obj is None:
             results.append({"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
-                                       "ran_on": where}, "arrays": None})
+                                       "ran_on": where, "ran_code": ran_code}, "arrays": None})
             continue
         renders = []
         shading = None
@@ -150,6 +250,7 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
         stages = build_t + render_t
         fields = {
             "reason": None, "stages": stages, "warnings": result.warnings, "info": result.info, "ran_on": where,
+            "ran_code": ran_code,
             "work": result.work.as_dict(),  # one build + one render (methods.work), the same cold or warm
             "build_seconds": sum(s["warm_median"] for s in build_t),
             "render_seconds": sum(s["warm_median"] for s in render_t),

@@ -1,9 +1,12 @@
 """The matrix on Dask distributed: the same cells and bit-identical errors
 in-process, on a local cluster and on an external scheduler with workers
 started here on 127.0.0.1; a worker killed mid-run loses nothing; a
-cluster without the timing resource is refused."""
+cluster without the timing resource is refused; a worker on other code
+(another checkout, or files edited after it started) is refused."""
 
+import contextlib
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -71,39 +74,163 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_external_scheduler_and_workers_give_identical_errors(in_process, tmp_path, monkeypatch):
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = dict(os.environ)
-    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        for _ in range(2):
-            procs.append(subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1", "--resources",
-                                           "timing=1", "--no-dashboard", "--host", "127.0.0.1"], env=env,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from distributed import Client
+def _start_worker(address, env=None, cwd=None):
+    return subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1", "--resources", "timing=1",
+                             "--no-dashboard", "--host", "127.0.0.1"], env=env or dict(os.environ), cwd=cwd,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
-        deadline = time.time() + 60
-        while True:
-            try:
-                with Client(address, timeout=5) as c:
-                    c.wait_for_workers(2, timeout=60)
-                break
-            except OSError:
-                if time.time() > deadline:
-                    raise
-                time.sleep(0.5)
-        _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(scheduler=address))
-        assert _scores(tmp_path / "store") == in_process
+
+def _wait_for_workers(address, n):
+    from distributed import Client
+
+    deadline = time.time() + 60
+    while True:
+        try:
+            with Client(address, timeout=5) as c:
+                c.wait_for_workers(n, timeout=60)
+            return
+        except OSError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.5)
+
+
+def _stop(procs):
+    for p in procs[::-1]:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+@contextlib.contextmanager
+def _scheduler():
+    """A scheduler on 127.0.0.1 (its address), stopped on exit."""
+    port = _free_port()
+    proc = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield f"tcp://127.0.0.1:{port}"
     finally:
-        for p in procs[::-1]:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop([proc])
+
+
+def test_external_scheduler_and_workers_give_identical_errors(in_process, tmp_path, monkeypatch):
+    with _scheduler() as address:
+        workers = [_start_worker(address) for _ in range(2)]
+        try:
+            _wait_for_workers(address, 2)
+            _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(scheduler=address))
+            assert _scores(tmp_path / "store") == in_process
+        finally:
+            _stop(workers)
+
+
+TINY = """
+name = "tiny"
+[truth]
+spp = 0
+[timing]
+repeats = 1
+[[group]]
+scenes = ["fig15"]
+image_sizes = [16]
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [2, 3]
+"""
+
+
+def test_a_worker_on_other_code_is_refused(tmp_path, monkeypatch, capsys):
+    """The issue's case: a worker whose point_sampling.py is edited after it
+    started, then a worker started on that edited checkout: each is refused
+    with the worker, its code hash and the client's, one line, exit 2, and
+    nothing of the refused cells is recorded."""
+    from bench.cli import main
+    from methods.paths import REPO_ROOT
+
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    checkout = tmp_path / "checkout"  # another checkout of the same code, the workers' own
+    for package in ("methods", "bench", "reference", "reports"):
+        shutil.copytree(REPO_ROOT / package, checkout / package, ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    matrix = tmp_path / "tiny.toml"
+    matrix.write_text(TINY)
+    ours = runner.cell_code("point_sampling")[0]
+
+    def point_sampling_records(out):
+        return [r for r in read_store(out).records if r["method"] == "point_sampling"] if (out / "records").is_dir() \
+            else []
+
+    def refused(out):
+        capsys.readouterr()
+        assert main(["run", str(matrix), "--scheduler", address, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and err.count("penumbra: error:") == 1, err
+        assert point_sampling_records(out) == []
+        return err.strip().splitlines()[-1]
+
+    with _scheduler() as address:
+        worker = _start_worker(address, env, cwd=checkout)
+        try:
+            _wait_for_workers(address, 1)
+            # the same code in another folder: it runs, and each record holds the worker's hash of it
+            assert main(["run", str(matrix), "--scheduler", address, "--out", str(tmp_path / "a")]) == 0
+            records = read_store(tmp_path / "a").records
+            assert len(records) == 3 and all(r["ran_code"] == r["method_source"] for r in records)
+            assert all(r["ran_on"]["worker"].startswith("tcp://127.0.0.1:") for r in records)
+            # a one-line change on the worker's disk after it loaded its code
+            source = checkout / "methods" / "algorithms" / "point_sampling.py"
+            source.write_text(source.read_text() + "# a one-line change\n")
+            theirs = subprocess.run([sys.executable, "-c", "from bench.runner import cell_code; "
+                                     "print(cell_code('point_sampling')[0])"], cwd=checkout, env=env, check=True,
+                                    capture_output=True, text=True).stdout.strip()
+            assert theirs and theirs != ours
+            line = refused(tmp_path / "b")
+            assert line.startswith("penumbra: error: worker tcp://127.0.0.1:") and str(checkout) in line
+            assert "point_sampling.py changed on disk after it loaded them" in line
+            assert f"it would run code {ours}, not its files' {theirs}" in line and f"client's code is {ours}" in line
+        finally:
+            _stop([worker])
+        # a worker started on the edited checkout
+        worker = _start_worker(address, env, cwd=checkout)
+        try:
+            _wait_for_workers(address, 1)
+            line = refused(tmp_path / "c")
+            assert line.startswith("penumbra: error: worker tcp://127.0.0.1:")
+            assert f"runs code {theirs} for method point_sampling" in line and f"client's code is {ours}" in line
+        finally:
+            _stop([worker])
+
+
+def test_own_code_is_cached_and_notices_edits(monkeypatch):
+    """The worker side in this process: the hash is computed once per spec,
+    then a stat per call tells an edit since the process loaded its code."""
+    from bench import tasks
+    from bench.executors import CodeMismatch
+
+    monkeypatch.setattr(tasks, "_OWN", {})
+    spec = ("cell", "point_sampling")
+    ours = runner.cell_code("point_sampling")[0]
+    assert tasks.own_code(spec) == ours and spec in tasks._OWN
+    monkeypatch.setattr(tasks, "_code_of", lambda spec: pytest.fail("the hash was computed again"))
+    assert tasks.own_code(spec) == ours
+    source = next(f for f in tasks._OWN[spec][1] if f.endswith("point_sampling.py"))
+    tasks._OWN[spec][1][source] = (0, 0, 0)  # as if the file had changed since it was hashed
+    monkeypatch.setattr(tasks, "_code_of", lambda spec: ("f" * 16, []))
+    with pytest.raises(CodeMismatch, match=f"point_sampling.py changed on disk after it loaded them: it would run "
+                                           f"code {ours}, not its files' {'f' * 16} \\(the client's code is x\\)"):
+        tasks.own_code(spec, "x")
+    # a spec first hashed after one of its files changed since the process started: refused as well
+    monkeypatch.setattr(tasks, "_OWN", {})
+    monkeypatch.setitem(tasks._LOADED, source, (0, 0, 0))
+    monkeypatch.setattr(tasks, "_code_of", lambda spec: runner.cell_code(spec[1]))
+    with pytest.raises(CodeMismatch, match="it would run its older code"):
+        tasks.own_code(spec)
+    # in-process there is nothing to compare: the client's hash is this process's
+    assert tasks.require_code(spec, "anything") == "anything"
 
 
 def test_a_worker_killed_mid_run_loses_nothing(in_process, tmp_path, monkeypatch):

@@ -183,6 +183,31 @@ def test_check_fails_on_an_invalid_record(small, tmp_path):
         make_baseline(out, tmp_path / "base2.json")
 
 
+def test_a_record_of_other_code_than_its_key_is_stale(small, tmp_path, capsys):
+    """What a worker on other code would have stored (its own hash as
+    ``ran_code``, the client's in the key): ``check`` flags it, ``run``
+    recomputes it."""
+    from bench.store import write_record
+
+    out = tmp_path / "res"
+    runner.run_matrix(small, out)
+    assert all(r["ran_code"] == r["method_source"] for r in read_store(out).records)
+    base = tmp_path / "base.json"
+    make_baseline(out, base)
+    victim = next(r for r in read_store(out).records if r["method"] == "point_sampling")
+    write_record(out, {**victim, "ran_code": "0" * 16})  # sealed: a sound checksum
+    why = f"ran code {'0' * 16}, not its key's code {victim['method_source']} (a worker on other code): stale"
+    assert any(why in w for _, w in read_store(out).skipped)
+    failures, _ = check(out, base)
+    assert any("not a valid record" in f and why in f for f in failures)
+    capsys.readouterr()
+    summary = runner.run_matrix(small, out)
+    assert f"{victim['identity']}.json: {why}; recomputing" in capsys.readouterr().err
+    assert summary["skipped"] == len(small.cells) - 1
+    view = read_store(out)
+    assert view.complete and not view.skipped and all(r["ran_code"] == r["method_source"] for r in view.records)
+
+
 def test_old_format_records_are_refused_then_replaced(small, tmp_path, capsys):
     out = tmp_path / "res"
     runner.run_matrix(small, out)
