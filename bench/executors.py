@@ -3,7 +3,9 @@
 processes, one thread each), or on an existing Dask scheduler
 (``--scheduler tcp://HOST:PORT``). The runner sees one interface:
 ``submit(fn, *args, timing=...)`` returns a future, ``as_completed(futures)``
-yields them as they finish; futures may be passed as arguments.
+yields them as they finish; futures may be passed as arguments;
+``release(future)`` drops a result the runner has written, so that a run
+holds the arrays of the cells not yet written, not of every cell.
 
 Timed tasks ask for one unit of the worker resource ``timing``: a worker
 started with ``--resources timing=1`` runs one of them at a time, so a
@@ -48,6 +50,9 @@ class _Lazy:
             raise self._error
         return self._value
 
+    def release(self):
+        self._value = None  # done: a task that took it as an argument has run, or takes None
+
 
 class InProcess:
     name = "in-process"
@@ -74,6 +79,10 @@ class InProcess:
     @staticmethod
     def result(future):
         return future.result()
+
+    @staticmethod
+    def release(future):
+        future.release()
 
     def describe(self) -> dict:
         return {"executor": self.name}
@@ -140,6 +149,12 @@ class DaskExecutor:
             if type(exc).__module__.split(".")[0] in ("distributed", "dask", "tornado", "asyncio"):
                 raise ExecutorError(f"the cluster failed a task ({type(exc).__name__}: {exc})") from exc
             raise
+
+    @staticmethod
+    def release(future):
+        """The client's hold on the result; the cluster keeps it while a
+        task that takes it as an argument still has to run."""
+        future.release()
 
     def describe(self) -> dict:
         return {"executor": self.name, "scheduler": self.client.scheduler.address, "workers": self.workers}

@@ -156,7 +156,11 @@ def run_matrix(matrix: Matrix, out: Path, force: bool = False, executor=None) ->
         if dropped:
             _say(f"{out}: removed {dropped} record(s) of cells matrix {matrix.name} no longer has")
         start = time.perf_counter()
-        summary = _run_cells(matrix, out, force, run_id, executor)
+        try:
+            summary = _run_cells(matrix, out, force, run_id, executor)
+        except KeyboardInterrupt:  # every finished cell is recorded already; the table then says so too
+            store.write_table(out)
+            raise
         summary["wall_seconds"] = time.perf_counter() - start
         table = store.write_table(out)
     return {**summary, "table": str(table), "run_id": run_id}
@@ -191,7 +195,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     scoring = metrics_code()[0]
     rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
-    plans, jobs = [], []
+    plans, jobs, groups = [], [], []
     by_scene = groupby(matrix.cells, key=lambda c: (c.scene_path, c.image_size, c.spp_or(matrix.spp)))
     for (scene_path, size, spp), scene_cells in by_scene:
         scene_cells = list(scene_cells)
@@ -244,48 +248,56 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
                                                                                            variant, truth_source)
         plan.exact = executor.submit(tasks.exact, scene, variant, codes["exact"][0])
         plans.append(plan)
+        # one task per cell; a build group's cells in a chain (each takes the previous as ``after``), so that
+        # they run one after another, where the group's build is (``tasks.cell``), and each is written when done
         for (method, build_params), cells in groupby(todo, key=lambda c: (c.method, c.build_params)):
-            cells = list(cells)
-            future = executor.submit(tasks.cells, scene, method, build_params, [c.render_params for c in cells],
-                                     matrix.repeats, plan.exact, plan.truth, variant, codes[method][0],
-                                     timing=True)
-            jobs.append((future, plan, method, cells))
-    progress.update(done, item=f"{len(jobs)} task(s) on {executor.name}", free=True)
-    by_future = {id(f): (plan, method, cells) for f, plan, method, cells in jobs}
+            cells, previous = list(cells), None
+            group = f"{run_id}/{len(groups)}"
+            groups.append(group)
+            for i, c in enumerate(cells):
+                previous = executor.submit(tasks.cell, scene, method, build_params, c.render_params, matrix.repeats,
+                                           plan.exact, plan.truth, variant, codes[method][0], group, previous,
+                                           i == len(cells) - 1, timing=True)
+                jobs.append((previous, plan, method, c))
+    progress.update(done, item=f"{len(jobs)} task(s) in {len(groups)} build group(s) on {executor.name}", free=True)
+    by_future = {id(f): (plan, method, c) for f, plan, method, c in jobs}
+    futures = [f for f, *_ in jobs]
+    del jobs  # from here each future is held by by_future (until written) and by the list as_completed walks
 
     def started(future):  # in-process: the task now running (its scene's truth and exact images first, if due)
-        plan, method, cells = by_future[id(future)]
-        more = f" (+{len(cells) - 1} sharing its build)" if len(cells) > 1 else ""
-        progress.update(item=f"running {_short_label(cells[0])}{more}", transient=True)
+        plan, method, c = by_future[id(future)]
+        progress.update(item=f"running {_short_label(c)}", transient=True)
 
-    for future in executor.as_completed([f for f, *_ in jobs], started=started):
-        plan, method, cells = by_future[id(future)]
+    for future in executor.as_completed(futures, started=started):
+        plan, method, c = by_future.pop(id(future))
         try:
             truth, noise_floor, reference = _scene_ready(plan, out, executor)
-            results = executor.result(future)
+            result = executor.result(future)
         except MemoryError:  # a failed cell, named; nothing recorded, so the next run tries it again
-            more = f" (+{len(cells) - 1} sharing its build)" if len(cells) > 1 else ""
-            _say(f"{limits.out_of_memory(_short_label(cells[0]) + more)}: FAILED, not recorded")
-            failed += len(cells)
-            done += len(cells)
-            progress.update(done, item=_short_label(cells[0]))
-            continue
-        for c, result in zip(cells, results):
-            record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
-                                  plan.spp, noise_floor)
-            record.update(result["fields"], metrics_code=scoring)
-            if result["arrays"] is not None:
-                data = npz_bytes(result["arrays"])
-                path = store.array_path(out, record["identity"])
-                write_bytes(path, data)
-                record["arrays"] = {"file": path.relative_to(out).as_posix(), "sha256": sha256(data)}
-                record["reference_arrays"] = reference
-            if record.get("failure"):
-                failed += 1
-                _say(f"{c.label()}: FAILED: {record['failure']}")
-            store.write_record(out, record)
+            _say(f"{limits.out_of_memory(_short_label(c))}: FAILED, not recorded")
+            executor.release(future)
+            failed += 1
             done += 1
             progress.update(done, item=_short_label(c))
+            continue
+        record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
+                              plan.spp, noise_floor)
+        record.update(result["fields"], metrics_code=scoring)
+        if result["arrays"] is not None:
+            data = npz_bytes(result["arrays"])
+            path = store.array_path(out, record["identity"])
+            write_bytes(path, data)
+            record["arrays"] = {"file": path.relative_to(out).as_posix(), "sha256": sha256(data)}
+            record["reference_arrays"] = reference
+            data = None
+        result = None  # the cell's arrays: written, and not kept
+        executor.release(future)
+        if record.get("failure"):
+            failed += 1
+            _say(f"{c.label()}: FAILED: {record['failure']}")
+        store.write_record(out, record)  # the cell is done: an interruption from here on keeps it
+        done += 1
+        progress.update(done, item=_short_label(c))
     for plan in plans:  # groups whose cells were all kept but whose reference images must be rewritten
         _scene_ready(plan, out, executor)
     failed += _rescore(out, rescore, scoring)

@@ -1,13 +1,16 @@
 """The units of work of a matrix run, as pure functions: inputs in (the
 scene object with its geometry, settings, images), results out (records'
-fields and arrays). They touch no file, so they run the same in-process or
-on a Dask worker that cannot see the client's filesystem.
+fields and arrays). They touch no file of the store, so they run the same
+in-process or on a Dask worker that cannot see the client's filesystem.
 
 - ``truth``: one Mitsuba truth render of a (scene, size, truth settings);
 - ``exact``: the exact clipping images of a scene (every error is also
   taken against them);
-- ``cells``: one build of a method and every render setting that shares
-  it: cold and warm timings, metrics against exact and truth, the arrays.
+- ``cell``: one render setting of a method: cold and warm render timings,
+  metrics against exact and truth, the arrays. The method's build is shared
+  by the settings of its build group: the first ``cell`` of a group in a
+  process builds it (one cold build, ``repeats`` warm ones, timed) and keeps
+  it, the group's next settings in that process reuse it (``_built``).
 
 Each sets the Mitsuba variant it is given first, so a worker pool runs what
 the client asked for (e.g. ``cuda_ad_rgb`` on GPU workers).
@@ -209,13 +212,58 @@ def nonfinite_counts(images: dict) -> dict[str, int]:
     return out
 
 
-def cells(scene, method: str, build_params: tuple, render_settings: list[tuple], repeats: int, exact_images: dict,
-          truth_render=None, variant: str | None = None, code: str | None = None) -> list[dict]:
-    """Build ``method`` once cold and ``repeats`` times warm, then for each
-    render setting render cold and ``repeats`` times warm and score against
-    ``exact_images`` and ``truth_render`` (a ``reference.truth.Truth`` or
-    None). Returns, per render setting, ``{"fields": ..., "arrays": ... | None}``."""
-    from methods.run import build_method, render_method, result_from
+_BUILT: dict = {}  # the build groups in progress in this process, oldest first: key -> (method object, timings, reason)
+# A Dask worker takes the next task it holds as soon as one ends, before the scheduler has sent it the group's
+# next cell (resource-restricted tasks are sent to workers eagerly), so two groups' cells alternate there: a
+# few builds are kept, each until its group's last cell, so that every group is built once per worker.
+_BUILT_KEEP = 3
+
+
+def _built(prepared, method: str, build_params: tuple, repeats: int, group) -> tuple[tuple, bool]:
+    """The build of ``method`` for build group ``group`` (the run's token
+    for it and the scene's content hash), built here once: one cold build
+    and ``repeats`` warm ones, the last one kept; ``((method object or None,
+    [records per build], reason), reused)``. At most ``_BUILT_KEEP`` builds
+    are kept per process (the oldest goes before a new one is made; a group
+    whose build went is built again, and its record says so), and the
+    group's last cell drops its own (``_drop``)."""
+    from methods.run import build_method
+
+    key = (group, method, build_params, repeats)
+    if key in _BUILT:
+        return _BUILT[key], True
+    while len(_BUILT) >= _BUILT_KEEP:
+        _BUILT.pop(next(iter(_BUILT)))
+    builds, method_obj, reason = [], None, None
+    for _ in range(1 + repeats):
+        method_obj, _, records, reason = build_method(method, prepared, dict(build_params))
+        if method_obj is None:
+            break
+        builds.append(records)
+    _BUILT[key] = (method_obj, builds, reason)
+    return _BUILT[key], False
+
+
+def _drop(method: str, build_params: tuple, repeats: int, group) -> None:
+    _BUILT.pop((group, method, build_params, repeats), None)
+
+
+def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats: int, exact_images: dict,
+         truth_render=None, variant: str | None = None, code: str | None = None, group=None, after=None,
+         last: bool = True) -> dict:
+    """One render setting of a build group: the group's build (``_built``:
+    made by the group's first cell in this process, reused by the next),
+    then ``render_params`` rendered cold and ``repeats`` times warm, scored
+    against ``exact_images`` and ``truth_render`` (a ``reference.truth.Truth``
+    or None). ``after`` (the group's previous cell, ignored) only orders the
+    group's cells, so that Dask runs them one after another where the build
+    is; ``last``: the group's last cell, after which the build goes.
+    Returns ``{"fields": ..., "arrays": ... | None}``.
+
+    Every record of a group carries the stages of the build its render
+    used, cold and warm as measured when it was built; ``build_reused`` says
+    whether this cell built it (False) or found it built (True)."""
+    from methods.run import render_method, result_from
 
     ran_code = require_code(("cell", method), code)
     _use_variant(variant)
@@ -223,54 +271,46 @@ def cells(scene, method: str, build_params: tuple, render_settings: list[tuple],
     truth_images = None if truth_render is None else {"mean": truth_render.mean, "var": truth_render.var,
                                                        "valid": truth_render.valid}
     where = worker_identity()
-    builds, method_obj, reason = [], None, None
+    group = (group, scene.content_hash())
+    (method_obj, builds, reason), reused = _built(prepared, method, tuple(build_params), repeats, group)
+    if last:
+        _drop(method, tuple(build_params), repeats, group)  # this cell holds it to the end
+    if method_obj is None:
+        return {"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
+                           "ran_on": where, "ran_code": ran_code, "build_reused": reused}, "arrays": None}
+    renders = []
+    shading = None
     for _ in range(1 + repeats):
-        method_obj, _, records, reason = build_method(method, prepared, dict(build_params))
-        if method_obj is None:
-            break
-        builds.append(records)
-    results = []
-    for render_params in render_settings:
-        if method_obj is None:
-            results.append({"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
-                                       "ran_on": where, "ran_code": ran_code}, "arrays": None})
-            continue
-        renders = []
-        shading = None
-        for _ in range(1 + repeats):
-            shading, records = render_method(method_obj, prepared, dict(render_params))
-            renders.append(records)
-        result = result_from(method, method_obj, prepared, shading, builds[-1] + renders[-1])
-        build_t = timing(builds) if builds[0] else []
-        render_t = timing(renders)
-        for st in build_t:
-            st["kind"] = "build"
-        for st in render_t:
-            st["kind"] = "render"
-        stages = build_t + render_t
-        fields = {
-            "reason": None, "stages": stages, "warnings": result.warnings, "info": result.info, "ran_on": where,
-            "ran_code": ran_code,
-            "work": result.work.as_dict(),  # one build + one render (methods.work), the same cold or warm
-            "build_seconds": sum(s["warm_median"] for s in build_t),
-            "render_seconds": sum(s["warm_median"] for s in render_t),
-            "cold_seconds": sum(s["cold"] for s in stages),
-            "bytes_total": sum(s["bytes"] for s in stages),
-            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-        }
-        fields["total_seconds"] = fields["build_seconds"] + fields["render_seconds"]
-        bad = nonfinite_counts(result.images)
-        if bad:
-            fields["failure"] = "non-finite output: " + ", ".join(f"{k} in {n} pixel(s)" for k, n in bad.items())
-            results.append({"fields": fields, "arrays": None})
-            continue
-        scores = metric_registry.compute(result.images, exact_images, truth_images)
-        bad_scores = sorted(k for k, v in scores.items() if not np.isfinite(v))
-        if bad_scores:
-            fields["failure"] = f"non-finite metric(s): {', '.join(bad_scores[:4])}"
-            results.append({"fields": fields, "arrays": None})
-            continue
-        fields.update(scores)
-        fields["metric_fields"] = sorted(scores)  # what a re-score replaces (bench.rescore)
-        results.append({"fields": fields, "arrays": {k: result.images[k] for k in ("radiance", "visibility", "valid")}})
-    return results
+        shading, records = render_method(method_obj, prepared, dict(render_params))
+        renders.append(records)
+    result = result_from(method, method_obj, prepared, shading, builds[-1] + renders[-1])
+    build_t = timing(builds) if builds[0] else []
+    render_t = timing(renders)
+    for st in build_t:
+        st["kind"] = "build"
+    for st in render_t:
+        st["kind"] = "render"
+    stages = build_t + render_t
+    fields = {
+        "reason": None, "stages": stages, "warnings": result.warnings, "info": result.info, "ran_on": where,
+        "ran_code": ran_code, "build_reused": reused,
+        "work": result.work.as_dict(),  # one build + one render (methods.work), the same cold or warm
+        "build_seconds": sum(s["warm_median"] for s in build_t),
+        "render_seconds": sum(s["warm_median"] for s in render_t),
+        "cold_seconds": sum(s["cold"] for s in stages),
+        "bytes_total": sum(s["bytes"] for s in stages),
+        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+    }
+    fields["total_seconds"] = fields["build_seconds"] + fields["render_seconds"]
+    bad = nonfinite_counts(result.images)
+    if bad:
+        fields["failure"] = "non-finite output: " + ", ".join(f"{k} in {n} pixel(s)" for k, n in bad.items())
+        return {"fields": fields, "arrays": None}
+    scores = metric_registry.compute(result.images, exact_images, truth_images)
+    bad_scores = sorted(k for k, v in scores.items() if not np.isfinite(v))
+    if bad_scores:
+        fields["failure"] = f"non-finite metric(s): {', '.join(bad_scores[:4])}"
+        return {"fields": fields, "arrays": None}
+    fields.update(scores)
+    fields["metric_fields"] = sorted(scores)  # what a re-score replaces (bench.rescore)
+    return {"fields": fields, "arrays": {k: result.images[k] for k in ("radiance", "visibility", "valid")}}

@@ -5,6 +5,7 @@ cluster without the timing resource is refused; a worker on other code
 (another checkout, or files edited after it started) is refused."""
 
 import contextlib
+import json
 import os
 import shutil
 import signal
@@ -63,8 +64,16 @@ def test_local_cluster_gives_the_same_cells_and_identical_errors(in_process, tmp
     n = summary["cells"]
     assert lines[-2].startswith(f"run smoke {n}/{n} cells, ") and "ETA 0s" in lines[-2]
     assert lines[-1].startswith(f"run smoke: finished {n}/{n} cells in ")
-    workers = {r["ran_on"]["worker"] for r in read_store(tmp_path / "store").records}
+    records = read_store(tmp_path / "store").records
+    workers = {r["ran_on"]["worker"] for r in records}
     assert None not in workers and len(workers) >= 1
+    # one cell a task, and one build per build group per worker: each worker that ran a group's cells built once
+    groups = {}
+    for r in records:
+        groups.setdefault((r["method"], json.dumps(r["build_params"], sort_keys=True)), []).append(r)
+    for cells in groups.values():
+        built = [r["ran_on"]["worker"] for r in cells if not r["build_reused"]]
+        assert sorted(built) == sorted({r["ran_on"]["worker"] for r in cells}), cells
     assert (tmp_path / "cache" / "manifest.json").is_file()  # the client stored the worker's truth
 
 
@@ -270,8 +279,6 @@ def test_a_cluster_without_the_timing_resource_is_refused():
 
 
 def test_check_warns_when_times_come_from_another_host(tmp_path, monkeypatch):
-    import json
-
     from bench.regression import check, make_baseline
 
     monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
