@@ -581,7 +581,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print("penumbra: interrupted (finished results are kept)", file=sys.stderr)
+        kept = ("nothing written: stability stores its tables once every case has run"
+                if args.func is cmd_stability else "finished results are kept")  # run: every finished cell
+        print(f"penumbra: interrupted ({kept})", file=sys.stderr)
         return 130
 
 

@@ -530,6 +530,20 @@ def test_an_interrupted_sweep_keeps_every_finished_setting(tmp_path, monkeypatch
     assert sorted(r["build_reused"] for r in new) == [False] + [True] * (len(new) - 1)
 
 
+def test_the_interrupt_message_says_what_is_kept(monkeypatch, capsys, tmp_path):
+    """"finished results are kept" is said only where it is true: not by
+    ``stability``, which stores its tables at the end."""
+    from bench import stability
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(stability, "run_stability", interrupted)
+    assert main(["stability", "--out", str(tmp_path / "st")]) == 130
+    assert capsys.readouterr().err.strip() == ("penumbra: interrupted (nothing written: stability stores its tables "
+                                               "once every case has run)")
+
+
 def test_the_runner_holds_one_cells_arrays_at_a_time(small, tmp_path):
     """Each cell's result is released once written, before the next one is
     taken: never two cells' arrays at once, none at the end."""
