@@ -191,7 +191,8 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     progress = Progress(len(matrix.cells), label=f"run {matrix.name}", unit="cells")
     done = skipped = failed = 0
     codes: dict[str, tuple[str, list[str]]] = {"exact": cell_code("exact")}
-    truth_source = truth_code()[0]  # the truth's key holds it; a worker that renders a truth checks it
+    truth_source, truth_files = truth_code()  # the truth's key holds it; a worker that renders a truth checks it
+    tasks.require_loaded(codes["exact"][1] + truth_files)  # this process runs the code its keys name
     scoring = metrics_code()[0]
     rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
@@ -211,6 +212,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         for c in scene_cells:
             if c.method not in codes:
                 codes[c.method] = cell_code(c.method)
+                tasks.require_loaded(codes[c.method][1])
             keys[c] = cell_key(scene.content_hash(), c, codes[c.method][0], truth_key)
             record, why = store.valid_record(out, cell_identity(c, matrix), keys[c])
             if record is not None and not force:

@@ -101,7 +101,7 @@ def own_code(spec: tuple, expected: str | None = None) -> str:
         changed = sorted(f for f, state in files.items() if _file_state(f) != state)
     else:
         digest, rel = _code_of(spec)
-        files = {str(REPO_ROOT / r): _file_state(REPO_ROOT / r) for r in rel}
+        files = {str(REPO_ROOT / r): _file_state(REPO_ROOT / r) for r in _project_files(rel)}
         changed = sorted(f for f, state in files.items() if _LOADED.get(f) != state)
         if not changed:
             _OWN[spec] = cached = (digest, files)
@@ -114,6 +114,28 @@ def own_code(spec: tuple, expected: str | None = None) -> str:
                            + (f" (the client's code is {expected})" if expected else "")
                            + ": restart the worker; nothing of this task was recorded")
     return cached[0]
+
+
+def _project_files(rel: list[str]) -> list[str]:
+    """The files of ``rel`` (paths from ``code_hash``) in the project's packages: the ones this process
+    snapshotted (a method a test module registers is hashed too, but not watched)."""
+    return [r for r in rel if r.split("/")[0] in CODE_PACKAGES]
+
+
+def require_loaded(rel: list[str]) -> None:
+    """Refuses (``CodeMismatch``) when one of the files ``rel`` (a key's
+    code, as ``code_hash`` lists it) changed on disk after this process
+    loaded the project's code: its key would name the files' code, not the
+    code this process runs (its harness at least, and in-process every
+    cell's). A ``penumbra run`` hashes what it has just loaded; a long
+    Python session that edits files and runs again is stopped here."""
+    from .executors import CodeMismatch
+
+    changed = [r for r in _project_files(rel) if _LOADED.get(str(REPO_ROOT / r)) != _file_state(REPO_ROOT / r)]
+    if changed:
+        names = ", ".join(changed[:3]) + (" ..." if len(changed) > 3 else "")
+        raise CodeMismatch(f"this process (pid {os.getpid()}) loaded {names} before it changed on disk: its records "
+                           "would be keyed by code it does not run: start a new process")
 
 
 def require_code(spec: tuple, expected: str | None) -> str:

@@ -208,6 +208,21 @@ def test_a_record_of_other_code_than_its_key_is_stale(small, tmp_path, capsys):
     assert view.complete and not view.skipped and all(r["ran_code"] == r["method_source"] for r in view.records)
 
 
+def test_a_process_whose_files_changed_after_it_loaded_them_refuses_to_run(small, tmp_path, monkeypatch):
+    """In-process, the code that runs is what this process loaded: a key
+    hashed from files edited since (a long Python session) would name other
+    code, so the run stops before any task."""
+    from bench import tasks
+    from bench.executors import CodeMismatch
+
+    source = REPO / "methods" / "algorithms" / "point_sampling.py"
+    monkeypatch.setitem(tasks._LOADED, str(source), (0, 0, 0))  # as if edited after this process loaded it
+    with pytest.raises(CodeMismatch, match=r"loaded methods/algorithms/point_sampling\.py before it changed on disk"
+                                           r".*start a new process"):
+        runner.run_matrix(small, tmp_path / "res")
+    assert not list((tmp_path / "res" / "records").glob("*.json"))
+
+
 def test_old_format_records_are_refused_then_replaced(small, tmp_path, capsys):
     out = tmp_path / "res"
     runner.run_matrix(small, out)
