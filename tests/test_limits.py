@@ -365,7 +365,9 @@ def test_memory_error_in_a_cell_fails_that_cell_only(store, capsys, monkeypatch)
     assert main(["run", matrix_file, "--out", str(store), "--force"]) == 1
     out, err = capsys.readouterr()
     assert "Traceback" not in out + err
-    assert "fig15@16 point_sampling(points=2) (+1 sharing its build): out of memory" in err
+    # each cell is its own task; the second setting shares the failed build's chain and fails with it, named
+    assert "fig15@16 point_sampling(points=2): out of memory" in err
+    assert "fig15@16 point_sampling(points=4): out of memory" in err
     assert "1 FAILED" not in out and "2 FAILED" in out  # both settings of the failed build, and only those
     monkeypatch.undo()
     summary = runner.run_matrix(load_matrix(matrix_file), store)  # not recorded: the next run tries again
