@@ -55,6 +55,7 @@ _LOADED = _project_state()
 import numpy as np  # noqa: E402 (after the snapshot above)
 
 from . import metrics as metric_registry  # noqa: E402
+from . import timing as harness  # noqa: E402
 
 
 def _use_variant(variant: str | None) -> None:
@@ -208,19 +209,6 @@ def exact(scene, variant: str | None = None, code: str | None = None) -> dict:
     return {k: images[k] for k in ("radiance", "visibility", "valid")}
 
 
-def timing(runs: list[list]) -> list[dict]:
-    """Stage records of a cold run followed by warm runs -> per-stage summary."""
-    cold, warm = runs[0], runs[1:]
-    out = []
-    for i, st in enumerate(cold):
-        w = np.array([r[i].seconds for r in warm]) if warm else np.array([st.seconds])
-        out.append({"name": st.name, "cold": st.seconds, "warm_median": float(np.median(w)),
-                    "warm_min": float(w.min()), "warm_max": float(w.max()),
-                    "bytes": int(warm[-1][i].bytes if warm else st.bytes), "detail": (warm[-1][i] if warm else st).detail,
-                    "work": (warm[-1][i] if warm else st).work.as_dict()})
-    return out
-
-
 def nonfinite_counts(images: dict) -> dict[str, int]:
     """Non-finite values per output array (pixels with at least one)."""
     out = {}
@@ -243,9 +231,10 @@ _BUILT_KEEP = 3
 
 def _built(prepared, method: str, build_params: tuple, repeats: int, group) -> tuple[tuple, bool]:
     """The build of ``method`` for build group ``group`` (the run's token
-    for it and the scene's content hash), built here once: one cold build
-    and ``repeats`` warm ones, the last one kept; ``((method object or None,
-    [records per build], reason), reused)``. At most ``_BUILT_KEEP`` builds
+    for it and the scene's content hash), built here once: one cold build,
+    then ``repeats`` calibrated samples of warm builds (``bench.timing.sampled``:
+    each sample >= 0.2 s of runs), the last one kept; ``((method object or
+    None, the samples (``bench.timing.Sampled``) or None, reason), reused)``. At most ``_BUILT_KEEP`` builds
     are kept per process (the oldest goes before a new one is made; a group
     whose build went is built again, and its record says so), and the
     group's last cell drops its own (``_drop``)."""
@@ -256,13 +245,16 @@ def _built(prepared, method: str, build_params: tuple, repeats: int, group) -> t
         return _BUILT[key], True
     while len(_BUILT) >= _BUILT_KEEP:
         _BUILT.pop(next(iter(_BUILT)))
-    builds, method_obj, reason = [], None, None
-    for _ in range(1 + repeats):
-        method_obj, _, records, reason = build_method(method, prepared, dict(build_params))
-        if method_obj is None:
-            break
-        builds.append(records)
-    _BUILT[key] = (method_obj, builds, reason)
+    def build():
+        built, _, records, _why = build_method(method, prepared, dict(build_params))
+        return built, records
+
+    method_obj, _, build_cold, reason = build_method(method, prepared, dict(build_params))
+    # a build without stages (nothing to time) is not repeated
+    built = harness.sampled(build, repeats, cold=(method_obj, build_cold)) if method_obj is not None and build_cold \
+        else None
+    method_obj = built.value if built is not None else method_obj
+    _BUILT[key] = (method_obj, built, reason)
     return _BUILT[key], False
 
 
@@ -275,11 +267,12 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
          last: bool = True) -> dict:
     """One render setting of a build group: the group's build (``_built``:
     made by the group's first cell in this process, reused by the next),
-    then ``render_params`` rendered cold and ``repeats`` times warm, scored
+    then ``render_params`` rendered cold and sampled warm, scored
     against ``exact_images`` and ``truth_render`` (a ``reference.truth.Truth``
     or None). ``after`` (the group's previous cell, ignored) only orders the
     group's cells, so that Dask runs them one after another where the build
-    is; ``last``: the group's last cell, after which the build goes.
+    is; ``last``: the group's last cell, after which the build goes. The
+    render is timed in ``repeats`` calibrated samples (``bench.timing``).
     Returns ``{"fields": ..., "arrays": ... | None}``.
 
     Every record of a group carries the stages of the build its render
@@ -294,20 +287,16 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
                                                        "valid": truth_render.valid}
     where = worker_identity()
     group = (group, scene.content_hash())
-    (method_obj, builds, reason), reused = _built(prepared, method, tuple(build_params), repeats, group)
+    (method_obj, built, reason), reused = _built(prepared, method, tuple(build_params), repeats, group)
     if last:
         _drop(method, tuple(build_params), repeats, group)  # this cell holds it to the end
     if method_obj is None:
         return {"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
                            "ran_on": where, "ran_code": ran_code, "build_reused": reused}, "arrays": None}
-    renders = []
-    shading = None
-    for _ in range(1 + repeats):
-        shading, records = render_method(method_obj, prepared, dict(render_params))
-        renders.append(records)
-    result = result_from(method, method_obj, prepared, shading, builds[-1] + renders[-1])
-    build_t = timing(builds) if builds[0] else []
-    render_t = timing(renders)
+    rendered = harness.sampled(lambda: render_method(method_obj, prepared, dict(render_params)), repeats)
+    result = result_from(method, method_obj, prepared, rendered.value, (built.last if built else []) + rendered.last)
+    build_t = harness.stage_summaries(built) if built is not None else []
+    render_t = harness.stage_summaries(rendered)
     for st in build_t:
         st["kind"] = "build"
     for st in render_t:
@@ -319,6 +308,7 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
         "work": result.work.as_dict(),  # one build + one render (methods.work), the same cold or warm
         "build_seconds": sum(s["warm_median"] for s in build_t),
         "render_seconds": sum(s["warm_median"] for s in render_t),
+        **harness.record_fields(build_t, render_t),  # the samples and their intervals (bench.timing)
         "cold_seconds": sum(s["cold"] for s in stages),
         "bytes_total": sum(s["bytes"] for s in stages),
         "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
