@@ -318,6 +318,9 @@ def cmd_run(args) -> int:
         summary = run_matrix(matrix, out, force=args.force, executor=executor)
     finally:
         executor.close()
+    from .claim_inputs import after_run
+
+    after_run(matrix, out, force=args.force)  # the claims' paired timings and hole masks (in this process)
     failed = f", {summary['failed']} FAILED (see the lines above and the records)" if summary["failed"] else ""
     print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done{failed}) in "
           f"{time.perf_counter() - start:.1f} s on {summary['executor']} -> {summary['table']}")

@@ -7,7 +7,10 @@ sweeps, with the truth's settings and the number of timing repeats.
     seed = 0
     estimator = "stratified"  # or "independent" (reference.truth)
     [timing]
-    repeats = 3               # warm repeats (median, min, max); one cold run apart
+    repeats = 3               # timed samples (bench.timing: each >= 0.2 s of runs); one cold run and a
+                              # warm-up apart
+    pairs = [["polygonal_shadow_map", "light_buffer"]]  # optional: per (group, scene, size) these two
+                              # methods' renders timed interleaved after the run (bench.claim_inputs)
 
     [[group]]
     name = "all methods"
@@ -75,6 +78,7 @@ class Matrix:
     cells: list[Cell] = field(default_factory=list)
     description: str = ""
     estimator: str = "stratified"  # the truth's (reference.truth.ESTIMATORS)
+    pairs: tuple = ()  # [timing] pairs: (method A, method B) timed interleaved after the run (bench.claim_inputs)
 
 
 def _is_int(value) -> bool:
@@ -155,8 +159,18 @@ def load_matrix(path: str | Path) -> Matrix:
     if estimator not in ESTIMATORS:
         raise MatrixError(src, "truth.estimator", f"unknown estimator {estimator!r} (known: {', '.join(ESTIMATORS)})")
     for k in timing:
-        if k != "repeats":
-            raise MatrixError(src, f"timing.{k}", "unknown key (allowed: repeats)")
+        if k not in ("repeats", "pairs"):
+            raise MatrixError(src, f"timing.{k}", "unknown key (allowed: pairs, repeats)")
+    pairs = timing.get("pairs", [])
+    if not isinstance(pairs, list) or not all(isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)
+                                              for p in pairs):
+        raise MatrixError(src, "timing.pairs", f"expected a list of [method A, method B] pairs, got {pairs!r}")
+    for p in pairs:
+        for name in p:
+            try:
+                get_method(name)
+            except ParameterError as exc:
+                raise MatrixError(src, "timing.pairs", str(exc)) from None
     from reference.truth import DEFAULT_REPLICATES
 
     replicates = DEFAULT_REPLICATES[estimator]
@@ -174,7 +188,7 @@ def load_matrix(path: str | Path) -> Matrix:
     if not isinstance(groups, list) or not groups:
         raise MatrixError(src, "group", "expected at least one [[group]]")
     m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")),
-               estimator=estimator)
+               estimator=estimator, pairs=tuple(tuple(p) for p in pairs))
     seen = set()
     planned = 0  # cells asked for so far, duplicates included (each is checked before it runs)
     for gi, g in enumerate(groups):

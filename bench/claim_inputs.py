@@ -1,0 +1,244 @@
+"""What the claims need beyond a matrix's cells, written into the store by
+``penumbra run`` after the cells (``after_run``):
+
+- **Paired timing** (``paired_timings``): for each ``[timing] pairs``
+  entry ``[A, B]`` of the matrix, every (group, scene, image size) with
+  cells of both methods is built once per method in this process, then the
+  renders are timed interleaved, A B A B ... (``bench.timing.interleaved``:
+  ``repeats`` calibrated samples each, each sample ≥ 0.2 s of renders), so
+  the two see the same machine load and a ratio is taken per pair of
+  adjacent samples. One JSON file per pair in ``DIR/paired/``, named by the
+  two cells' identities and holding both records' keys: a pair whose cells
+  were recomputed (a new key) is timed again; a current one is kept.
+- **Hole masks** (``hole_masks``): for a scene with an object named
+  ``HIDDEN_OBJECT`` (fig21's blocker that neither end of the light sees),
+  exact clipping's visibility with and without that object, and
+  ``holes``: the pixels whose surface is the same in both and whose
+  visibility the hidden object alone lowers (by more than ``HOLE_MIN``).
+  Stored beside the scene's reference file, ``arrays/reference-<k>.holes.npz``
+  (the reference's key covers scene, truth and exact clipping's code).
+
+Both are inputs of ``reports.claims`` (claims 5 and 11); the report reads
+them from the store and runs nothing."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from methods.atomic import npz_bytes, write_bytes, write_json
+from methods.paths import REPO_ROOT
+
+from . import timing as harness
+
+HIDDEN_OBJECT = "hidden blocker"
+HOLE_MIN = 1e-3  # visibility (fraction of the light) the hidden object must take away: not rounding
+PAIRED_DIR = "paired"
+
+
+def _say(message: str) -> None:
+    print(f"penumbra: {message}", file=sys.stderr)
+
+
+def _scene_path(path: str) -> Path:
+    return REPO_ROOT / path if not Path(path).is_absolute() else Path(path)
+
+
+def _load(path: str, size):
+    """The scene file at ``size``: a matrix cell's int, a record's [w, h], or None (the file's)."""
+    from methods.scene_file import load_scene
+
+    scene = load_scene(_scene_path(path))
+    if isinstance(size, (list, tuple)):
+        return scene.with_resolution(int(size[0]), int(size[1]))
+    return scene.with_resolution(size, size) if size else scene
+
+
+def _records(out: Path) -> list[dict]:
+    from .store import read_store
+
+    return read_store(out).records
+
+
+# --- paired timing ------------------------------------------------------------------------------------------------
+
+
+def pair_file(out: Path, identity_a: str, identity_b: str) -> Path:
+    name = hashlib.sha256(json.dumps([identity_a, identity_b]).encode()).hexdigest()[:24]
+    return out / PAIRED_DIR / f"{name}.json"
+
+
+def _time_pair(ca, cb, repeats: int) -> dict:
+    from methods.run import build_method, render_method
+
+    from .tasks import prepared_scene
+
+    scene = _load(ca.scene_path, ca.image_size)
+    prepared = prepared_scene(scene)
+    runs, built = {}, {}
+    for tag, c in (("a", ca), ("b", cb)):
+        method, _, _, reason = build_method(c.method, prepared, dict(c.build_params))
+        if method is None:
+            raise ValueError(f"{c.label()}: {reason}")
+        built[tag] = (method, dict(c.render_params))
+    for tag in ("a", "b"):
+        method, params = built[tag]
+        runs[tag] = (lambda m=method, p=params: render_method(m, prepared, dict(p)))
+    sampled = harness.interleaved(runs, repeats)
+    out = {}
+    for tag, s in sampled.items():
+        stages = harness.stage_summaries(s)
+        vis = next((st for st in stages if st["name"] == "rendering"), None)
+        has_shading = any(st["name"] == "shading" for st in stages)
+        out[tag] = {"render_samples": harness.total_samples(stages),
+                    "visibility_samples": vis["samples"] if vis and has_shading else [],
+                    "iterations": s.iterations}
+    return out
+
+
+def paired_timings(matrix, out: Path, force: bool = False) -> int:
+    """Time every pair the matrix asks for (see the module); returns how
+    many pairs were timed now."""
+    pairs = getattr(matrix, "pairs", ()) or ()
+    if not pairs:
+        return 0
+    from .runner import cell_identity
+
+    by_identity = {r["identity"]: r for r in _records(out)}
+    timed = 0
+    for a_name, b_name in pairs:
+        keyed: dict[tuple, dict[str, list]] = {}
+        for c in matrix.cells:
+            if c.method in (a_name, b_name):
+                keyed.setdefault((c.group, c.scene_path, c.image_size), {}).setdefault(c.method, []).append(c)
+        for (group, scene_path, size), methods in sorted(keyed.items(), key=lambda kv: repr(kv[0])):
+            for ca in methods.get(a_name, []):
+                for cb in methods.get(b_name, []):
+                    ia, ib = cell_identity(ca, matrix), cell_identity(cb, matrix)
+                    ra, rb = by_identity.get(ia), by_identity.get(ib)
+                    if ra is None or rb is None or ra.get("reason") or rb.get("reason") or ra.get("failure") \
+                            or rb.get("failure"):
+                        continue  # the pair compares two scored cells
+                    path = pair_file(out, ia, ib)
+                    if not force and path.is_file():
+                        try:
+                            old = json.loads(path.read_text())
+                            if old.get("key_a") == ra["key"] and old.get("key_b") == rb["key"]:
+                                continue
+                        except (OSError, ValueError):
+                            pass
+                    t0 = time.perf_counter()
+                    result = _time_pair(ca, cb, matrix.repeats)
+                    write_json(path, {
+                        "format": 1, "group": group, "scene": ra["scene"], "image_size": ra["image_size"],
+                        "identity_a": ia, "identity_b": ib, "key_a": ra["key"], "key_b": rb["key"],
+                        "method_a": ca.method, "method_b": cb.method, "params_a": ra["params"], "params_b": rb["params"],
+                        "a": result["a"], "b": result["b"], "order": "a b a b ...",
+                        "min_sample_seconds": harness.MIN_SAMPLE_SECONDS, "samples": matrix.repeats,
+                        "seconds": time.perf_counter() - t0, "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
+                    timed += 1
+    return timed
+
+
+def read_paired(out: Path) -> list[dict]:
+    """The store's paired timings whose two cells' records are current
+    (their keys match); [] where there are none."""
+    folder = Path(out) / PAIRED_DIR
+    if not folder.is_dir():
+        return []
+    keys = {r["identity"]: r.get("key") for r in _records(Path(out))}
+    found = []
+    for p in sorted(folder.glob("*.json")):
+        try:
+            d = json.loads(p.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(d, dict) and keys.get(d.get("identity_a")) == d.get("key_a") and \
+                keys.get(d.get("identity_b")) == d.get("key_b"):
+            found.append(d)
+    return found
+
+
+# --- hole masks ---------------------------------------------------------------------------------------------------
+
+
+def holes_path(out: Path, reference_file: str) -> Path:
+    p = Path(reference_file)
+    return Path(out) / p.with_name(p.stem + ".holes.npz")
+
+
+def _has_hidden(scene_path: str) -> dict | None:
+    try:
+        data = tomllib.loads(_scene_path(scene_path).read_text())
+    except (OSError, ValueError):
+        return None
+    if any(isinstance(o, dict) and o.get("name") == HIDDEN_OBJECT for o in data.get("objects", [])):
+        return data
+    return None
+
+
+def hole_mask(scene_path: str, size) -> dict:
+    """Exact visibility of the scene with and without ``HIDDEN_OBJECT`` and
+    the mask of the pixels it alone shadows (see the module)."""
+    from methods.run import prepare, run_method
+    from methods.scene_file import scene_from_dict
+
+    path = _scene_path(scene_path)
+    data = _has_hidden(scene_path)
+    without = dict(data, objects=[o for o in data["objects"] if o.get("name") != HIDDEN_OBJECT])
+    images = []
+    first = _load(scene_path, size)
+    second = scene_from_dict(without, str(path), path.parent, path.stem)
+    second = second.with_resolution(first.camera.width, first.camera.height)
+    for scene in (first, second):
+        images.append(run_method("exact", prepare(scene)).images)
+    with_, wo = images
+    extent = float(np.nanmax(np.abs(with_["position"][with_["valid"]]))) if with_["valid"].any() else 1.0
+    same = with_["valid"] & wo["valid"] & \
+        (np.linalg.norm(with_["position"] - wo["position"], axis=-1) <= 1e-6 * max(extent, 1.0))
+    holes = same & (wo["visibility"] - with_["visibility"] > HOLE_MIN)
+    return {"holes": holes, "visibility_with": with_["visibility"].astype(np.float32),
+            "visibility_without": wo["visibility"].astype(np.float32), "same_surface": same}
+
+
+def hole_masks(out: Path, force: bool = False) -> int:
+    """Write the hole mask of every recorded scene that has a hidden object
+    beside its reference file; returns how many were written."""
+    done, written = set(), 0
+    for r in _records(out):
+        ref = (r.get("reference_arrays") or {}).get("file")
+        if not ref or ref in done or _has_hidden(r["scene_path"]) is None:
+            continue
+        done.add(ref)
+        path = holes_path(out, ref)
+        if path.is_file() and not force:
+            continue
+        write_bytes(path, npz_bytes(hole_mask(r["scene_path"], r["image_size"])))
+        written += 1
+    return written
+
+
+def read_holes(out: Path, reference_file: str) -> np.ndarray | None:
+    path = holes_path(out, reference_file)
+    try:
+        with np.load(path) as z:
+            return np.asarray(z["holes"], bool)
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def after_run(matrix, out: Path, force: bool = False) -> None:
+    """Both passes, named on stderr when they did something."""
+    n = hole_masks(out, force)
+    if n:
+        _say(f"{out}: {n} hole mask(s) (exact visibility with and without the {HIDDEN_OBJECT!r})")
+    t0 = time.perf_counter()
+    n = paired_timings(matrix, out, force)
+    if n:
+        _say(f"{out}: {n} pair(s) of cells timed interleaved in {time.perf_counter() - t0:.1f} s")
