@@ -23,7 +23,7 @@ from methods.atomic import write_bytes, write_json
 from methods.limits import read_json
 from methods.work import COUNTS as WORK_COUNTS
 from reports import images as scene_images_lib
-from reports.claims import claims_markdown, evaluate, fallback_share, stage_named, unmatched_share
+from reports.claims import claims_markdown, evaluate, fallback_share, stage_named, store_inputs, unmatched_share
 from reports.axes import legible_log_axis
 from reports.settings import in_setting_order, label, label_keys, quality_params, read_method_registry, \
     setting_columns, sort_value
@@ -89,6 +89,34 @@ def _error_cell(value, noise, column: str) -> Cell:
     return Cell(fmt(value) + _unresolved_mark(value, noise, column), float(value))
 
 
+def timed_cell(median, ci) -> Cell | None:
+    """A time with its bootstrap 95% interval (``bench.timing``) as
+    "median ± half-width" (the larger side); the bare median where the
+    record holds no interval (a store written before samples were kept)."""
+    if median is None or not isinstance(median, (int, float)) or median != median:
+        return None
+    if isinstance(ci, (list, tuple)) and len(ci) == 2 and all(isinstance(v, (int, float)) for v in ci):
+        half = max(float(median) - float(ci[0]), float(ci[1]) - float(median), 0.0)
+        return Cell(f"{fmt(median)} ± {fmt(half, 2)}", float(median))
+    return Cell(fmt(median), float(median))
+
+
+def time_interval(r, column: str) -> tuple[float, float] | None:
+    """``(lo, hi)`` of a cell's ``render``/``build`` median from its record's
+    ``*_ci``; for ``total`` their sum. None where unknown."""
+    def ci(name):
+        v = r.get(f"{name}_ci") if hasattr(r, "get") else None
+        return v if isinstance(v, (list, tuple)) and len(v) == 2 else None
+    if column == "render_seconds":
+        return tuple(ci("render")) if ci("render") else None
+    if column == "total_seconds":
+        b, rr = ci("build"), ci("render")
+        has_build = bool(r.get("build_seconds")) if hasattr(r, "get") else False
+        if rr and (b or not has_build):
+            return (rr[0] + (b[0] if b else 0.0), rr[1] + (b[1] if b else 0.0))
+    return None
+
+
 def _stages_of(cells: pd.DataFrame) -> list[str]:
     """Every stage any of the cells has (scan-line PSM cells have no maps), in the order of the fullest."""
     stages = []
@@ -109,13 +137,17 @@ def stage_table(cells: pd.DataFrame, err: str, with_scene: bool) -> tuple[Table,
     table, csv_rows = Table(header), []
     for _, r in in_setting_order(cells, ("scene", "pixels_total") if with_scene else ()).iterrows():
         times = {s["name"]: s["warm_median"] for s in r["stages"]}
+        shown = {s["name"]: timed_cell(s["warm_median"], s.get("warm_ci")) for s in r["stages"]}
         noise = _noise_rmse(r)
         size = Cell(r["size"], float(r["pixels_total"]))
-        table.rows.append(([r["scene"], size] if with_scene else []) + [r["short"]] + [times.get(s) for s in stages] +
+        table.rows.append(([r["scene"], size] if with_scene else []) + [r["short"]] + [shown.get(s) for s in stages] +
                           [r["total_seconds"], int(r["bytes_total"]), _error_cell(r.get(err), noise, err), noise,
                            r.get(ERROR_VIS)] + ([_fallback_share(r)] if with_fallback else []) + work_cells(r, counts))
         csv_rows.append({"scene": r["scene"], "size": r["size"], "method": r["method"], "setting": r["short"],
-                         **{f"{s} (s)": times.get(s) for s in stages}, "total (s)": r["total_seconds"],
+                         **{f"{s} (s)": times.get(s) for s in stages},
+                         **{f"{s} 95% CI (s)": _ci_text(st.get("warm_ci")) for st in r["stages"]
+                            for s in [st["name"]] if s in stages},
+                         "total (s)": r["total_seconds"],
                          "bytes": r["bytes_total"], err: r.get(err), ERROR_VIS: r.get(ERROR_VIS),
                          "fallback share": _fallback_share(r), **work_csv(r)})
     return table, csv_rows
@@ -270,6 +302,15 @@ def speedup_table(df: pd.DataFrame) -> tuple[Table | None, pd.DataFrame, str]:
     return table, speeds, text
 
 
+def _ci_text(ci) -> str | None:
+    return f"{ci[0]:.6g}..{ci[1]:.6g}" if isinstance(ci, (list, tuple)) and len(ci) == 2 else None
+
+
+def _visibility_ci(stages: list):
+    names = {s.get("name"): s for s in stages}
+    return names["rendering"].get("warm_ci") if "shading" in names and "rendering" in names else None
+
+
 def _visibility_seconds(stages: list) -> float | None:
     """The rendering stage's warm median where the method times the shared
     shading apart (a ``shading`` stage): its visibility work alone."""
@@ -304,9 +345,12 @@ def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]
                 sel = g[(g["method"] == m) & (g["params_json"] == p) & (g["pixels_total"] == px)]
                 t = sel["render_seconds"].iloc[0] if len(sel) else None
                 v = _visibility_seconds(sel["stages"].iloc[0]) if len(sel) else None
-                row += [t, v]
+                t_ci = sel["render_ci"].iloc[0] if len(sel) and "render_ci" in sel else None
+                v_ci = _visibility_ci(sel["stages"].iloc[0]) if len(sel) else None
+                row += [timed_cell(t, t_ci), timed_cell(v, v_ci)]
                 rows_csv.append({"scene": scene, "size": size, "method": m, "setting": name, "params": p,
-                                 "render (s)": t, "visibility (s)": v})
+                                 "render (s)": t, "render 95% CI (s)": _ci_text(t_ci),
+                                 "visibility (s)": v, "visibility 95% CI (s)": _ci_text(v_ci)})
             table.rows.append(row)
         out.append((scene, table))
     return out, pd.DataFrame(rows_csv)
@@ -428,6 +472,14 @@ def error_time_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colou
                     name = (f"{method} (by {key})" if key else method) if i == 0 else None
                     ax.plot(x, y, "o-" if len(line) > 1 else "o", color=colours[method], ms=3.5 if not pt else 3,
                             lw=1.8 if pt else 1.0, alpha=0.9, label=name, zorder=3 if pt else 2)
+                    # the time's bootstrap 95% interval (bench.timing) as a horizontal error bar, where known
+                    bars = [time_interval(r, xcol) for _, r in line.iterrows()]
+                    if any(b is not None for b in bars):
+                        xv = x.to_numpy(float)
+                        lo = [max(v - b[0], 0.0) if b else 0.0 for v, b in zip(xv, bars)]
+                        hi = [max(b[1] - v, 0.0) if b else 0.0 for v, b in zip(xv, bars)]
+                        ax.errorbar(xv, y.to_numpy(float), xerr=[lo, hi], fmt="none", ecolor=colours[method],
+                                    elinewidth=0.8, capsize=1.5, alpha=0.8, zorder=2)
             x = g[xcol].clip(lower=1e-5).to_numpy()
             y = g[e].clip(lower=FLOOR).to_numpy()
             front = pareto_front(x, y, e)  # the registry's direction of the error
@@ -722,7 +774,8 @@ def build_report(results: str | Path, out: str | Path | None = None, say=None) -
     speed, speeds, speed_text = speedup_table(df)
     resolve = resolution_table(df, err)
     matching = matching_table(df)
-    claim_entries = evaluate(df)
+    claim_cells, paired = store_inputs(results, df)  # with the hole masks and the interleaved timings
+    claim_entries = evaluate(claim_cells, paired=paired)
     write_json(out / "claims.json", claim_entries)
     write_bytes(out / "speedup_vs_path_tracing.csv", speeds.to_csv(index=False).encode())
     write_bytes(out / "table1_stages.csv", t1.to_csv(index=False).encode())

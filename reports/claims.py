@@ -1,29 +1,39 @@
 """The report's claims, each measured in the stored results and given a
 verdict by a stated rule.
 
-``evaluate(cells)`` takes the table ``reports.build`` reads from a store (one
-row per recorded cell) and returns one entry per claim::
+``evaluate(cells, setup, paired)`` takes the table ``reports.build`` reads
+from a store (one row per recorded cell; ``store_inputs`` adds the hole
+errors and returns the interleaved timings ``paired``) and returns one entry
+per claim::
 
-    {"id", "claim", "source", "numbers", "rule", "verdict", "why"}
+    {"id", "claim", "source", "reading", "numbers", "rule", "verdict", "why"}
 
-``claim`` is the report's own words, ``numbers`` what the rule looked at,
-``verdict`` one of ``VERDICTS`` and ``why`` one sentence on what in the
-numbers gave it. Verdicts are computed from times, bytes, errors and the
+``claim`` is the seed's own words, quoted; ``reading`` how they are read
+(what is measured and why that is what they say); ``numbers`` what the rule
+looked at; ``verdict`` one of ``VERDICTS`` and ``why`` what in the numbers
+gave it. Verdicts are computed from work counts, times, bytes, errors and the
 counts methods record in ``info`` and in their stages' ``detail``, never
 from a method's warning text. A claim whose data the store lacks is "not
 measured", and ``why`` names what is missing.
 
-Timings are warm medians on a shared machine and vary by 10-20% between
-runs, so rules on time use fits over a sweep (log-log slopes, rank
-correlations) with that much slack, not single points. Errors are
-``rmse_visibility_exact``: against exact clipping, noise-free, so small
-differences between cells are real. Where a claim is tested on several
-groups (scenes, image sizes, settings) it is confirmed when every group
-confirms it and refuted when any group refutes it (one counter-example
-beyond the slack is enough); otherwise it is inconclusive. Claim 12 says
-only that artifacts *may* appear, so there one rising step confirms it.
+Verdicts from intervals: a time is a median of calibrated samples
+(``bench.timing``) with a bootstrap 95% interval, and so are ratios and
+slopes of times. Confirmed: the whole interval lies inside the claim's band;
+refuted: wholly outside; inconclusive otherwise, the interval printed. A
+record without samples (a store written before them) has an unknown
+interval: inconclusive, never a crash. The scaling claims (1-4) are decided
+on the deterministic work counts (``methods.work``; no interval needed) with
+the time's interval beside as corroboration; where the two disagree, ``why``
+says so and the verdict stays the work counts'. Errors are
+``rmse_visibility_exact`` (against exact clipping, noise-free), FLIP against
+exact for claim 6, the error on the hole pixels for claim 11. Where a claim
+is tested on several groups (scenes, image sizes, settings) it is confirmed
+when every group confirms it and refuted when any group refutes it;
+otherwise it is inconclusive. Claim 12 says only that artifacts *may*
+appear, so there one rising step confirms it.
 
-This module reads the table alone: no method code is imported."""
+This module reads the table (and, in ``store_inputs``, the store's arrays):
+no method code is imported, nothing is run."""
 
 from __future__ import annotations
 
@@ -50,10 +60,12 @@ ERROR = "rmse_visibility_exact"
 PSM_DEFAULTS = {"pairing": "report", "critical_points": "sampled", "storage": "records", "rows": "nearest",
                 "columns": "continuous", "fallback": "rays", "self_test": "bias", "tolerance": 2.0, "bias": 1.5,
                 "max_layers": 256, "fallback_rays": 16}
-REPORT_SCENES = ("fig15", "fig18a", "fig18b", "fig19a", "fig19b", "fig19d")  # claim 10's comparison scenes
 MIN_SWEEP = 3  # values of a swept quantity a fit needs
 # the numbers the claims read; a table without one (e.g. no exact reference) has it as NaN
-NUMERIC_COLUMNS = ("render_seconds", "total_seconds", "pixels_total", "triangles", ERROR)
+FLIP_COLUMN = "flip_radiance_exact_penumbra"  # claim 6: "obvious" is perceptual: FLIP against exact clipping
+HOLE_COLUMN = "hole_rmse_visibility_exact"  # claim 11: visibility RMSE on the pixels only the hidden blocker shadows
+NUMERIC_COLUMNS = ("render_seconds", "total_seconds", "pixels_total", "triangles", ERROR, FLIP_COLUMN, HOLE_COLUMN)
+SAMPLE_COLUMNS = ("build_samples", "render_samples")  # bench.timing's samples; [] in a store written before them
 
 # how claims about the report's own method are decided (rules 1-4, 6, 8, 12)
 REPORT_WAY_RULE = ("Decided on the cells run with the method's default setting, the report's method ("
@@ -61,33 +73,33 @@ REPORT_WAY_RULE = ("Decided on the cells run with the method's default setting, 
                    + "); other settings are measured beside it, each with its own verdict, and do not decide.")
 
 # --- thresholds (each rule's text below quotes them) -----------------------------------------------------------
-GROW_RANK = 0.8  # claim 1: rank correlation of build time with resolution
-GROW_SLOPE = 1.5  # claim 1: log-log slope of build time and bytes against resolution (Table 1: 2.04, per cell;
-# fixed costs lower it at small maps)
-NO_GROWTH_SLOPE = 0.1  # claims 1, 2, 4: |log-log slope| within this is flat given 15-20% timing noise
-RISE_SLOPE = 0.25  # claims 2, 4: a slope beyond this is a clear dependence (x1.5 over a 5x sweep)
-TIMING_SLACK = 1.2  # claim 2: max/min render time within 20% is noise
-LINEAR_R2, LINEAR_R2_FAIL = 0.95, 0.8  # claim 3
-LINEAR_SLOPE, LINEAR_SLOPE_FAIL = (0.8, 1.2), (0.6, 1.4)  # claim 3: log-log slope of time against pixels
+# Scaling claims (1-4) are decided on the work counts (methods.work: deterministic), so their slopes
+# are exact numbers and the tolerances below allow for the counts' own small variation (layers per cell,
+# points per row), not for timing noise; the time's slope is judged by its bootstrap interval beside.
+GROW_EXPONENT = 2.0  # claim 1: "proportional to their resolutions": R x R cells (Table 1's slope: 2.04)
+GROW_TOL, GROW_FAIL = 0.15, 0.5  # claim 1: work slope within 2 ± 0.15 confirms; beyond 2 ± 0.5 refutes
+FLAT_TOL, FLAT_FAIL = 0.05, 0.25  # claims 2, 4: |work slope| ≤ 0.05 is flat; > 0.25 is a dependence
+LINEAR_TOL, LINEAR_FAIL = 0.1, 0.25  # claim 3: work slope against pixels within 1 ± 0.1; beyond 1 ± 0.25
+TIME_FLAT = 0.1  # claims 2, 4: the time slope's interval inside ±0.1 agrees (wholly outside: disagrees)
+TIME_LINEAR = 0.2  # claim 3: the time slope's interval inside 1 ± 0.2 agrees
 COMPLEXITY_RANGE = 100.0  # claim 4: the triangle counts must span this factor
 # claim 4's scene families: one surface cut ever finer (more triangles, the same silhouettes) and the same
 # surface cut into separate tiles (more triangles and more silhouettes)
 COMPLEXITY_FAMILIES = ("complexity", "clutter")
-PSM_LB_RATIO = 0.68  # claim 5: the report's figure
-PSM_LB_SLACK = 0.15
-PSM_LB_LIMITS = (0.4, 1.0)
+PSM_LB_BELOW = 1.0  # claim 5: "the rendering time is less than the light buffer algorithm": ratio < 1
+PSM_LB_RATIO = 0.68  # claim 5: the seed's text ("about 68%"), printed beside, not a band
 TABLE2_RATIOS = [2.6 / 3.06, 9.95 / 11.7, 22.48 / 26.4, 40.18 / 49.39, 68.45 / 77.72, 248.87 / 292.31]
 ALIAS_RESOLUTION = 200
-ALIAS_FACTOR, ALIAS_NONE = 1.5, 1.1  # claim 6: error below 200 over error at 200
-ALIAS_KNEE = 1.25  # claim 6: that ratio over the fall from 200 to 400 (1 for steady convergence)
+OBVIOUS_FLIP = 0.05  # claim 6: a penumbra's mean FLIP at or above this is an obvious error (see the rule)
 MEMORY_RESOLUTION = 500
 MEMORY_BYTES = 10_000_000  # claim 7: "10 Mbytes" (decimal: 500^2 cells x 40 bytes is exactly 1e7)
 CURVED_FACTOR, CURVED_NONE = 3.0, 1.5  # claim 8: curved error over flat error
 LONG_RANK, LONG_FACTOR, LONG_NONE = 0.8, 3.0, 1.2  # claim 9
 LONG_CONTROL = 1.5  # claim 9: the error's growth over that of primitive pairing on the same scenes
-CROSSED_FACTOR, CROSSED_FAIL = 2.0, 3.0  # claim 10: fig19c error over the other scenes' median
+CROSSED_FACTOR, CROSSED_FAIL = 2.0, 3.0  # claim 10: fig19c's error over its control's (no crossings)
+HOLE_FACTOR = 2.0  # claim 11: view interpolation's hole error over point shadow maps' at its positions
 HIGH_RESOLUTION, RISE_TOLERANCE, MONOTONE_SWEEP = 1000, 0.05, 5  # claim 12
-TT_SPEEDUP, TT_SLACK, TT_FAIL = 10.0, 0.15, 5.0  # claim 13
+TT_SPEEDUP = 10.0  # claim 13: "over 10 times faster"
 
 
 @dataclass(frozen=True)
@@ -109,8 +121,9 @@ class ClaimSetup:
     box_scene: str = "fig20_box"  # ... and a box of the same extent
     long_light_prefix: str = "light_length_"  # claim 9: scenes whose info records light_length
     crossed_scene: str = "fig19c"  # claim 10: Figure 19(c)
-    comparison_scenes: tuple[str, ...] = REPORT_SCENES  # claim 10: the scenes it is compared with
+    crossed_control: str = "fig19c_control"  # claim 10: the same blockers, no crossed critical lines
     holes_scene: str = "fig21"  # claim 11: Figure 21
+    point_shadow_maps: str = "point_shadow_maps"  # claim 11: computed maps at view interpolation's positions
 
 
 SETUP = ClaimSetup()
@@ -129,7 +142,8 @@ class Claim:
     claim: str  # the report's words
     source: str
     rule: str
-    judge: Callable[[pd.DataFrame, "ClaimSetup"], Judgement]
+    judge: Callable[..., Judgement]
+    reading: str = ""  # how the seed's words are read: what is measured and why that is what they say
 
 
 def not_measured(missing: str, **numbers) -> Judgement:
@@ -154,6 +168,9 @@ def prepare(cells: pd.DataFrame, s: ClaimSetup = SETUP) -> pd.DataFrame:
     for column in NUMERIC_COLUMNS:
         if column not in df:
             df[column] = np.nan
+    for column in SAMPLE_COLUMNS:
+        values = df[column] if column in df else [None] * len(df)
+        df[column] = [list(v) if isinstance(v, (list, tuple)) else [] for v in values]
     if "size" not in df:
         df["size"] = [f"{w}x{h}" for w, h in df["image_size"]]
     df["setting"] = [{**PSM_DEFAULTS, **p} if m == s.psm else dict(p) for m, p in zip(df["method"], df["params"])]
@@ -283,6 +300,128 @@ def linear_fit(x, y) -> tuple[float, float, float]:
     ss = float(np.sum((y - y.mean()) ** 2))
     r2 = 1.0 - float(np.sum((a * x + b - y) ** 2)) / ss if ss > 0 else 1.0
     return float(a), float(b), r2
+
+
+# --- intervals and work counts ------------------------------------------------------------------------------------
+
+WORK_COUNTS = ("rays", "pair_tests", "crossings", "texels", "shading_evaluations")
+TIME_UNKNOWN = "unknown: the records hold no timed samples (a store written before bench.timing)"
+
+
+def in_band(interval, lo: float = -math.inf, hi: float = math.inf) -> str:
+    """The verdict of an interval against a claim's band [lo, hi]: confirmed
+    if it lies wholly inside, refuted if wholly outside, inconclusive if it
+    straddles an edge or is unknown (None)."""
+    if interval is None or any(v is None or not math.isfinite(v) for v in interval):
+        return INCONCLUSIVE
+    a, b = float(min(interval)), float(max(interval))
+    if lo <= a and b <= hi:
+        return CONFIRMED
+    if b < lo or a > hi:
+        return REFUTED
+    return INCONCLUSIVE
+
+
+def _iv(interval) -> str:
+    return "unknown" if interval is None else f"[{_g(interval[0])}, {_g(interval[1])}]"
+
+
+def samples_of(g: pd.DataFrame, column: str) -> list[float]:
+    """The timed samples of ``column`` (lists in the records) of a group's
+    cells, pooled; [] where the records hold none."""
+    out = []
+    if column not in g:
+        return out
+    for v in g[column]:
+        if isinstance(v, (list, tuple)):
+            out += [float(x) for x in v if isinstance(x, (int, float))]
+    return out
+
+
+def stage_samples(stages: list, name: str) -> list[float]:
+    st = stage_named(stages, name) or {}
+    v = st.get("samples")
+    return [float(x) for x in v] if isinstance(v, list) else []
+
+
+def visibility_samples(stages: list) -> list[float]:
+    """The ``rendering`` stage's samples where shading is its own stage."""
+    return stage_samples(stages, "rendering") if stage_named(stages, "shading") is not None else []
+
+
+def stage_work(stages: list, kind: str, counts=WORK_COUNTS) -> float:
+    """The work counts (``methods.work``) of a cell's ``kind`` stages
+    (build / render), summed over ``counts``; NaN where a stage has no
+    counts or one is not counted (null)."""
+    total = 0.0
+    chosen = [s for s in stages if s.get("kind") == kind]
+    if not chosen:
+        return np.nan
+    for s in chosen:
+        w = s.get("work")
+        if not isinstance(w, dict):
+            return np.nan
+        for c in counts:
+            v = w.get(c, 0)
+            if v is None:
+                return np.nan
+            total += float(v)
+    return total
+
+
+def with_work(df: pd.DataFrame) -> pd.DataFrame:
+    """Columns ``build_work`` and ``render_work`` (``stage_work``), and
+    ``visibility_work`` (the ``rendering`` stage's counts alone)."""
+    return df.assign(build_work=[stage_work(s, "build") for s in df["stages"]],
+                     render_work=[stage_work(s, "render") for s in df["stages"]],
+                     visibility_work=[stage_work([x for x in s if x.get("name") == "rendering"], "render")
+                                      for s in df["stages"]])
+
+
+def per_value_samples(g: pd.DataFrame, value: str, column: str) -> tuple[np.ndarray, list[list[float]]]:
+    """Per distinct ``value`` (sorted) the pooled samples of ``column``."""
+    g = g.dropna(subset=[value])
+    xs = sorted(g[value].unique())
+    return np.asarray(xs, float), [samples_of(g[g[value] == x], column) for x in xs]
+
+
+def per_value_stage_samples(g: pd.DataFrame, value: str, pick) -> tuple[np.ndarray, list[list[float]]]:
+    g = g.dropna(subset=[value])
+    xs = sorted(g[value].unique())
+    return np.asarray(xs, float), [[x for st in g[g[value] == v]["stages"] for x in pick(st)] for v in xs]
+
+
+def time_corroboration(x, samples, band: tuple[float, float], work_verdict: str, judge=None) -> dict:
+    """The time's log-log slope against ``x`` with its bootstrap interval
+    (``bench.timing.slope_ci``), judged by ``judge`` (default: ``in_band`` of
+    ``band``); ``time_disagrees`` where the work counts confirm and the time
+    refutes or the other way round."""
+    from bench.timing import slope_ci
+
+    ci = slope_ci(x, samples) if all(samples) else None
+    if ci is None:
+        return {"time_slope": None, "time_slope_ci": None, "time_verdict": INCONCLUSIVE, "time": TIME_UNKNOWN,
+                "time_disagrees": False}
+    tv = judge(ci[1:]) if judge else in_band(ci[1:], *band)
+    disagrees = {work_verdict, tv} == {CONFIRMED, REFUTED}
+    return {"time_slope": ci[0], "time_slope_ci": [ci[1], ci[2]], "time_verdict": tv,
+            "time": f"time slope {_g(ci[0])}, 95% interval {_iv(ci[1:])}: {tv}"
+                    + (" (disagrees with the work counts)" if disagrees else ""),
+            "time_disagrees": disagrees}
+
+
+def note_disagreements(judged: Judgement) -> Judgement:
+    """Add to ``why`` where a deciding group's time interval disagrees with
+    its work counts."""
+    groups_ = judged.numbers.get("groups", [])
+    bad = [g for g in groups_ if g.get("time_disagrees")]
+    if bad:
+        judged.why += (f" The time disagrees with the work counts in {len(bad)}/{len(groups_)} group(s), e.g. "
+                       f"{bad[0]['group']}: {bad[0]['time']}; the verdict is the work counts'.")
+        judged.numbers["time_disagrees"] = True
+    elif groups_ and all(g.get("time_slope_ci") is None for g in groups_):
+        judged.why += " Time: " + TIME_UNKNOWN + "."
+    return judged
 
 
 def per_value(g: pd.DataFrame, value: str, columns: list[str]) -> pd.DataFrame:
@@ -417,91 +556,120 @@ def _no_resolution_sweep(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
                         "setting)", most_resolutions_in_a_sweep=_most_values(df, "resolution", s=s))
 
 
+def _slope_verdict(slope: float, target: float, tol: float, fail: float) -> str:
+    """A deterministic (work-count) slope: confirmed within ``target ± tol``,
+    refuted beyond ``target ± fail``, inconclusive between (or NaN)."""
+    if not math.isfinite(slope):
+        return INCONCLUSIVE
+    d = abs(slope - target)
+    return CONFIRMED if d <= tol else REFUTED if d > fail else INCONCLUSIVE
+
+
+def _contains(value: float, lo: float, hi: float):
+    """An interval judge: confirmed if the interval contains ``value``,
+    refuted if it lies wholly outside [lo, hi]."""
+    def judge(ci) -> str:
+        if ci is None:
+            return INCONCLUSIVE
+        a, b = ci
+        if a <= value <= b:
+            return CONFIRMED
+        return REFUTED if b < lo or a > hi else INCONCLUSIVE
+    return judge
+
+
 def claim_build_growth(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "resolution", s=s):
-        per = per_value(g, "resolution", ["build_s", "build_bytes"])
-        res, t, b = per.index.to_numpy(float), per["build_s"].to_numpy(), per["build_bytes"].to_numpy()
-        slope, rho = loglog_slope(res, t), rank_correlation(res, t)
-        bytes_rise = bool(np.all(np.diff(b) > 0)) and loglog_slope(res, b) >= GROW_SLOPE
-        because = f"build time log-log slope {_g(slope)}, rank correlation {_g(rho)}; bytes " \
-                  f"{'rise at every step' if bytes_rise else 'do not rise at every step as fast'} " \
-                  f"(x{_g(b[-1] / b[0] if b[0] else np.nan)} over the sweep)"
-        if bytes_rise and rho >= GROW_RANK and slope >= GROW_SLOPE:
-            verdict = CONFIRMED
-        elif b[-1] <= b[0] or slope <= NO_GROWTH_SLOPE:
+    for label, g in _psm_sweeps(with_work(df), "resolution", s=s):
+        per = per_value(g, "resolution", ["build_s", "build_bytes", "build_work"])
+        res, b, w = per.index.to_numpy(float), per["build_bytes"].to_numpy(), per["build_work"].to_numpy()
+        work_slope = loglog_slope(res, w)
+        bytes_rise = bool(np.all(np.diff(b) > 0))
+        verdict = _slope_verdict(work_slope, GROW_EXPONENT, GROW_TOL, GROW_FAIL)
+        if not bytes_rise and b[-1] <= b[0]:
             verdict = REFUTED
-        else:
+        elif not bytes_rise and verdict == CONFIRMED:
             verdict = INCONCLUSIVE
-        found.append(_group(label, verdict, because, resolutions=res, build_seconds=t, build_bytes=b,
-                            build_time_loglog_slope=slope, build_time_rank_correlation=rho,
-                            bytes_loglog_slope=loglog_slope(res, b), report_way=is_report_way(g)))
-    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df, s)
+        x, samples = per_value_samples(g, "resolution", "build_samples")
+        time = time_corroboration(x, samples, (GROW_EXPONENT - GROW_FAIL, GROW_EXPONENT + GROW_FAIL), verdict,
+                                  judge=_contains(GROW_EXPONENT, GROW_EXPONENT - GROW_FAIL, GROW_EXPONENT + GROW_FAIL))
+        because = (f"build work log-log slope {_g(work_slope)} (R² growth: {GROW_EXPONENT:g}); bytes "
+                   f"{'rise at every step' if bytes_rise else 'do not rise at every step'} "
+                   f"(x{_g(b[-1] / b[0] if b[0] else np.nan)} over the sweep); {time['time']}")
+        found.append(_group(label, verdict, because, resolutions=res, build_work=w, build_work_loglog_slope=work_slope,
+                            build_bytes=b, bytes_loglog_slope=loglog_slope(res, b),
+                            build_seconds_median=per["build_s"].to_numpy(), **time, report_way=is_report_way(g)))
+    if not found:
+        return _no_resolution_sweep(df, s)
+    return note_disagreements(judge_report_way(found, "resolution sweeps"))
 
 
 def claim_render_flat_in_resolution(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "resolution", s=s):
-        per = per_value(g, "resolution", ["render_seconds", "visibility_s"])
-        res, t = per.index.to_numpy(float), per["render_seconds"].to_numpy()
-        slope, spread = loglog_slope(res, t), float(t.max() / t.min()) if t.min() > 0 else np.nan
-        because = f"render time log-log slope {_g(slope)}, max/min {_g(spread)}"
-        if abs(slope) <= NO_GROWTH_SLOPE:
-            verdict = CONFIRMED
-        elif abs(slope) > RISE_SLOPE and spread > TIMING_SLACK:
-            verdict = REFUTED
-        else:
-            verdict = INCONCLUSIVE
-        found.append(_group(label, verdict, because, resolutions=res, render_seconds=t, render_loglog_slope=slope,
-                            render_max_over_min=spread, report_way=is_report_way(g),
-                            visibility_loglog_slope=loglog_slope(res, per["visibility_s"].to_numpy())))
-    return judge_report_way(found, "resolution sweeps") if found else _no_resolution_sweep(df, s)
+    for label, g in _psm_sweeps(with_work(df), "resolution", s=s):
+        per = per_value(g, "resolution", ["render_seconds", "render_work"])
+        res, w = per.index.to_numpy(float), per["render_work"].to_numpy()
+        work_slope = loglog_slope(res, w)
+        verdict = _slope_verdict(work_slope, 0.0, FLAT_TOL, FLAT_FAIL)
+        x, samples = per_value_samples(g, "resolution", "render_samples")
+        time = time_corroboration(x, samples, (-TIME_FLAT, TIME_FLAT), verdict)
+        because = f"render work log-log slope {_g(work_slope)} (max/min x{_g(np.nanmax(w) / np.nanmin(w))}); " \
+                  f"{time['time']}"
+        found.append(_group(label, verdict, because, resolutions=res, render_work=w, render_work_loglog_slope=work_slope,
+                            render_seconds_median=per["render_seconds"].to_numpy(), **time,
+                            report_way=is_report_way(g)))
+    if not found:
+        return _no_resolution_sweep(df, s)
+    return note_disagreements(judge_report_way(found, "resolution sweeps"))
 
 
 def claim_render_linear_in_pixels(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
-    for label, g in _psm_sweeps(df, "pixels_total", by=("scene",), s=s):
-        per = per_value(g, "pixels_total", ["render_seconds"])
-        px, t = per.index.to_numpy(float), per["render_seconds"].to_numpy()
-        per_pixel, intercept, r2 = linear_fit(px, t)
-        slope = loglog_slope(px, t)
-        because = f"R² {_g(r2)} of the linear fit, log-log slope {_g(slope)}"
-        if r2 >= LINEAR_R2 and LINEAR_SLOPE[0] <= slope <= LINEAR_SLOPE[1]:
-            verdict = CONFIRMED
-        elif r2 < LINEAR_R2_FAIL or not LINEAR_SLOPE_FAIL[0] <= slope <= LINEAR_SLOPE_FAIL[1]:
-            verdict = REFUTED
-        else:
-            verdict = INCONCLUSIVE
-        found.append(_group(label, verdict, because, pixels=px, render_seconds=t, microseconds_per_pixel=per_pixel * 1e6,
-                            intercept_seconds=intercept, r2=r2, loglog_slope=slope, report_way=is_report_way(g)))
+    for label, g in _psm_sweeps(with_work(df), "pixels_total", by=("scene",), s=s):
+        per = per_value(g, "pixels_total", ["render_seconds", "render_work"])
+        px, w = per.index.to_numpy(float), per["render_work"].to_numpy()
+        work_slope = loglog_slope(px, w)
+        verdict = _slope_verdict(work_slope, 1.0, LINEAR_TOL, LINEAR_FAIL)
+        x, samples = per_value_samples(g, "pixels_total", "render_samples")
+        time = time_corroboration(x, samples, (1.0 - TIME_LINEAR, 1.0 + TIME_LINEAR), verdict)
+        because = f"render work log-log slope {_g(work_slope)} against pixels; {time['time']}"
+        found.append(_group(label, verdict, because, pixels=px, render_work=w, render_work_loglog_slope=work_slope,
+                            render_seconds_median=per["render_seconds"].to_numpy(), **time,
+                            report_way=is_report_way(g)))
     if not found:
         return not_measured(f"no {s.psm} image-size sweep with ≥ {MIN_SWEEP} sizes (one scene and setting)",
                             most_sizes_in_a_sweep=_most_values(df, "pixels_total", by=("scene",), s=s))
-    return judge_report_way(found, "image-size sweeps")
+    return note_disagreements(judge_report_way(found, "image-size sweeps"))
 
 
 def claim_render_flat_in_complexity(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     psm = method_cells(df, s.psm)
     family = psm["scene"].map(lambda name: next((f for f in s.complexity_families if name.startswith(f + "_")), None))
-    psm = with_timings(psm.assign(family=family)[family.notna()])
+    psm = with_work(with_timings(psm.assign(family=family)[family.notna()]))
     found = []
     for label, g in groups(psm, ("family", "size")):
-        per = per_value(g, "triangles", ["render_seconds", "visibility_s"])
+        per = per_value(g, "triangles", ["render_seconds", "visibility_work", "render_work"])
         tri = per.index.to_numpy(float)
         if len(tri) < MIN_SWEEP or tri.max() < COMPLEXITY_RANGE * tri.min():
             continue
-        whole = loglog_slope(tri, per["render_seconds"].to_numpy())
-        visibility = loglog_slope(tri, per["visibility_s"].to_numpy())
-        decisive, what = (visibility, "visibility") if math.isfinite(visibility) else (whole, "whole render")
-        because = f"{what} log-log slope {_g(decisive)} over {_g(tri.min())}..{_g(tri.max())} triangles"
-        verdict = CONFIRMED if abs(decisive) < NO_GROWTH_SLOPE else REFUTED if decisive > RISE_SLOPE else INCONCLUSIVE
-        found.append(_group(label, verdict, because, triangles=tri, render_seconds=per["render_seconds"].to_numpy(),
-                            visibility_seconds=per["visibility_s"].to_numpy(), render_loglog_slope=whole,
-                            visibility_loglog_slope=visibility, report_way=is_report_way(g)))
+        vis_slope = loglog_slope(tri, per["visibility_work"].to_numpy())
+        whole = loglog_slope(tri, per["render_work"].to_numpy())
+        decisive, what = (vis_slope, "visibility") if math.isfinite(vis_slope) else (whole, "whole render")
+        verdict = CONFIRMED if abs(decisive) <= FLAT_TOL else REFUTED if decisive > FLAT_FAIL else INCONCLUSIVE
+        x, samples = per_value_stage_samples(g, "triangles", visibility_samples)
+        if not all(samples):
+            x, samples = per_value_samples(g, "triangles", "render_samples")
+        time = time_corroboration(x, samples, (-TIME_FLAT, TIME_FLAT), verdict)
+        because = f"{what} work log-log slope {_g(decisive)} over {_g(tri.min())}..{_g(tri.max())} triangles; " \
+                  f"{time['time']}"
+        found.append(_group(label, verdict, because, triangles=tri, visibility_work=per["visibility_work"].to_numpy(),
+                            render_work=per["render_work"].to_numpy(), visibility_work_loglog_slope=vis_slope,
+                            render_work_loglog_slope=whole, render_seconds_median=per["render_seconds"].to_numpy(),
+                            **time, report_way=is_report_way(g)))
     if not found:
         return not_measured(f"no {s.psm} cells on ≥ {MIN_SWEEP} scenes of one family ({', '.join(f + '_*' for f in s.complexity_families)}) spanning "
                             f"≥ {COMPLEXITY_RANGE:g}x in triangles (one image size and setting)")
-    return judge_report_way(found, "complexity sweeps")
+    return note_disagreements(judge_report_way(found, "complexity sweeps"))
 
 
 def _light_buffer_table2(df: pd.DataFrame, s: ClaimSetup = SETUP) -> pd.DataFrame:
@@ -509,95 +677,99 @@ def _light_buffer_table2(df: pd.DataFrame, s: ClaimSetup = SETUP) -> pd.DataFram
     return lb[[x.get("sectors") == s.light_buffer_sectors for x in lb["setting"]]] if len(lb) else lb
 
 
-def claim_psm_vs_light_buffer(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
+def _paired_for(paired: list[dict], a_method: str, b_method: str, scene: str, size: str) -> dict | None:
+    for p in paired or []:
+        w, h = (p.get("image_size") or [0, 0])[:2]
+        if p.get("method_a") == a_method and p.get("method_b") == b_method and p.get("scene") == scene \
+                and f"{w}x{h}" == size:
+            return p
+    return None
+
+
+def ratio_of(a_cells: pd.DataFrame, b_cells: pd.DataFrame, pair: dict | None, column: str = "render_samples") -> dict:
+    """The ratio median(a) / median(b) with its 95% interval: from the
+    interleaved samples of ``pair`` where there is one (per-pair ratios),
+    else from the two cells' own samples (resampled apart), else the
+    medians' ratio with an unknown interval."""
+    from bench.timing import ratio_ci
+
+    if pair is not None:
+        key = column if column in ("render_samples", "visibility_samples") else "render_samples"
+        ci = ratio_ci(pair["a"].get(key), pair["b"].get(key), paired=True)
+        if ci is not None:
+            return {"ratio": ci[0], "ci": [ci[1], ci[2]], "timing": "interleaved (A B A B) in one process"}
+    if column == "visibility_samples":
+        a = [x for st in a_cells["stages"] for x in visibility_samples(st)]
+        b = [x for st in b_cells["stages"] for x in visibility_samples(st)]
+        point = safe_ratio(a_cells["visibility_s"].median(), b_cells["visibility_s"].median())
+    else:
+        a, b = samples_of(a_cells, column), samples_of(b_cells, column)
+        point = safe_ratio(a_cells["render_seconds"].median(), b_cells["render_seconds"].median())
+    ci = ratio_ci(a, b)
+    if ci is not None:
+        return {"ratio": ci[0], "ci": [ci[1], ci[2]], "timing": "the two cells' samples, resampled apart"}
+    return {"ratio": point, "ci": None, "timing": TIME_UNKNOWN}
+
+
+def claim_psm_vs_light_buffer(df: pd.DataFrame, s: ClaimSetup = SETUP, paired: list[dict] | None = None) -> Judgement:
     psm, lb = with_timings(report_way(method_cells(df, s.psm))), _light_buffer_table2(df, s)
-    pairs = []
+    found = []
     for label, g in groups(psm, ("scene", "size")):
-        other = lb[(lb["scene"] == g["scene"].iloc[0]) & (lb["size"] == g["size"].iloc[0])]
+        scene, size = g["scene"].iloc[0], g["size"].iloc[0]
+        other = lb[(lb["scene"] == scene) & (lb["size"] == size)]
         if other.empty:
             continue
-        pairs.append({"group": label, "psm_render_seconds": g["render_seconds"].median(),
-                      "light_buffer_render_seconds": other["render_seconds"].median(),
-                      "ratio_render": g["render_seconds"].median() / other["render_seconds"].median(),
-                      "ratio_visibility": g["visibility_s"].median() / other["visibility_s"].median()})
-    if not pairs:
+        pair = _paired_for(paired, s.psm, s.light_buffer, scene, size)
+        render = ratio_of(g, other, pair)
+        vis = ratio_of(g, other, pair, "visibility_samples")
+        verdict = in_band(render["ci"], 0.0, PSM_LB_BELOW)
+        because = f"render-time ratio {_g(render['ratio'])}, 95% interval {_iv(render['ci'])} ({render['timing']})"
+        found.append(_group(label, verdict, because, ratio_render=render["ratio"], ratio_render_ci=render["ci"],
+                            timing=render["timing"], ratio_visibility=vis["ratio"], ratio_visibility_ci=vis["ci"],
+                            verdict_visibility=in_band(vis["ci"], 0.0, PSM_LB_BELOW),
+                            psm_render_seconds=g["render_seconds"].median(),
+                            light_buffer_render_seconds=other["render_seconds"].median()))
+    if not found:
         return not_measured(f"no {s.psm} (report's setting) and {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and "
                             "image size")
-    ratio = float(np.median([p["ratio_render"] for p in pairs]))
-    vis = [p["ratio_visibility"] for p in pairs if math.isfinite(p["ratio_visibility"])]
-    numbers = {"pairs": clean(pairs), "median_ratio_render": clean(ratio),
-               "median_ratio_visibility": clean(float(np.median(vis))) if vis else
-               "not measured (no separate shading stage)",
-               "report_table2_ratio": clean([min(TABLE2_RATIOS), max(TABLE2_RATIOS)])}
-    verdict, where = _ratio_verdict(ratio)
-    because = (f"the median render-time ratio over {len(pairs)} (scene, size, setting) pair(s) is {ratio:.3f}, "
-               f"{where}.")
-    if vis:  # the same rule on the visibility work alone (the shared shading timed apart)
-        vis_verdict, vis_where = _ratio_verdict(float(np.median(vis)))
-        numbers["verdict_visibility"] = vis_verdict
-        because += (f" On visibility time alone (rendering minus the shared shading) the median ratio is "
-                    f"{float(np.median(vis)):.3f}, {vis_where}: {vis_verdict} by the same rule.")
-    return Judgement(verdict, because, numbers)
-
-
-def _ratio_verdict(ratio: float) -> tuple[str, str]:
-    low, high = PSM_LB_RATIO - PSM_LB_SLACK, PSM_LB_RATIO + PSM_LB_SLACK
-    if low <= ratio <= high:
-        return CONFIRMED, f"within {low:.2f}..{high:.2f}"
-    if ratio > PSM_LB_LIMITS[1]:
-        return REFUTED, f"above {PSM_LB_LIMITS[1]:g}: the polygonal shadow map is the slower"
-    if ratio < PSM_LB_LIMITS[0]:
-        return REFUTED, f"below {PSM_LB_LIMITS[0]:g}: far faster than the report's 68%"
-    return INCONCLUSIVE, f"outside {low:.2f}..{high:.2f} but within {PSM_LB_LIMITS[0]:g}..{PSM_LB_LIMITS[1]:g}"
+    judged = judge_groups(found, "(scene, size) pairs")
+    ratios = [g["ratio_render"] for g in found if g.get("ratio_render") is not None]
+    measured = float(np.median(ratios)) if ratios else np.nan
+    judged.numbers.update({"median_ratio_render": clean(measured), "seed_text_ratio": PSM_LB_RATIO,
+                           "seed_table2_ratios": clean([min(TABLE2_RATIOS), max(TABLE2_RATIOS)])})
+    judged.why += (f" Measured ratio {_g(measured)} (median over {len(found)}) beside the seed's two numbers: its text "
+                   f"says about {PSM_LB_RATIO:.0%}, its own Table 2 gives {min(TABLE2_RATIOS):.2f}-"
+                   f"{max(TABLE2_RATIOS):.2f}: the seed disagrees with itself, so the substance (\"less than the "
+                   "light buffer\") is what is tested.")
+    return judged
 
 
 def claim_aliasing_below_200(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
-    psm = with_param(scored(method_cells(df, s.psm)), "resolution")
+    psm = with_param(method_cells(df, s.psm), "resolution")
     psm = psm[[list(x) == list(s.alias_image_size) for x in psm["image_size"]]] if len(psm) else psm
+    if FLIP_COLUMN not in psm:
+        psm = psm.assign(**{FLIP_COLUMN: np.nan})
+    psm = psm[psm[FLIP_COLUMN].notna()]
     found = []
     for label, g in groups(psm, ("scene", "size"), without=("resolution",)):
-        per = per_value(g, "resolution", [ERROR])[ERROR]
+        per = per_value(g, "resolution", [FLIP_COLUMN])[FLIP_COLUMN]
         below, at = per[per.index < ALIAS_RESOLUTION], per[per.index >= ALIAS_RESOLUTION]
-        if below.empty or at.empty:
+        if below.empty:
             continue
-        ratio = safe_ratio(below.median(), at.iloc[0])
-        # a threshold at 200 is a knee: the error falls faster below it than above it (steady first-order
-        # convergence halves the error per doubling on both sides)
-        doubled = int(at.index[0]) * 2
-        above = safe_ratio(at.iloc[0], per[doubled]) if doubled in per.index else np.nan
-        knee = safe_ratio(ratio, above) if math.isfinite(above) else np.nan
-        because = f"error below {ALIAS_RESOLUTION} (median {_g(below.median())}) is {_g(ratio)}x the error at " \
-                  f"{int(at.index[0])} ({_g(at.iloc[0])})" + \
-                  (f"; from {int(at.index[0])} to {doubled} it falls {_g(above)}x" if math.isfinite(above) else "")
-        verdict = CONFIRMED if ratio >= ALIAS_FACTOR else REFUTED if ratio < ALIAS_NONE else INCONCLUSIVE
-        found.append(_group(label, verdict, because, resolutions_below=below.index.to_numpy(), errors_below=below.to_numpy(),
-                            resolution_at_or_above=int(at.index[0]), error_at_or_above=at.iloc[0], ratio=ratio,
-                            fall_above=above, knee=knee, report_way=is_report_way(g)))
+        obvious = below >= OBVIOUS_FLIP
+        verdict = CONFIRMED if obvious.all() else REFUTED if not obvious.any() else INCONCLUSIVE
+        because = (f"FLIP on penumbra pixels below {ALIAS_RESOLUTION}: "
+                   + ", ".join(f"{int(r)}: {_g(v)}" for r, v in below.items())
+                   + f" ({int(obvious.sum())}/{len(below)} ≥ {OBVIOUS_FLIP:g}, obvious)")
+        if not at.empty:
+            because += f"; at {int(at.index[0])}: {_g(at.iloc[0])} ({'obvious' if at.iloc[0] >= OBVIOUS_FLIP else 'not obvious'})"
+        found.append(_group(label, verdict, because, resolutions_below=below.index.to_numpy(), flip_below=below.to_numpy(),
+                            resolutions_at_or_above=at.index.to_numpy(), flip_at_or_above=at.to_numpy(),
+                            obvious_from=OBVIOUS_FLIP, report_way=is_report_way(g)))
     if not found:
-        return not_measured(f"no {s.psm} cells on {s.alias_image_size[0]}x{s.alias_image_size[1]} images at map resolutions both below and at/above "
-                            f"{ALIAS_RESOLUTION} (one scene and setting)")
-    return judge_report_way(found, "scenes", judge_aliasing)
-
-
-def judge_aliasing(mine: list[dict], noun: str) -> Judgement:
-    """The median ratio below / at 200 decides, and a confirmation also needs
-    the knee: the error falling faster below 200 than above it."""
-    judged = judge_median_ratio(mine, noun, ALIAS_FACTOR, ALIAS_NONE)
-    knees = [g["knee"] for g in mine if g.get("knee") is not None and math.isfinite(g["knee"])]
-    judged.numbers["median_knee"] = clean(float(np.median(knees))) if knees else None
-    if judged.verdict != CONFIRMED:
-        return judged
-    if not knees:
-        judged.verdict = INCONCLUSIVE
-        judged.why += " No scene has the error at twice that resolution, so a threshold at 200 cannot be told " \
-                      "from steady convergence."
-    elif np.median(knees) < ALIAS_KNEE:
-        judged.verdict = INCONCLUSIVE
-        judged.why += f" But the error falls about as fast above 200 (median knee {_g(float(np.median(knees)))} " \
-                      f"< {ALIAS_KNEE}): steady convergence, no threshold at 200."
-    else:
-        judged.why += f" It falls {_g(float(np.median(knees)))}x faster below 200 than above (median knee)."
-    return judged
+        return not_measured(f"no {s.psm} cells with {FLIP_COLUMN} on {s.alias_image_size[0]}x{s.alias_image_size[1]} "
+                            f"images at map resolutions below {ALIAS_RESOLUTION} (one scene and setting)")
+    return judge_report_way(found, "scenes")
 
 
 def claim_memory_500(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
@@ -723,57 +895,66 @@ def claim_long_lights(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
 
 def claim_crossed_orders(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     psm = report_way(scored(method_cells(df, s.psm)))
-    psm = psm[psm["scene"].isin((s.crossed_scene,) + tuple(s.comparison_scenes))]
-    found, missing_count = [], False
-    for label, g in groups(psm, ("size",)):
-        crossed, others = g[g["scene"] == s.crossed_scene], g[g["scene"].isin(s.comparison_scenes)]
-        if crossed.empty or others["scene"].nunique() < MIN_SWEEP:
+    found = []
+    for label, g in groups(psm[psm["scene"].isin((s.crossed_scene, s.crossed_control))], ("size",)):
+        crossed, control = g[g["scene"] == s.crossed_scene], g[g["scene"] == s.crossed_control]
+        if crossed.empty or control.empty:
             continue
         pairs = crossed["info"].iloc[0].get("crossed_line_pairs")
-        if not isinstance(pairs, (int, float)):
-            missing_count = True
-            continue
-        e, median = float(crossed[ERROR].median()), float(others[ERROR].median())
-        ratio = safe_ratio(e, median)
-        because = f"{int(pairs)} crossed line pairs; {s.crossed_scene} error {_g(e)} is {_g(ratio)}x the median " \
-                  f"{_g(median)} of {others['scene'].nunique()} other report scenes"
-        if pairs <= 0:
+        control_pairs = control["info"].iloc[0].get("crossed_line_pairs")
+        e, c = float(crossed[ERROR].median()), float(control[ERROR].median())
+        ratio = safe_ratio(e, c)
+        because = (f"{_g(pairs)} crossed line pairs on {s.crossed_scene} against {_g(control_pairs)} on "
+                   f"{s.crossed_control}; error {_g(e)} is {_g(ratio)}x the control's {_g(c)}")
+        if not isinstance(pairs, (int, float)) or not isinstance(control_pairs, (int, float)) or pairs <= 0 \
+                or control_pairs > 0:
             verdict = INCONCLUSIVE
+            because += " (the crossed scene must have crossings and the control none)"
         else:
             verdict = CONFIRMED if ratio <= CROSSED_FACTOR else REFUTED if ratio > CROSSED_FAIL else INCONCLUSIVE
-        found.append(_group(label, verdict, because, crossed_line_pairs=pairs, error_crossed=e,
-                            median_error_others=median, ratio=ratio, others=sorted(others["scene"].unique())))
+        found.append(_group(label, verdict, because, crossed_line_pairs=pairs, control_crossed_line_pairs=control_pairs,
+                            error_crossed=e, error_control=c, ratio=ratio))
     if not found:
-        return not_measured(f"no {s.psm} cells (report's setting) on {s.crossed_scene} recording info['crossed_line_pairs'] "
-                            f"beside ≥ {MIN_SWEEP} of {', '.join(s.comparison_scenes)} at the same setting"
-                            if missing_count else
-                            f"no {s.psm} cells (report's setting) on {s.crossed_scene} beside ≥ {MIN_SWEEP} of "
-                            f"{', '.join(s.comparison_scenes)} at the same setting")
+        return not_measured(f"no {s.psm} cells (report's setting) on both {s.crossed_scene} and its control "
+                            f"{s.crossed_control} at the same image size and setting")
     return judge_groups(found, "settings")
 
 
 def claim_holes(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
-    scene = scored(df[df["scene"] == s.holes_scene])
+    scene = df[df["scene"] == s.holes_scene]
+    if HOLE_COLUMN not in scene:
+        scene = scene.assign(**{HOLE_COLUMN: np.nan})
+    scene = scene[scene[HOLE_COLUMN].notna()]
     psm, vi = report_way(method_cells(scene, s.psm)), method_cells(scene, s.view_interpolation)
+    points = method_cells(scene, s.point_shadow_maps)
     found = []
     for size in sorted(set(psm["size"]) & set(vi["size"])):
-        e_psm = float(psm[psm["size"] == size][ERROR].median())
-        v = vi[vi["size"] == size]
-        holes = np.array([sum(i.get("hole_texels") or []) for i in v["info"]], dtype=float)
-        errors = v[ERROR].to_numpy(float)
-        holed = errors[holes > 0]
-        if holed.size == 0:
-            verdict, because = INCONCLUSIVE, "no view-interpolation cell has holes"
+        e_psm = float(psm[psm["size"] == size][HOLE_COLUMN].median())
+        v, p = vi[vi["size"] == size], points[points["size"] == size]
+        views = [x.get("views") for x in v["setting"]]
+        same = p[[x.get("points") in {k + 2 for k in views if isinstance(k, int)} for x in p["setting"]]] \
+            if len(p) else p
+        e_vi = float(v[HOLE_COLUMN].min())
+        e_points = float(same[HOLE_COLUMN].median()) if len(same) else np.nan
+        n_holes = psm[psm["size"] == size]["hole_pixels"].iloc[0] if "hole_pixels" in psm else np.nan
+        because = (f"on the {int(n_holes) if math.isfinite(n_holes) else 'n/a'} hole pixels: {s.psm} {_g(e_psm)}, "
+                   f"{s.view_interpolation} {_g(e_vi)} (best of {len(v)}), {s.point_shadow_maps} at the same "
+                   f"positions {_g(e_points)}")
+        if e_psm >= e_vi:
+            verdict = REFUTED
+        elif math.isfinite(e_points) and e_psm <= e_points and e_vi > HOLE_FACTOR * e_points:
+            verdict = CONFIRMED
+        elif not math.isfinite(e_points) and e_psm * HOLE_FACTOR < e_vi:
+            verdict = CONFIRMED
         else:
-            verdict = CONFIRMED if e_psm < holed.min() else REFUTED if e_psm >= np.median(holed) else INCONCLUSIVE
-            because = f"{s.psm} error {_g(e_psm)} against {_g(holed.min())}..{_g(holed.max())} for the " \
-                      f"{holed.size} view-interpolation cell(s) with holes"
-        found.append(_group(f"{s.holes_scene} {size}", verdict, because, psm_error=e_psm, view_interpolation_errors=errors,
-                            view_interpolation_hole_texels=holes,
-                            view_interpolation_views=[x.get("views") for x in v["setting"]]))
+            verdict = INCONCLUSIVE
+        found.append(_group(f"{s.holes_scene} {size}", verdict, because, psm_hole_error=e_psm,
+                            view_interpolation_hole_errors=v[HOLE_COLUMN].to_numpy(), view_interpolation_views=views,
+                            point_shadow_maps_hole_error=e_points,
+                            point_shadow_maps_points=[x.get("points") for x in same["setting"]] if len(same) else []))
     if not found:
-        return not_measured(f"no {s.psm} (report's setting) and {s.view_interpolation} cells on {s.holes_scene} at the same "
-                            "image size")
+        return not_measured(f"no {s.psm} (report's setting) and {s.view_interpolation} cells on {s.holes_scene} with "
+                            f"{HOLE_COLUMN} (the store's hole mask, bench.claim_inputs) at the same image size")
     return judge_groups(found, "image sizes")
 
 
@@ -794,19 +975,17 @@ def claim_higher_resolution_artifacts(df: pd.DataFrame, s: ClaimSetup = SETUP) -
     for label, g in _psm_sweeps(scored(df), "resolution", s=s):
         per = per_value(g, "resolution", [ERROR])
         res, err = per.index.to_numpy(float), per[ERROR].to_numpy()
-        if res.max() < HIGH_RESOLUTION:
-            continue
         rises = _rises(res, err)
         found.append({"group": label, "resolutions": clean(res), "errors": clean(err), "rises": rises,
                       "report_way": is_report_way(g)})
     if not found:
         psm = with_param(method_cells(df, s.psm), "resolution")
-        return not_measured(f"no {s.psm} resolution sweep with ≥ {MIN_SWEEP} resolutions reaching {HIGH_RESOLUTION}",
+        return not_measured(f"no {s.psm} resolution sweep with ≥ {MIN_SWEEP} resolutions",
                             highest_resolution=clean(psm["resolution"].max()) if len(psm) else None)
     mine = [g for g in found if g.pop("report_way")]  # the report's claim about its own method decides
     others = [g for g in found if g not in mine]
     if not mine:
-        return not_measured(f"no {s.psm} resolution sweep reaching {HIGH_RESOLUTION} with the report's own setting",
+        return not_measured(f"no {s.psm} resolution sweep with the report's own setting",
                             other_settings=others)
     numbers = {"sweeps": mine, "other_settings": others}
     found = mine
@@ -816,89 +995,120 @@ def claim_higher_resolution_artifacts(df: pd.DataFrame, s: ClaimSetup = SETUP) -
         return Judgement(CONFIRMED, f"{len(rising)}/{len(found)} sweeps have a higher resolution with a larger "
                                     f"error, e.g. {rising[0]['group']}: {r['to']} is {r['ratio']:.3g}x the error "
                                     f"at {r['from']}.", numbers)
-    if any(len(g["resolutions"]) >= MONOTONE_SWEEP for g in found):
+    if any(len(g["resolutions"]) >= MONOTONE_SWEEP and max(g["resolutions"]) >= HIGH_RESOLUTION for g in found):
         return Judgement(REFUTED, f"the error never rises by more than {RISE_TOLERANCE:.0%} with resolution in "
                                   f"{len(found)} sweep(s), one of ≥ {MONOTONE_SWEEP} resolutions.", numbers)
     return Judgement(INCONCLUSIVE, f"no rise in {len(found)} sweep(s), but none has ≥ {MONOTONE_SWEEP} "
-                                   "resolutions.", numbers)
+                                   f"resolutions reaching {HIGH_RESOLUTION}.", numbers)
 
 
 def claim_tanaka_takahashi(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     tt, lb = method_cells(df, s.tanaka_takahashi), _light_buffer_table2(df, s)
+    family = lambda name: any(name.startswith(f + "_") for f in s.complexity_families)  # noqa: E731
+    tt = tt[tt["scene"].map(family)] if len(tt) else tt
     if tt.empty:
-        return not_measured(f"no {s.tanaka_takahashi} records")
-    pairs = []
-    for (scene, size), g in tt.groupby(["scene", "size"]):
-        other = lb[(lb["scene"] == scene) & (lb["size"] == size)]
-        if not other.empty:
-            pairs.append({"group": f"{scene} {size}", "speedup_render": other["render_seconds"].median() /
-                          g["render_seconds"].median(), "speedup_total": other["total_seconds"].median() /
-                          g["total_seconds"].median() if "total_seconds" in g else np.nan})
-    if not pairs:
-        return not_measured(f"no {s.light_buffer} with sectors={s.light_buffer_sectors} on a scene and size {s.tanaka_takahashi} ran on")
-    speed = float(np.median([p["speedup_render"] for p in pairs]))
-    numbers = {"pairs": clean(pairs), "median_speedup_render": clean(speed)}
-    least = TT_SPEEDUP * (1 - TT_SLACK)
-    verdict = CONFIRMED if speed >= least else REFUTED if speed < TT_FAIL else INCONCLUSIVE
-    return Judgement(verdict, f"the median render-time speed-up over the light buffer is {speed:.3g}x over "
-                              f"{len(pairs)} scene/size pair(s).", numbers)
+        return not_measured(f"no {s.tanaka_takahashi} records on the complexity and clutter series (the "
+                            "Tanaka-Takahashi buffer is not implemented yet)")
+    tt = with_timings(tt)
+    found = []
+    for label, g in groups(tt, ("scene", "size")):
+        other = lb[(lb["scene"] == g["scene"].iloc[0]) & (lb["size"] == g["size"].iloc[0])]
+        if other.empty:
+            continue
+        r = ratio_of(other, g, None)  # light buffer over Tanaka-Takahashi: the speed-up
+        verdict = in_band(r["ci"], TT_SPEEDUP, math.inf)
+        found.append(_group(label, verdict, f"speed-up {_g(r['ratio'])}, 95% interval {_iv(r['ci'])}",
+                            speedup_render=r["ratio"], speedup_ci=r["ci"], timing=r["timing"]))
+    if not found:
+        return not_measured(f"no {s.light_buffer} with sectors={s.light_buffer_sectors} on a scene and size "
+                            f"{s.tanaka_takahashi} ran on")
+    return judge_groups(found, "(scene, size) pairs")
 
 
 def claims(s: ClaimSetup = SETUP) -> tuple[Claim, ...]:
-    """The 13 claims, their rules stated for the setup's names."""
+    """The 13 claims: the seed's words (``claim``, quoted), how they are
+    read (``reading``) and the rule, stated for the setup's names."""
+    time_note = ("The time's log-log slope and its bootstrap 95% interval (bench.timing: calibrated samples) are "
+                 "given beside as corroboration, judged by the band stated; where they disagree with the work "
+                 "counts, the verdict says so and stays the work counts'. ")
     return (
         Claim(1, "The computational time and required memory for constructing the shadow maps and polygonal shadow "
                  "maps are proportional to their resolutions.", "§5 / Table 1",
-              f"Per {s.psm} resolution sweep (one scene, image size and setting, ≥ {MIN_SWEEP} resolutions; build = sum "
-              f"of the build stages' warm medians and bytes): confirmed if the bytes rise at every step, with a log-log "
-              f"slope ≥ {GROW_SLOPE}, and the build time's rank correlation with resolution is ≥ {GROW_RANK} and its "
-              f"log-log slope ≥ {GROW_SLOPE} (\"proportional\" to the R² cells: Table 1's slope is 2.04; fixed costs "
-              f"lower it at small maps); refuted if the bytes do not grow over the sweep or the time's slope is ≤ "
-              f"{NO_GROWTH_SLOPE}; inconclusive otherwise. All sweeps confirm: confirmed; any refutes: refuted. "
-              + REPORT_WAY_RULE,
-              claim_build_growth),
+              f"Per {s.psm} resolution sweep (one scene, image size and setting, ≥ {MIN_SWEEP} resolutions R), "
+              "decided on the build stages' work counts (methods.work: rays + texels + pair tests; deterministic): "
+              f"confirmed if their log-log slope against R is within {GROW_EXPONENT:g} ± {GROW_TOL} and the build "
+              f"bytes rise at every step; refuted if the slope is beyond {GROW_EXPONENT:g} ± {GROW_FAIL} or the "
+              f"bytes do not grow over the sweep; inconclusive otherwise. Time beside: agrees if the build time "
+              f"slope's interval contains {GROW_EXPONENT:g}, disagrees if it lies outside "
+              f"{GROW_EXPONENT - GROW_FAIL:g}..{GROW_EXPONENT + GROW_FAIL:g}. " + time_note
+              + "All sweeps confirm: confirmed; any refutes: refuted. " + REPORT_WAY_RULE,
+              claim_build_growth,
+              reading="\"Resolution\" is a map's R x R cells (\"a 500*500 resolution shadow map\", §4.5), so "
+                      "proportional means growth as R² (Table 1's build times grow with slope 2.04); memory must "
+                      "rise at every step."),
         Claim(2, "Table 1: the rendering time is 17.26-19.45 s at every map resolution from 100 to 500 (the report's "
                  "column of rendering times, flat while the build times grow 27-fold)", "§4.5 / Table 1",
-              f"Per {s.psm} resolution sweep (≥ {MIN_SWEEP} resolutions): log-log slope of render_seconds against "
-              f"resolution. Confirmed if |slope| ≤ {NO_GROWTH_SLOPE}; refuted if |slope| > {RISE_SLOPE} and max/min "
-              f"render time > {TIMING_SLACK} (beyond timing noise); inconclusive otherwise. All sweeps confirm: "
-              "confirmed; any refutes: refuted. The visibility stage's slope is given beside. " + REPORT_WAY_RULE,
-              claim_render_flat_in_resolution),
+              f"Per {s.psm} resolution sweep (≥ {MIN_SWEEP} resolutions), decided on the render stages' work counts "
+              f"(every count summed: deterministic): confirmed if |log-log slope| ≤ {FLAT_TOL}; refuted if > "
+              f"{FLAT_FAIL}; inconclusive otherwise. Time beside: the render time slope's interval inside "
+              f"±{TIME_FLAT} agrees, wholly outside disagrees. " + time_note
+              + "All sweeps confirm: confirmed; any refutes: refuted. " + REPORT_WAY_RULE,
+              claim_render_flat_in_resolution,
+              reading="\"after the shadow maps have been constructed, the rendering time of shadows is ...\" "
+                      "(§5): Table 1's rendering column stays at 17.24-19.45 s while the maps grow from 100 to 500."),
         Claim(3, "the rendering time of shadows is linear in the resolution of the image", "§5 / Table 2",
-              f"Per {s.psm} image-size sweep (one scene and setting, ≥ {MIN_SWEEP} sizes): least-squares line of "
-              f"render_seconds against pixels_total and log-log slope. Confirmed if R² ≥ {LINEAR_R2} and the slope is "
-              f"in {LINEAR_SLOPE[0]}..{LINEAR_SLOPE[1]}; refuted if R² < {LINEAR_R2_FAIL} or the slope is outside "
-              f"{LINEAR_SLOPE_FAIL[0]}..{LINEAR_SLOPE_FAIL[1]}; inconclusive otherwise. " + REPORT_WAY_RULE,
-              claim_render_linear_in_pixels),
+              f"Per {s.psm} image-size sweep (one scene and setting, ≥ {MIN_SWEEP} sizes), decided on the render "
+              f"work counts: confirmed if their log-log slope against pixels is within 1 ± {LINEAR_TOL}; refuted if "
+              f"beyond 1 ± {LINEAR_FAIL}; inconclusive otherwise. Time beside: the render time slope's interval "
+              f"inside 1 ± {TIME_LINEAR} agrees, wholly outside disagrees. " + time_note + REPORT_WAY_RULE,
+              claim_render_linear_in_pixels,
+              reading="\"resolution of the image\" is its pixel count (Table 2: 100*100 ... 1000*1000); linear: "
+                      "the work per pixel does not change with size (log-log slope 1)."),
         Claim(4, "The obvious advantage is the rendering time is independent from the scene complexity.",
               "§4.5 / §5",
               f"{s.psm} on each scene family ({', '.join(f + '_*' for f in s.complexity_families)}: one plate cut into "
               f"ever more triangles, and into ever more separate tiles; ≥ {MIN_SWEEP} triangle counts spanning "
-              f"≥ {COMPLEXITY_RANGE:g}x), per family, image size and setting: log-log slope of render time against triangles, decided on the visibility "
-              f"stage alone (the 'rendering' stage, where shading is its own stage; else the whole render). "
-              f"Confirmed if |slope| < {NO_GROWTH_SLOPE} for every family; refuted if slope > {RISE_SLOPE} for any "
-              "(one family where the time grows is a counter-example); inconclusive otherwise. " + REPORT_WAY_RULE,
-              claim_render_flat_in_complexity),
-        Claim(5, "Table 2 shows that the rendering time with a polygonal shadow map algorithm is about 68% of the "
-                 "rendering time of the light buffer algorithm. The resolution of the light buffer has 36 sections.",
+              f"≥ {COMPLEXITY_RANGE:g}x), per family, image size and setting, decided on the visibility stage's "
+              f"work counts (the 'rendering' stage where shading is its own stage; else the whole render): "
+              f"confirmed if |log-log slope against triangles| ≤ {FLAT_TOL} for every family; refuted if the slope "
+              f"is > {FLAT_FAIL} for any (one family where the work grows is a counter-example); inconclusive "
+              f"otherwise. Time beside: the visibility time slope's interval inside ±{TIME_FLAT} agrees. "
+              + time_note + REPORT_WAY_RULE,
+              claim_render_flat_in_complexity,
+              reading="\"scene complexity\" is the number of triangles (with the same shadow, and with more "
+                      "silhouettes); \"independent\": a flat slope."),
+        Claim(5, "Moreover, the rendering time is less than the light buffer algorithm. Table 2 shows that the "
+                 "rendering time with a polygonal shadow map algorithm is about 68% of the rendering time of the "
+                 "light buffer algorithm. The resolution of the light buffer has 36 sections.",
               "§5 / Table 2",
-              f"{s.psm} (report's setting) against {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and image size: "
-              f"median over those pairs of the render_seconds ratio (the report's Table 2 times include shading); "
-              f"the same rule is stated on the visibility-stage ratio too (rendering minus the shared shading, "
-              f"where both time it apart: the visibility algorithms alone). Confirmed if within {PSM_LB_RATIO} ± {PSM_LB_SLACK}; refuted if above "
-              f"{PSM_LB_LIMITS[1]} (PSM slower) or below {PSM_LB_LIMITS[0]}; inconclusive otherwise. (The report's "
-              f"own Table 2 gives {min(TABLE2_RATIOS):.2f}..{max(TABLE2_RATIOS):.2f}.)",
-              claim_psm_vs_light_buffer),
+              f"{s.psm} (report's setting) against {s.light_buffer} with sectors={s.light_buffer_sectors} on the "
+              "same scene and image size (Table 2's scene and sizes in the claims matrix): the ratio of median "
+              "render times with its bootstrap 95% interval, from the two timed interleaved in one process (A B A "
+              "B ..., per-pair ratios; bench.claim_inputs) where the store has them, else from the two cells' "
+              "samples resampled apart, else unknown. Per pair: confirmed if the whole interval lies below "
+              f"{PSM_LB_BELOW:g}; refuted if it lies wholly above; inconclusive otherwise (an unknown interval "
+              "included). All pairs confirm: confirmed; any refutes: refuted. The visibility-stage ratio (the "
+              "shared shading timed apart) is given beside with its own verdict. The measured ratio is printed "
+              f"beside both of the seed's numbers: its text's {PSM_LB_RATIO:.0%} and its Table 2's "
+              f"{min(TABLE2_RATIOS):.2f}-{max(TABLE2_RATIOS):.2f}.",
+              claim_psm_vs_light_buffer,
+              reading="The seed disagrees with itself: \"about 68%\" in the text, 0.81-0.88 in its own Table 2 "
+                      "(2.6/3.06 ... 248.87/292.31). Its substance, \"the rendering time is less than the light "
+                      "buffer algorithm\", is tested; 68% is one implementation's constant on a 1995 machine."),
         Claim(6, "For a 256*256 (pixels) image, when the resolution of the shadow map is less than 200*200, the "
                  "aliasing problems are obvious.", "§4.5",
-              f"{s.psm} on {s.alias_image_size[0]}x{s.alias_image_size[1]} images, per scene and setting with map resolutions below and at/above "
-              f"{ALIAS_RESOLUTION}: {ERROR} (noise-free) below {ALIAS_RESOLUTION} (median) over the error at the "
-              f"smallest resolution ≥ {ALIAS_RESOLUTION}. Confirmed if the median of that ratio over the scenes is "
-              f"≥ {ALIAS_FACTOR} and, where the error at twice that resolution is known, the ratio is ≥ {ALIAS_KNEE}x "
-              "the fall from there to twice it (a threshold at 200, not steady convergence; median over those "
-              f"scenes); refuted if the median ratio is < {ALIAS_NONE}; inconclusive otherwise (a scene whose error "
-              "another failure dominates, e.g. unpaired silhouettes, does not decide alone). " + REPORT_WAY_RULE,
-              claim_aliasing_below_200),
+              f"{s.psm} on {s.alias_image_size[0]}x{s.alias_image_size[1]} images, per scene and setting with map "
+              f"resolutions below {ALIAS_RESOLUTION}: {FLIP_COLUMN} (LDR-FLIP against exact clipping, the mean over "
+              f"penumbra pixels; deterministic). An error is obvious where it is ≥ {OBVIOUS_FLIP:g}. Confirmed if it "
+              f"is obvious at every resolution below {ALIAS_RESOLUTION}; refuted if at none; inconclusive "
+              f"otherwise. The smallest resolution ≥ {ALIAS_RESOLUTION} is given beside. All scenes confirm: "
+              "confirmed; any refutes: refuted. " + REPORT_WAY_RULE,
+              claim_aliasing_below_200,
+              reading="\"obvious\" is perceptual, so a perceptual metric (FLIP, which scores the images as a viewer "
+                      f"sees them) decides, on the penumbrae where aliasing shows; {OBVIOUS_FLIP:g} is this "
+                      "project's stated threshold (a mean FLIP of 0.05 over a penumbra is a difference a viewer "
+                      "sees at a glance). No knee at 200 is asked for: the seed says only that below 200 it is "
+                      "obvious."),
         Claim(7, "For a 500*500 resolution shadow map, if each cell has more than one element, it requires at least "
                  "10 Mbytes.", "§4.5",
               f"The claim is arithmetic ({MEMORY_RESOLUTION}² cells x 40 bytes = {MEMORY_BYTES / 1e6:g} MB at one "
@@ -907,7 +1117,8 @@ def claims(s: ClaimSetup = SETUP) -> tuple[Claim, ...]:
               f"ours. Confirmed if the maps with > 1 record per cell need ≥ {MEMORY_BYTES / 1e6:g} MB "
               f"({MEMORY_BYTES:,} bytes) in the 40-byte layout (the arithmetic makes a refutation impossible once the "
               "premise holds); inconclusive if no map meets the premise.",
-              claim_memory_500),
+              claim_memory_500,
+              reading="Bytes are deterministic: no interval."),
         Claim(8, "With this technique, non-polygonal objects are allowed but curved surfaces cannot be rendered. [...] "
                  "If there are no common critical points, the polygonal shadow map cannot be derived. (Figure 20)",
               "§5 / Fig. 20",
@@ -916,7 +1127,8 @@ def claims(s: ClaimSetup = SETUP) -> tuple[Claim, ...]:
               f"refuted if < {CURVED_NONE}x in any; inconclusive otherwise. {s.box_scene} (a cube of the same "
               "cross-section) beside: whether the failure is curvature's or any outline that differs between the "
               "ends. Unmatched critical-point shares beside. " + REPORT_WAY_RULE,
-              claim_curved_surfaces),
+              claim_curved_surfaces,
+              reading="Errors against exact clipping are deterministic: no interval."),
         Claim(9, "When a very long linear light source is used, the two end shadow maps may not see all the same "
                  "objects. In this case, our technique does not apply.", "§5",
               f"{s.psm} (the method's default setting) on {s.long_light_prefix}* scenes, per image size (≥ {MIN_SWEEP} lengths "
@@ -925,52 +1137,68 @@ def claims(s: ClaimSetup = SETUP) -> tuple[Claim, ...]:
               f"same scenes (the control: a longer light widens every penumbra), that growth ≥ {LONG_CONTROL}x the "
               f"control's; refuted if the growth is ≤ {LONG_NONE}x; inconclusive otherwise. Unmatched shares per "
               "length beside.",
-              claim_long_lights),
+              claim_long_lights,
+              reading="Errors against exact clipping are deterministic: no interval."),
         Claim(10, "As the scene becomes more complicated, critical points in the two shadow maps might have different "
                   "orders. At this moment, care must be taken to properly pair the light positions found in Step 3. "
                   "[...] Figure 19(c) is a case where the order of some critical points are crossed as explained in "
                   "Figure 17.", "§4.4-4.5 / Fig. 17, 19(c)",
-              f"{s.psm} (report's setting) on {s.crossed_scene}, per image size and setting: crossings must exist "
-              f"(info['crossed_line_pairs'] > 0, else inconclusive); its {ERROR} over the median over "
-              f"≥ {MIN_SWEEP} of {', '.join(s.comparison_scenes)} at the same setting: confirmed if ≤ {CROSSED_FACTOR}; "
-              f"refuted if > {CROSSED_FAIL}; inconclusive otherwise.",
-              claim_crossed_orders),
+              f"{s.psm} (report's setting) on {s.crossed_scene} against its control {s.crossed_control} (the same "
+              "two blockers, no critical lines crossed), per image size and setting: the crossed scene must have "
+              "crossings and the control none (info['crossed_line_pairs'], else inconclusive); then "
+              f"{ERROR} on {s.crossed_scene} over the control's: confirmed if ≤ {CROSSED_FACTOR}; refuted if > "
+              f"{CROSSED_FAIL}; inconclusive otherwise.",
+              claim_crossed_orders,
+              reading="The method handles crossed orders if the same blockers with their orders crossed cost "
+                      "little more error than without: a control with the same blockers, not other scenes."),
         Claim(11, "Comparing to view interpolation, this technique uses a multiple-level shadow map data structure. "
                   "This avoids the problems with holes [...] This technique solves the hole problem. An example is "
                   "shown in Figure 21.", "§5 / Fig. 21",
-              f"{s.holes_scene}, per image size: the median {ERROR} of {s.psm} (report's setting) against the "
-              f"{s.view_interpolation} cells with holes (sum of info['hole_texels'] > 0). Confirmed if below every one "
-              "of them; refuted if at or above their median; inconclusive otherwise or when no cell has holes.",
-              claim_holes),
+              f"{s.holes_scene}, per image size, on the hole pixels only: exact visibility with and without the "
+              "hidden blocker differs there (the mask is stored with the scene's reference, bench.claim_inputs); "
+              f"{HOLE_COLUMN} of {s.psm} (report's setting), of {s.view_interpolation} (best of its cells) and of "
+              f"{s.point_shadow_maps} at the same light positions (points = views + 2: computed maps, no holes). "
+              f"Confirmed if the PSM's is at most the point maps' and view interpolation's is > {HOLE_FACTOR:g}x the "
+              "point maps' (its error there is the hole, not its quadrature); without point maps, if the PSM's is "
+              f"below 1/{HOLE_FACTOR:g} of view interpolation's; refuted if the PSM's is at or above view "
+              "interpolation's; inconclusive otherwise.",
+              claim_holes,
+              reading="The hole problem is the shadow of an object neither end sees (§3: \"invisible from the two "
+                      "end-points, but ... visible from an in-between point\"): measured on exactly the pixels that "
+                      "object shadows, not on the whole image, whose error is mostly quadrature."),
         Claim(12, "Worst, even though a given resolution would give good results, another higher resolution may show "
                   "other artifacts.", "§5",
-              f"{s.psm} resolution sweeps (≥ {MIN_SWEEP} resolutions) reaching {HIGH_RESOLUTION}: {ERROR} against "
-              f"resolution. Confirmed if in some sweep a higher resolution's error exceeds the best error at lower "
-              f"resolutions by > {RISE_TOLERANCE:.0%} (the rises are listed); refuted if no sweep rises and one has "
-              f"≥ {MONOTONE_SWEEP} resolutions; inconclusive otherwise. " + REPORT_WAY_RULE,
-              claim_higher_resolution_artifacts),
+              f"{s.psm} resolution sweeps (≥ {MIN_SWEEP} resolutions): {ERROR} against resolution. Confirmed if in "
+              f"some sweep a higher resolution's error exceeds the best error at lower resolutions by > "
+              f"{RISE_TOLERANCE:.0%} (the rises are listed); refuted if no sweep rises and one has ≥ "
+              f"{MONOTONE_SWEEP} resolutions reaching {HIGH_RESOLUTION}; inconclusive otherwise. " + REPORT_WAY_RULE,
+              claim_higher_resolution_artifacts,
+              reading="\"may show\": one counter-example confirms it; errors are deterministic."),
         Claim(13, "The overall improvement makes the technique achieve over 10 times faster than the linear light "
                   "buffer algorithm.", "§3.2, of Tanaka-Takahashi",
-              f"{s.tanaka_takahashi} against {s.light_buffer} with sectors={s.light_buffer_sectors} on the same scene and image size: median "
-              f"render-time speed-up. Confirmed if ≥ {TT_SPEEDUP * (1 - TT_SLACK):g} ({TT_SPEEDUP:g} less "
-              f"{TT_SLACK:.0%} timing slack); refuted if < {TT_FAIL:g}; inconclusive otherwise; not measured without "
-              f"{s.tanaka_takahashi} records.",
-              claim_tanaka_takahashi),
+              f"{s.tanaka_takahashi} against {s.light_buffer} with sectors={s.light_buffer_sectors} on the "
+              f"complexity and clutter series, same scene and image size: the render-time speed-up with its "
+              f"bootstrap 95% interval; confirmed if it lies wholly ≥ {TT_SPEEDUP:g}, refuted if wholly below; "
+              f"not measured without {s.tanaka_takahashi} records (the method is not implemented yet).",
+              claim_tanaka_takahashi,
+              reading="A speed-up that must hold as scenes grow: measured on the complexity and clutter series, "
+                      "not on one 20-triangle scene."),
     )
 
 
 CLAIMS = claims()
 
 
-def evaluate(cells: pd.DataFrame, setup: ClaimSetup = SETUP) -> list[dict]:
+def evaluate(cells: pd.DataFrame, setup: ClaimSetup = SETUP, paired: list[dict] | None = None) -> list[dict]:
     """One entry per claim (see the module's docstring), measured on the
-    methods and scenes ``setup`` names."""
+    methods and scenes ``setup`` names; ``paired``: the store's interleaved
+    timings (``bench.claim_inputs.read_paired``), which claim 5 prefers."""
     df = prepare(cells, setup)
     out = []
     for c in claims(setup):
-        j = c.judge(df, setup)
-        out.append({"id": c.id, "claim": c.claim, "source": c.source, "numbers": clean(j.numbers), "rule": c.rule,
-                    "verdict": j.verdict, "why": j.why})
+        j = c.judge(df, setup, paired=paired) if c.id == 5 else c.judge(df, setup)
+        out.append({"id": c.id, "claim": c.claim, "source": c.source, "reading": c.reading, "numbers": clean(j.numbers),
+                    "rule": c.rule, "verdict": j.verdict, "why": j.why})
     return out
 
 
@@ -1008,8 +1236,50 @@ def claims_markdown(entries: list[dict]) -> str:
     rows = ["| # | claim | numbers | rule | verdict |", "|---|---|---|---|---|"]
     for e in entries:
         rows.append("| " + " | ".join(_cell(x) for x in (
-            str(e["id"]), f"\"{e['claim']}\" ({e['source']})", _text(e["numbers"]) or "none",
-            e["rule"], f"**{e['verdict']}**: {e['why']}")) + " |")
+            str(e["id"]), f"\"{e['claim']}\" ({e['source']})" + (f" Read as: {e['reading']}" if e.get("reading") else ""),
+            _text(e["numbers"]) or "none", e["rule"], f"**{e['verdict']}**: {e['why']}")) + " |")
     return ("## The report's claims in our numbers\n\nEach claim of the report, measured in this store and judged "
             f"by the rule beside it ({counts}); the same in [claims.json](claims.json). Errors are `{ERROR}` "
-            "(noise-free); times are warm medians.\n\n" + "\n".join(rows) + "\n")
+            "(noise-free); times are medians of calibrated samples with bootstrap 95% intervals (bench.timing); "
+            "the scaling claims (1-4) are decided on the work counts, the time beside them.\n\n" + "\n".join(rows) + "\n")
+
+
+# --- what the claims read from a store beyond its table -----------------------------------------------------------
+
+
+def store_inputs(results, df: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
+    """``df`` with ``HOLE_COLUMN`` and ``hole_pixels`` (claim 11: each
+    cell's visibility RMSE against exact clipping on the store's hole mask of
+    its scene, ``bench.claim_inputs``; NaN where there is none) and the
+    store's current interleaved timings (claim 5). Reads the stored arrays;
+    runs nothing."""
+    from pathlib import Path
+
+    from bench.claim_inputs import read_holes, read_paired
+
+    results = Path(results)
+    errors, counts, masks = [], [], {}
+    for _, r in df.iterrows():
+        ref = (r.get("reference_arrays") or {}) if isinstance(r.get("reference_arrays"), dict) else {}
+        arrays = r.get("arrays") if isinstance(r.get("arrays"), dict) else {}
+        e = n = np.nan
+        if ref.get("file") and arrays.get("file"):
+            if ref["file"] not in masks:
+                masks[ref["file"]] = read_holes(results, ref["file"])
+            mask = masks[ref["file"]]
+            if mask is not None and mask.any():
+                try:
+                    with np.load(results / arrays["file"]) as z, np.load(results / ref["file"]) as ex:
+                        vis, exact = np.asarray(z["visibility"], float), np.asarray(ex["exact_visibility"], float)
+                    if vis.shape == mask.shape == exact.shape:
+                        e, n = float(np.sqrt(np.mean((vis[mask] - exact[mask]) ** 2))), int(mask.sum())
+                except (OSError, ValueError, KeyError):
+                    pass
+        errors.append(e)
+        counts.append(n)
+    out = df.assign(**{HOLE_COLUMN: errors, "hole_pixels": counts})
+    try:
+        paired = read_paired(results)
+    except Exception:  # noqa: BLE001 - a store the claims cannot read pairs from has none
+        paired = []
+    return out, paired

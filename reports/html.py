@@ -153,7 +153,8 @@ def claims_section(entries: list[dict]) -> str:
     counts = ", ".join(f"{sum(e['verdict'] == v for e in entries)} {v}" for v in VERDICT_CLASS)
     table = Table(["#", "the report says", "verdict", "why", "rule and numbers"])
     for e in entries:
-        detail = (f"<details><summary>rule, numbers</summary><p>{esc(e['rule'])}</p>"
+        reading = f"<p><b>Read as:</b> {esc(e['reading'])}</p>" if e.get("reading") else ""
+        detail = (f"<details><summary>rule, numbers</summary>{reading}<p>{esc(e['rule'])}</p>"
                   f"<pre class=\"numbers\">{esc(json.dumps(e['numbers'], indent=1, ensure_ascii=False))}</pre>"
                   "</details>")
         table.rows.append([e["id"], Cell(f"\"{e['claim']}\" ({e['source']})",
@@ -162,7 +163,9 @@ def claims_section(entries: list[dict]) -> str:
                            Cell(e["verdict"], markup=_verdict(e["verdict"])), e["why"], Cell("", markup=detail)])
     return (f'<h2 id="claims">The report\'s claims in our numbers</h2><p>Each claim of the report, measured in this '
             f"store and judged by a stated rule ({esc(counts)}); the same in <a href=\"claims.json\">claims.json</a>. "
-            "Errors are <code>rmse_visibility_exact</code> (noise-free); times are warm medians.</p>" + table.html())
+            "Errors are <code>rmse_visibility_exact</code> (noise-free); times are medians of calibrated samples with "
+            "bootstrap 95% intervals (bench.timing); the scaling claims (1-4) are decided on the work counts, the "
+            "time beside them.</p>" + table.html())
 
 
 def _tile_img(src: str, truth: str | None, width: int, height: int, scale: int, alt: str, extra: str = "") -> str:

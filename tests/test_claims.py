@@ -12,60 +12,132 @@ from reports import claims as C
 from reports.claims import CONFIRMED, INCONCLUSIVE, NOT_MEASURED, PSM, REFUTED, VERDICTS
 
 
-def stages(build=(0.1,), build_bytes=(1000,), render=1.0, shading=None, map0_detail=None):
-    """A cell's stages: build stages with times and bytes, a rendering stage,
-    and a shading stage where ``shading`` is given."""
-    out = [{"name": f"build {i}", "kind": "build", "warm_median": t, "bytes": b, "detail": {}}
+def stages(build=(0.1,), build_bytes=(1000,), render=1.0, shading=None, map0_detail=None, build_work=None,
+           render_work=None, build_samples=None, render_samples=None):
+    """A cell's stages: build stages with times, bytes and work counts, a
+    rendering stage, and a shading stage where ``shading`` is given;
+    ``*_samples``: the timed samples of the (first) build and the rendering
+    stage (bench.timing), none where not given (an old record)."""
+    out = [{"name": f"build {i}", "kind": "build", "warm_median": t, "bytes": b, "detail": {},
+            "work": {"texels": build_work if build_work is not None else 0}}
            for i, (t, b) in enumerate(zip(build, build_bytes))]
+    if build_samples is not None:
+        out[0]["samples"] = list(build_samples)
     if map0_detail is not None:
         out[0] = dict(out[0], name="shadow map 0", detail=map0_detail)
-    out.append({"name": "rendering", "kind": "render", "warm_median": render, "bytes": 0, "detail": {}})
+    out.append({"name": "rendering", "kind": "render", "warm_median": render, "bytes": 0, "detail": {},
+                "work": {"pair_tests": render_work if render_work is not None else 1000}})
+    if render_samples is not None:
+        out[-1]["samples"] = list(render_samples)
     if shading is not None:
-        out.append({"name": "shading", "kind": "render", "warm_median": shading, "bytes": 0, "detail": {}})
+        out.append({"name": "shading", "kind": "render", "warm_median": shading, "bytes": 0, "detail": {},
+                    "work": {"shading_evaluations": 500}})
+        if render_samples is not None:
+            out[-1]["samples"] = [shading] * len(render_samples)
     return out
 
 
+def spread(t, n=10, width=0.05):
+    """n samples of median t, evenly spread ±width relative (a known interval)."""
+    return list(t * (1 + np.linspace(-width, width, n)))
+
+
 def cell(scene="fig18a", method=PSM, size=256, params=None, info=None, stage_list=None, render=None, error=0.01,
-         triangles=10, total=None):
+         triangles=10, total=None, flip=None, hole_error=None, timed=True):
     st = stage_list if stage_list is not None else stages()
     render = render if render is not None else sum(s["warm_median"] for s in st if s["kind"] == "render")
-    return {"scene": scene, "method": method, "image_size": [size, size], "params": params or {}, "info": info or {},
-            "stages": st, "render_seconds": render, "total_seconds": total if total is not None else render + 0.1,
-            "pixels_total": size * size, "pixels": size * size, "triangles": triangles, "reason": None,
-            C.ERROR: error}
+    row = {"scene": scene, "method": method, "image_size": [size, size], "params": params or {}, "info": info or {},
+           "stages": st, "render_seconds": render, "total_seconds": total if total is not None else render + 0.1,
+           "pixels_total": size * size, "pixels": size * size, "triangles": triangles, "reason": None,
+           C.ERROR: error}
+    if timed:  # the cell's samples: its stages' samples summed (bench.timing.record_fields)
+        from bench.timing import total_samples
+
+        row["build_samples"] = total_samples([s for s in st if s["kind"] == "build"])
+        row["render_samples"] = total_samples([s for s in st if s["kind"] == "render"])
+    if flip is not None:
+        row[C.FLIP_COLUMN] = flip
+    if hole_error is not None:
+        row[C.HOLE_COLUMN], row["hole_pixels"] = hole_error, 1000
+    return row
 
 
-def verdict(rows, claim_id):
-    entry = next(e for e in C.evaluate(pd.DataFrame(rows)) if e["id"] == claim_id)
+def verdict(rows, claim_id, paired=None):
+    entry = next(e for e in C.evaluate(pd.DataFrame(rows), paired=paired) if e["id"] == claim_id)
     assert entry["verdict"] in VERDICTS and entry["why"]
     json.dumps(entry, allow_nan=False)  # strict JSON: no NaN anywhere
     return entry
 
 
 def resolution_sweep(build_times=None, bytes_=None, renders=None, errors=None, resolutions=(100, 200, 300, 500),
-                     scene="fig18a", size=256, params=None):
+                     scene="fig18a", size=256, params=None, build_work=None, render_work=None, timed=True,
+                     flips=None):
+    """A PSM map-resolution sweep. Defaults: build work and bytes ∝ R², flat
+    render work; with ``timed`` each cell's build and render carry 10
+    samples spread ±5% around their times."""
     n = len(resolutions)
     build_times = build_times or [0.01 * (r / 100) ** 2 for r in resolutions]
     bytes_ = bytes_ or [8 * r * r for r in resolutions]
+    build_work = build_work or [2 * r * r for r in resolutions]
+    render_work = render_work or [40_000] * n
     renders = renders or [1.0] * n
     errors = errors or [0.01] * n
-    return [cell(scene=scene, size=size, params={"resolution": r, **(params or {})},
-                 stage_list=stages(build=(t,), build_bytes=(b,), render=rt), error=e)
-            for r, t, b, rt, e in zip(resolutions, build_times, bytes_, renders, errors)]
+    flips = flips or [None] * n
+    return [cell(scene=scene, size=size, params={"resolution": r, **(params or {})}, error=e, flip=f,
+                 stage_list=stages(build=(t,), build_bytes=(b,), render=rt, build_work=bw, render_work=rw,
+                                   build_samples=spread(t) if timed else None,
+                                   render_samples=spread(rt) if timed else None))
+            for r, t, b, rt, e, bw, rw, f in zip(resolutions, build_times, bytes_, renders, errors, build_work,
+                                                 render_work, flips)]
+
+
+# --- the interval rule -------------------------------------------------------------------------------------------
+
+
+def test_an_interval_confirms_inside_the_band_refutes_outside_and_is_inconclusive_across():
+    assert C.in_band([0.5, 0.9], 0.0, 1.0) == CONFIRMED
+    assert C.in_band([1.1, 1.3], 0.0, 1.0) == REFUTED
+    assert C.in_band([0.9, 1.1], 0.0, 1.0) == INCONCLUSIVE
+    assert C.in_band(None, 0.0, 1.0) == INCONCLUSIVE  # unknown: an old store without samples
+    assert C.in_band([2.0, 3.0], 1.0) == CONFIRMED  # open above
+
+
+def test_work_counts_sum_a_kinds_stages_and_a_null_count_is_unknown():
+    st = stages(build=(0.1, 0.2), build_bytes=(1, 2), build_work=5, render_work=7, shading=1.0)
+    assert C.stage_work(st, "build") == 10 and C.stage_work(st, "render") == 7 + 500
+    st[0]["work"]["rays"] = None
+    assert np.isnan(C.stage_work(st, "build"))
+    assert np.isnan(C.stage_work([{"kind": "render"}], "render"))  # a record without counts
 
 
 # --- 1. build time and memory grow with resolution ---------------------------------------------------------------
 
 
 def test_claim1_build_growth_all_branches():
-    assert verdict(resolution_sweep(), 1)["verdict"] == CONFIRMED
-    flat = verdict(resolution_sweep(build_times=[0.1, 0.1, 0.1, 0.1]), 1)
-    assert flat["verdict"] == REFUTED and "slope 0," in flat["why"]
-    slow = [0.1 * (r / 100) ** 0.3 for r in (100, 200, 300, 500)]  # rises, but slower than GROW_SLOPE
-    assert verdict(resolution_sweep(build_times=slow), 1)["verdict"] == INCONCLUSIVE
+    e = verdict(resolution_sweep(), 1)
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["build_work_loglog_slope"] == pytest.approx(2.0)
+    assert g["time_slope"] == pytest.approx(2.0) and g["time_slope_ci"][0] <= 2.0 <= g["time_slope_ci"][1]
+    assert "agrees" not in e["why"] or "disagrees" not in e["why"]
+    linear = verdict(resolution_sweep(build_work=[100 * r for r in (100, 200, 300, 500)]), 1)  # slope 1
+    assert linear["verdict"] == REFUTED and "slope 1" in linear["why"]
+    cubic = [int(r ** 2.3) for r in (100, 200, 300, 500)]  # slope 2.3: beyond the tolerance, within the failure
+    assert verdict(resolution_sweep(build_work=cubic), 1)["verdict"] == INCONCLUSIVE
+    flat_bytes = verdict(resolution_sweep(bytes_=[5000] * 4), 1)
+    assert flat_bytes["verdict"] == REFUTED and "do not rise" in flat_bytes["why"]
     short = verdict(resolution_sweep(resolutions=(100, 200)), 1)
     assert short["verdict"] == NOT_MEASURED and "≥ 3 resolutions" in short["why"]
     assert short["numbers"]["most_resolutions_in_a_sweep"] == 2
+
+
+def test_claim1_the_time_beside_the_work_counts():
+    # work grows as R², time flat: the verdict is the work's, and it says the time disagrees
+    e = verdict(resolution_sweep(build_times=[0.1] * 4), 1)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["time_disagrees"] is True and "disagrees" in e["why"]
+    # an old store: no samples; the work counts still decide, the time interval is unknown
+    old = verdict(resolution_sweep(timed=False), 1)
+    assert old["verdict"] == CONFIRMED and "unknown" in old["why"]
+    assert old["numbers"]["groups"][0]["time_slope_ci"] is None
 
 
 def test_claim1_one_refuting_sweep_refutes_and_settings_are_apart():
@@ -89,55 +161,71 @@ def test_claim1_one_refuting_sweep_refutes_and_settings_are_apart():
 
 
 def test_claim2_render_flat_in_resolution_all_branches():
-    assert verdict(resolution_sweep(renders=[1.0, 1.1, 0.95, 1.05]), 2)["verdict"] == CONFIRMED
-    rising = [r / 100 for r in (100, 200, 300, 500)]
-    assert verdict(resolution_sweep(renders=rising), 2)["verdict"] == REFUTED
-    mild = [(r / 100) ** 0.18 for r in (100, 200, 300, 500)]
-    assert verdict(resolution_sweep(renders=mild), 2)["verdict"] == INCONCLUSIVE
+    # the issue's sweep: render work 43,450 / 42,596 / 42,456 / 42,829 while the times wander
+    e = verdict(resolution_sweep(render_work=[43_450, 42_596, 42_456, 42_829], renders=[0.024, 0.0165, 0.0155, 0.02]), 2)
+    assert e["verdict"] == CONFIRMED and abs(e["numbers"]["groups"][0]["render_work_loglog_slope"]) < 0.02
+    rising = [400 * r for r in (100, 200, 300, 500)]
+    assert verdict(resolution_sweep(render_work=rising), 2)["verdict"] == REFUTED
+    mild = [int(1e4 * (r / 100) ** 0.15) for r in (100, 200, 300, 500)]
+    assert verdict(resolution_sweep(render_work=mild), 2)["verdict"] == INCONCLUSIVE
     assert verdict(resolution_sweep(resolutions=(100, 300)), 2)["verdict"] == NOT_MEASURED
+
+
+def test_claim2_time_that_rises_is_shown_as_a_disagreement():
+    rising = [r / 100 for r in (100, 200, 300, 500)]
+    e = verdict(resolution_sweep(renders=rising), 2)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["time_verdict"] == REFUTED
+    assert "disagrees" in e["why"]
 
 
 # --- 3. rendering linear in image size ---------------------------------------------------------------------------
 
 
-def size_sweep(render_of_pixels, sizes=(100, 200, 300, 400)):
-    return [cell(scene="fig18b", size=s, params={"resolution": 300}, render=render_of_pixels(s * s),
-                 stage_list=stages(render=render_of_pixels(s * s))) for s in sizes]
+def size_sweep(work_of_pixels, sizes=(100, 200, 300, 400), time_of_pixels=None):
+    time_of_pixels = time_of_pixels or (lambda px: 2e-6 * px)
+    return [cell(scene="fig18b", size=s, params={"resolution": 300}, render=time_of_pixels(s * s),
+                 stage_list=stages(render=time_of_pixels(s * s), render_work=work_of_pixels(s * s),
+                                   render_samples=spread(time_of_pixels(s * s)))) for s in sizes]
 
 
 def test_claim3_linear_in_pixels_all_branches():
-    e = verdict(size_sweep(lambda px: 2e-6 * px), 3)
-    assert e["verdict"] == CONFIRMED
-    assert e["numbers"]["groups"][0]["microseconds_per_pixel"] == pytest.approx(2.0)
-    assert verdict(size_sweep(lambda px: 1.0), 3)["verdict"] == REFUTED
-    # affine with a large fixed cost: a perfect line whose log-log slope is 0.7
-    affine = verdict(size_sweep(lambda px: 1.0 + px / 1e4, sizes=(100, 200, 300)), 3)
-    assert affine["verdict"] == INCONCLUSIVE and affine["numbers"]["groups"][0]["r2"] == pytest.approx(1.0)
-    assert verdict(size_sweep(lambda px: 1e-6 * px, sizes=(100, 200)), 3)["verdict"] == NOT_MEASURED
+    e = verdict(size_sweep(lambda px: 3 * px), 3)
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["render_work_loglog_slope"] == pytest.approx(1.0)
+    assert g["time_verdict"] == CONFIRMED
+    assert verdict(size_sweep(lambda px: 1000), 3)["verdict"] == REFUTED
+    assert verdict(size_sweep(lambda px: int(px ** 0.82)), 3)["verdict"] == INCONCLUSIVE
+    assert verdict(size_sweep(lambda px: px, sizes=(100, 200)), 3)["verdict"] == NOT_MEASURED
+    # a large fixed time cost: the work is linear, the time's slope 0.5 disagrees
+    fixed = verdict(size_sweep(lambda px: px, time_of_pixels=lambda px: 100.0 + px / 1e4, sizes=(100, 400, 1600)), 3)
+    assert fixed["verdict"] == CONFIRMED and "disagrees" in fixed["why"]
 
 
 # --- 4. rendering independent of scene complexity ----------------------------------------------------------------
 
 
-def complexity(render_of_triangles, triangles=(100, 1000, 10_000, 100_000), shading=None, family="complexity"):
+def complexity(work_of_triangles, triangles=(100, 1000, 10_000, 100_000), shading=None, family="complexity"):
     return [cell(scene=f"{family}_{t}", size=64, triangles=t, params={"resolution": 200},
-                 stage_list=stages(render=render_of_triangles(t), shading=shading)) for t in triangles]
+                 stage_list=stages(render=1.0, render_work=work_of_triangles(t), shading=shading,
+                                   render_samples=spread(1.0)))
+            for t in triangles]
 
 
 def test_claim4_complexity_all_branches():
-    assert verdict(complexity(lambda t: 1.0 + 0.02 * np.log10(t)), 4)["verdict"] == CONFIRMED
-    assert verdict(complexity(lambda t: 0.01 * t ** 0.5), 4)["verdict"] == REFUTED
-    assert verdict(complexity(lambda t: t ** 0.15), 4)["verdict"] == INCONCLUSIVE
-    narrow = verdict(complexity(lambda t: 1.0, triangles=(100, 300, 900)), 4)
+    e = verdict(complexity(lambda t: int(1e5 + 100 * np.log10(t))), 4)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["time_verdict"] == CONFIRMED
+    assert verdict(complexity(lambda t: int(10 * t ** 0.5)), 4)["verdict"] == REFUTED
+    assert verdict(complexity(lambda t: int(1000 * t ** 0.15)), 4)["verdict"] == INCONCLUSIVE
+    narrow = verdict(complexity(lambda t: 1, triangles=(100, 300, 900)), 4)
     assert narrow["verdict"] == NOT_MEASURED and "complexity_*" in narrow["why"]
     assert verdict([cell(scene="fig15")], 4)["verdict"] == NOT_MEASURED
 
 
-def test_claim4_a_family_whose_time_grows_refutes():
-    """A finer mesh of one surface keeps the time flat; more separate tiles
+def test_claim4_a_family_whose_work_grows_refutes():
+    """A finer mesh of one surface keeps the work flat; more separate tiles
     (more silhouettes) make it grow: one counter-example family refutes."""
-    flat = complexity(lambda t: 1.0)
-    growing = complexity(lambda t: 0.01 * t ** 0.4, triangles=(8, 72, 648, 5832), family="clutter")
+    flat = complexity(lambda t: 1000)
+    growing = complexity(lambda t: int(100 * t ** 0.4), triangles=(8, 72, 648, 5832), family="clutter")
     e = verdict(flat + growing, 4)
     assert e["verdict"] == REFUTED and "clutter" in e["why"]
     assert sorted(g["verdict"] for g in e["numbers"]["groups"]) == [CONFIRMED, REFUTED]
@@ -145,79 +233,92 @@ def test_claim4_a_family_whose_time_grows_refutes():
 
 
 def test_claim4_decides_on_the_visibility_stage_where_shading_is_apart():
-    # the shading (10 s) hides a visibility stage that grows with the triangles
-    e = verdict(complexity(lambda t: 0.001 * t ** 0.5, shading=10.0), 4)
+    # the shading's counts (500 each) do not hide a visibility stage whose work grows with the triangles
+    e = verdict(complexity(lambda t: int(10 * t ** 0.5), shading=10.0), 4)
     g = e["numbers"]["groups"][0]
-    assert e["verdict"] == REFUTED and g["visibility_loglog_slope"] == pytest.approx(0.5, abs=0.01)
-    assert abs(g["render_loglog_slope"]) < 0.1
+    assert e["verdict"] == REFUTED and g["visibility_work_loglog_slope"] == pytest.approx(0.5, abs=0.01)
 
 
-# --- 5. PSM rendering about 68% of the light buffer's ------------------------------------------------------------
+# --- 5. PSM rendering less than the light buffer's ---------------------------------------------------------------
 
 
-def versus_light_buffer(ratio, sectors=36, shading=None):
+def versus_light_buffer(ratio, sectors=36, shading=None, timed=True, width=0.05):
     lb_render = 1.0
-    return [cell(scene="fig18b", params={"resolution": 300}, stage_list=stages(render=ratio * lb_render, shading=shading)),
-            cell(scene="fig18b", method="light_buffer", params={"sectors": sectors},
-                 stage_list=stages(render=lb_render, shading=shading))]
+
+    def samples(t):
+        return spread(t, width=width) if timed else None
+
+    return [cell(scene="fig18b", params={"resolution": 300}, timed=timed,
+                 stage_list=stages(render=ratio * lb_render, shading=shading, render_samples=samples(ratio))),
+            cell(scene="fig18b", method="light_buffer", params={"sectors": sectors}, timed=timed,
+                 stage_list=stages(render=lb_render, shading=shading, render_samples=samples(lb_render)))]
 
 
-def test_claim5_ratio_all_branches():
-    e = verdict(versus_light_buffer(0.7), 5)
-    assert e["verdict"] == CONFIRMED and e["numbers"]["median_ratio_render"] == pytest.approx(0.7)
-    assert "no separate shading stage" in e["numbers"]["median_ratio_visibility"]
-    slower = verdict(versus_light_buffer(1.2), 5)
-    assert slower["verdict"] == REFUTED and "slower" in slower["why"]
-    assert verdict(versus_light_buffer(0.2), 5)["verdict"] == REFUTED
-    assert verdict(versus_light_buffer(0.9), 5)["verdict"] == INCONCLUSIVE
+def test_claim5_ratio_interval_all_branches():
+    e = verdict(versus_light_buffer(0.4), 5)  # far below 0.68: faster still confirms "less than"
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["ratio_render"] == pytest.approx(0.4) and g["ratio_render_ci"][1] < 1
+    assert "0.81-0.88" in e["why"] and "68%" in e["why"] and "disagrees with itself" in e["why"]
+    assert e["numbers"]["seed_text_ratio"] == 0.68 and e["numbers"]["seed_table2_ratios"] == pytest.approx([0.81, 0.88], abs=0.005)
+    assert verdict(versus_light_buffer(1.3), 5)["verdict"] == REFUTED
+    across = verdict(versus_light_buffer(0.98, width=0.2), 5)  # the interval straddles 1
+    assert across["verdict"] == INCONCLUSIVE and "interval" in across["why"]
     missing = verdict(versus_light_buffer(0.7, sectors=8), 5)
     assert missing["verdict"] == NOT_MEASURED and "sectors=36" in missing["why"]
 
 
-def test_claim5_visibility_ratio_from_the_rendering_stage_when_shading_is_apart():
+def test_claim5_without_samples_the_interval_is_unknown():
+    e = verdict(versus_light_buffer(0.4, timed=False), 5)
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == INCONCLUSIVE and g["ratio_render_ci"] is None and "unknown" in e["why"]
+    assert g["ratio_render"] == pytest.approx(0.4)
+
+
+def test_claim5_prefers_the_interleaved_timing():
+    rows = versus_light_buffer(0.4, timed=False)
+    # per-pair ratios 0.5 exactly while both drift 2x over the run: interleaving cancels the drift
+    drift = list(np.linspace(1.0, 2.0, 10))
+    pair = {"scene": "fig18b", "image_size": [256, 256], "method_a": PSM, "method_b": "light_buffer",
+            "a": {"render_samples": [0.5 * d for d in drift], "visibility_samples": []},
+            "b": {"render_samples": drift, "visibility_samples": []}}
+    e = verdict(rows, 5, paired=[pair])
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["ratio_render_ci"] == [0.5, 0.5] and "interleaved" in g["timing"]
+
+
+def test_claim5_visibility_ratio_beside():
     e = verdict(versus_light_buffer(0.5, shading=1.0), 5)
+    g = e["numbers"]["groups"][0]
     # totals: (0.5 + 1) / (1 + 1); visibility alone: 0.5 / 1
-    assert e["numbers"]["median_ratio_render"] == pytest.approx(0.75)
-    assert e["numbers"]["median_ratio_visibility"] == pytest.approx(0.5)
-    assert e["verdict"] == CONFIRMED
-    # the same rule stated on visibility time: 0.5 is outside 0.68 +- slack, but not below the lower limit
-    assert e["numbers"]["verdict_visibility"] == INCONCLUSIVE and "visibility time alone" in e["why"]
-    fast = verdict(versus_light_buffer(0.1, shading=1.0), 5)
-    assert fast["numbers"]["verdict_visibility"] == REFUTED and "far faster" in fast["why"]
+    assert g["ratio_render"] == pytest.approx(0.75) and g["ratio_visibility"] == pytest.approx(0.5)
+    assert g["verdict_visibility"] == CONFIRMED
 
 
 def test_claim5_compares_the_report_way_only():
     rows = versus_light_buffer(0.7) + [cell(scene="fig18b", params={"resolution": 300, "pairing": "primitive"},
-                                            stage_list=stages(render=5.0))]
+                                            stage_list=stages(render=5.0, render_samples=spread(5.0)))]
     assert verdict(rows, 5)["verdict"] == CONFIRMED
 
 
 # --- 6. aliasing below 200x200 maps on 256x256 images ------------------------------------------------------------
 
 
-def test_claim6_aliasing_all_branches():
-    def sweep(e100, size=256, e400=0.0075):
-        return resolution_sweep(resolutions=(100, 200, 300, 400), errors=[e100, 0.01, 0.008, e400], size=size)
+def test_claim6_aliasing_by_flip_all_branches():
+    def sweep(flips, size=256, scene="fig18a"):
+        return resolution_sweep(resolutions=(100, 150, 200, 300), flips=flips, size=size, scene=scene)
 
-    e = verdict(sweep(0.02), 6)  # halves from 100 to 200, then falls only 1.33x to 400: a knee of 1.5
-    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["ratio"] == pytest.approx(2.0)
-    assert e["numbers"]["median_knee"] == pytest.approx(1.5)
-    steady = verdict(sweep(0.02, e400=0.005), 6)  # halves on both sides: convergence, no threshold at 200
-    assert steady["verdict"] == INCONCLUSIVE and "steady convergence" in steady["why"]
-    no_knee = verdict(resolution_sweep(resolutions=(100, 200, 300), errors=[0.02, 0.01, 0.008]), 6)
-    assert no_knee["verdict"] == INCONCLUSIVE and "twice that resolution" in no_knee["why"]
-    assert verdict(sweep(0.0102), 6)["verdict"] == REFUTED
-    assert verdict(sweep(0.013), 6)["verdict"] == INCONCLUSIVE
-    assert verdict(sweep(0.02, size=128), 6)["verdict"] == NOT_MEASURED
-    one_side = resolution_sweep(resolutions=(200, 300), errors=[0.01, 0.008])
-    assert verdict(one_side, 6)["verdict"] == NOT_MEASURED
-    # the median over scenes decides: one scene dominated by another error does not refute alone
-    three = (resolution_sweep(scene="fig15", resolutions=(100, 200), errors=[0.03, 0.01])
-             + resolution_sweep(scene="fig18a", resolutions=(100, 200), errors=[0.02, 0.01])
-             + resolution_sweep(scene="fig18b", resolutions=(100, 200), errors=[0.1, 0.1]))
-    e = verdict(three, 6)
-    assert e["verdict"] == INCONCLUSIVE and e["numbers"]["median_ratio"] == pytest.approx(2.0)  # no knee known
-    assert "fig18b" in e["why"]  # the lowest is named
+    obvious = C.OBVIOUS_FLIP
+    e = verdict(sweep([3 * obvious, 1.5 * obvious, 0.5 * obvious, 0.4 * obvious]), 6)
+    assert e["verdict"] == CONFIRMED and "200: " in e["why"]
+    assert verdict(sweep([0.5 * obvious, 0.4 * obvious, 0.3 * obvious, 0.2 * obvious]), 6)["verdict"] == REFUTED
+    assert verdict(sweep([2 * obvious, 0.5 * obvious, 0.3 * obvious, 0.2 * obvious]), 6)["verdict"] == INCONCLUSIVE
+    # steady convergence with no knee still confirms: the seed says only that below 200 it is obvious
+    assert verdict(sweep([4 * obvious, 2 * obvious, obvious, 0.5 * obvious]), 6)["verdict"] == CONFIRMED
+    assert verdict(sweep([3 * obvious] * 4, size=128), 6)["verdict"] == NOT_MEASURED
+    assert verdict(resolution_sweep(resolutions=(200, 300), flips=[0.1, 0.1]), 6)["verdict"] == NOT_MEASURED
+    assert verdict(resolution_sweep(resolutions=(100, 200, 300)), 6)["verdict"] == NOT_MEASURED  # no FLIP
+    two = verdict(sweep([3 * obvious] * 4) + sweep([0.1 * obvious] * 4, scene="fig18b"), 6)
+    assert two["verdict"] == REFUTED and "fig18b" in two["why"]
 
 
 # --- 7. a 500^2 map with more than one element per cell needs >= 10 MB -------------------------------------------
@@ -309,49 +410,55 @@ def test_claim9_growth_must_exceed_the_primitive_control():
 # --- 10. crossed critical-point orders ---------------------------------------------------------------------------
 
 
-def crossed(error_19c, pairs=4):
+def crossed(error_19c, pairs=900, control_pairs=0, control_error=0.01):
     info = {} if pairs is None else {"crossed_line_pairs": pairs}
-    others = [cell(scene=s, params={"resolution": 300}, error=0.01 + 0.001 * i)
-              for i, s in enumerate(C.REPORT_SCENES)]
-    return others + [cell(scene="fig19c", params={"resolution": 300}, error=error_19c, info=info)]
+    return [cell(scene="fig19c_control", params={"resolution": 300}, error=control_error,
+                 info={"crossed_line_pairs": control_pairs}),
+            cell(scene="fig19c", params={"resolution": 300}, error=error_19c, info=info)]
 
 
-def test_claim10_crossed_orders_all_branches():
+def test_claim10_crossed_orders_against_the_control_all_branches():
     e = verdict(crossed(0.015), 10)
-    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["crossed_line_pairs"] == 4
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["crossed_line_pairs"] == 900 and g["ratio"] == pytest.approx(1.5)
     assert verdict(crossed(0.05), 10)["verdict"] == REFUTED
-    assert verdict(crossed(0.03), 10)["verdict"] == INCONCLUSIVE
+    assert verdict(crossed(0.025), 10)["verdict"] == INCONCLUSIVE
     none = verdict(crossed(0.015, pairs=0), 10)
-    assert none["verdict"] == INCONCLUSIVE and "0 crossed" in none["why"]
-    missing = verdict(crossed(0.015, pairs=None), 10)
-    assert missing["verdict"] == NOT_MEASURED and "crossed_line_pairs" in missing["why"]
-    assert verdict(crossed(0.015)[-2:], 10)["verdict"] == NOT_MEASURED  # one other scene only
+    assert none["verdict"] == INCONCLUSIVE and "must have crossings" in none["why"]
+    not_a_control = verdict(crossed(0.015, control_pairs=12), 10)
+    assert not_a_control["verdict"] == INCONCLUSIVE and "control none" in not_a_control["why"]
+    assert verdict(crossed(0.015)[1:], 10)["verdict"] == NOT_MEASURED  # no control
 
 
 # --- 11. solves view interpolation's hole problem ----------------------------------------------------------------
 
 
-def holes(psm_error, holed=(0.05, 0.08)):
-    """PSM on fig21 beside view interpolation with holes (4 and 8 views) and
-    without (0 views: no in-between maps, so none, and a lower error)."""
-    rows = [cell(scene="fig21", params={"resolution": 300}, error=psm_error)]
-    rows += [cell(scene="fig21", method="view_interpolation", params={"views": 4 * (i + 1)}, error=e,
-                  info={"hole_texels": [3, 1]}) for i, e in enumerate(holed)]
-    rows.append(cell(scene="fig21", method="view_interpolation", params={"views": 0}, error=0.01,
-                     info={"hole_texels": []}))
+def holes(psm, vi=0.174, points=0.062, views=16):
+    """fig21 with each method's error on the hole pixels (the issue's 128² numbers by default)."""
+    rows = [cell(scene="fig21", size=128, params={"resolution": 300}, hole_error=psm),
+            cell(scene="fig21", size=128, method="view_interpolation", params={"views": views}, hole_error=vi)]
+    if points is not None:
+        rows.append(cell(scene="fig21", size=128, method="point_shadow_maps", params={"points": views + 2},
+                         hole_error=points))
     return rows
 
 
 def test_claim11_holes_all_branches():
-    e = verdict(holes(0.02), 11)
-    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["view_interpolation_hole_texels"] == [4, 4, 0]
-    assert verdict(holes(0.09), 11)["verdict"] == REFUTED
-    assert verdict(holes(0.06), 11)["verdict"] == INCONCLUSIVE
-    no_holes = [cell(scene="fig21", params={"resolution": 300}, error=0.02),
-                cell(scene="fig21", method="view_interpolation", params={"views": 4}, error=0.05,
-                     info={"hole_texels": [0, 0]})]
-    assert verdict(no_holes, 11)["verdict"] == INCONCLUSIVE
-    assert verdict(holes(0.02)[1:], 11)["verdict"] == NOT_MEASURED
+    e = verdict(holes(0.006), 11)
+    g = e["numbers"]["groups"][0]
+    assert e["verdict"] == CONFIRMED and g["point_shadow_maps_points"] == [18] and "1000 hole pixels" in e["why"]
+    assert verdict(holes(0.2), 11)["verdict"] == REFUTED
+    assert verdict(holes(0.1), 11)["verdict"] == INCONCLUSIVE  # below VI, above the computed maps
+    assert verdict(holes(0.006, vi=0.1), 11)["verdict"] == INCONCLUSIVE  # VI's error there is no hole
+    assert verdict(holes(0.006, points=None), 11)["verdict"] == CONFIRMED
+    other_positions = holes(0.006, points=0.062)
+    other_positions[2]["params"] = {"points": 7}
+    assert verdict(other_positions, 11)["numbers"]["groups"][0]["point_shadow_maps_points"] == []
+    no_mask = [dict(r) for r in holes(0.006)]
+    for r in no_mask:
+        r.pop(C.HOLE_COLUMN)
+    missing = verdict(no_mask, 11)
+    assert missing["verdict"] == NOT_MEASURED and "hole mask" in missing["why"]
 
 
 # --- 12. a higher resolution may show other artifacts ------------------------------------------------------------
@@ -366,25 +473,31 @@ def test_claim12_higher_resolution_all_branches():
     assert monotone["verdict"] == REFUTED  # a 2% rise is within the tolerance
     short = resolution_sweep(resolutions=(250, 500, 1000), errors=[0.02, 0.01, 0.005])
     assert verdict(short, 12)["verdict"] == INCONCLUSIVE
-    low = verdict(resolution_sweep(errors=[0.04, 0.02, 0.01, 0.02]), 12)
-    assert low["verdict"] == NOT_MEASURED and low["numbers"]["highest_resolution"] == 500
+    # a sweep that stops short of 1000 can confirm (a rise is a counter-example), never refute
+    assert verdict(resolution_sweep(errors=[0.04, 0.02, 0.01, 0.02]), 12)["verdict"] == CONFIRMED
+    assert verdict(resolution_sweep(errors=[0.04, 0.02, 0.01, 0.005]), 12)["verdict"] == INCONCLUSIVE
+    assert verdict(resolution_sweep(resolutions=(100, 200)), 12)["verdict"] == NOT_MEASURED
 
 
 # --- 13. Tanaka-Takahashi over 10x faster than the light buffer --------------------------------------------------
 
 
 def test_claim13_tanaka_takahashi_all_branches():
-    lb = cell(scene="fig18b", method="light_buffer", params={"sectors": 36}, stage_list=stages(render=1.0))
+    scene = "complexity_968"
+    lb = cell(scene=scene, method="light_buffer", params={"sectors": 36},
+              stage_list=stages(render=1.0, render_samples=spread(1.0)))
 
-    def tt(render):
-        return cell(scene="fig18b", method=C.TANAKA_TAKAHASHI, stage_list=stages(render=render))
+    def tt(render, where=scene):
+        return cell(scene=where, method=C.TANAKA_TAKAHASHI, stage_list=stages(render=render,
+                                                                             render_samples=spread(render)))
 
     e = verdict([lb], 13)
-    assert e["verdict"] == NOT_MEASURED and "tanaka_takahashi" in e["why"]
+    assert e["verdict"] == NOT_MEASURED and "not implemented" in e["why"]
     assert verdict([lb, tt(1 / 12)], 13)["verdict"] == CONFIRMED
-    assert verdict([lb, tt(1 / 2)], 13)["verdict"] == REFUTED
-    assert verdict([lb, tt(1 / 7)], 13)["verdict"] == INCONCLUSIVE
+    assert verdict([lb, tt(1 / 5)], 13)["verdict"] == REFUTED
+    assert verdict([lb, tt(1 / 10)], 13)["verdict"] == INCONCLUSIVE  # the interval straddles 10
     assert verdict([tt(0.1)], 13)["verdict"] == NOT_MEASURED
+    assert verdict([lb, tt(1 / 12, where="fig18b")], 13)["verdict"] == NOT_MEASURED  # not on the series
 
 
 # --- everything together -----------------------------------------------------------------------------------------
@@ -393,7 +506,8 @@ def test_claim13_tanaka_takahashi_all_branches():
 def test_thirteen_claims_in_order_with_the_reports_words():
     entries = C.evaluate(pd.DataFrame([cell()]))
     assert [e["id"] for e in entries] == list(range(1, 14))
-    assert all(set(e) == {"id", "claim", "source", "numbers", "rule", "verdict", "why"} for e in entries)
+    assert all(set(e) == {"id", "claim", "source", "reading", "numbers", "rule", "verdict", "why"} for e in entries)
+    assert all(e["reading"] for e in entries)
     assert "68%" in entries[4]["claim"] and "10 Mbytes" in entries[6]["claim"]
 
 
@@ -441,7 +555,7 @@ def test_smoke_report_writes_claims_json(smoke_report):
     # the smoke matrix: fig15 at 64x64, PSM at resolutions 100 and 200, the light buffer at 8 and 36 sectors
     for i in (1, 2, 3, 4, 6, 7, 8, 9, 10, 11, 12, 13):
         assert by_id[i]["verdict"] == NOT_MEASURED, by_id[i]
-    assert by_id[5]["verdict"] != NOT_MEASURED and len(by_id[5]["numbers"]["pairs"]) == 2
+    assert by_id[5]["verdict"] != NOT_MEASURED and len(by_id[5]["numbers"]["groups"]) == 2
     index = (smoke_report / "index.md").read_text()
     assert "The report's claims in our numbers" in index and "[claims.json](claims.json)" in index
     assert "## Unmatched critical points and fallback points" in index
@@ -462,7 +576,7 @@ def test_the_claims_measure_the_methods_and_scenes_their_setup_names():
     def judged(rows, claim_id, s):
         return next(e for e in C.evaluate(pd.DataFrame(rows), s) if e["id"] == claim_id)
 
-    for psm_error, expected in ((0.02, CONFIRMED), (0.09, REFUTED)):
+    for psm_error, expected in ((0.006, CONFIRMED), (0.2, REFUTED)):
         assert judged(renamed(holes(psm_error)), 11, setup)["verdict"] == expected
         assert judged(renamed(holes(psm_error)), 11, C.SETUP)["verdict"] == NOT_MEASURED
     # claim 5 compares with the light buffer at the setup's sector count, and its rule says which
