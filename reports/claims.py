@@ -400,12 +400,12 @@ def time_corroboration(x, samples, band: tuple[float, float], work_verdict: str,
 
     ci = slope_ci(x, samples) if all(samples) else None
     if ci is None:
-        return {"time_slope": None, "time_slope_ci": None, "time_verdict": INCONCLUSIVE, "time": TIME_UNKNOWN,
+        return {"time_slope": None, "time_slope_ci": None, "time_verdict": INCONCLUSIVE, "time_note": TIME_UNKNOWN,
                 "time_disagrees": False}
     tv = judge(ci[1:]) if judge else in_band(ci[1:], *band)
     disagrees = {work_verdict, tv} == {CONFIRMED, REFUTED}
     return {"time_slope": ci[0], "time_slope_ci": [ci[1], ci[2]], "time_verdict": tv,
-            "time": f"time slope {_g(ci[0])}, 95% interval {_iv(ci[1:])}: {tv}"
+            "time_note": f"time slope {_g(ci[0])}, 95% interval {_iv(ci[1:])}: {tv}"
                     + (" (disagrees with the work counts)" if disagrees else ""),
             "time_disagrees": disagrees}
 
@@ -417,7 +417,7 @@ def note_disagreements(judged: Judgement) -> Judgement:
     bad = [g for g in groups_ if g.get("time_disagrees")]
     if bad:
         judged.why += (f" The time disagrees with the work counts in {len(bad)}/{len(groups_)} group(s), e.g. "
-                       f"{bad[0]['group']}: {bad[0]['time']}; the verdict is the work counts'.")
+                       f"{bad[0]['group']}: {bad[0]['time_note']}; the verdict is the work counts'.")
         judged.numbers["time_disagrees"] = True
     elif groups_ and all(g.get("time_slope_ci") is None for g in groups_):
         judged.why += " Time: " + TIME_UNKNOWN + "."
@@ -595,7 +595,7 @@ def claim_build_growth(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
                                   judge=_contains(GROW_EXPONENT, GROW_EXPONENT - GROW_FAIL, GROW_EXPONENT + GROW_FAIL))
         because = (f"build work log-log slope {_g(work_slope)} (R² growth: {GROW_EXPONENT:g}); bytes "
                    f"{'rise at every step' if bytes_rise else 'do not rise at every step'} "
-                   f"(x{_g(b[-1] / b[0] if b[0] else np.nan)} over the sweep); {time['time']}")
+                   f"(x{_g(b[-1] / b[0] if b[0] else np.nan)} over the sweep); {time['time_note']}")
         found.append(_group(label, verdict, because, resolutions=res, build_work=w, build_work_loglog_slope=work_slope,
                             build_bytes=b, bytes_loglog_slope=loglog_slope(res, b),
                             build_seconds_median=per["build_s"].to_numpy(), **time, report_way=is_report_way(g)))
@@ -614,7 +614,7 @@ def claim_render_flat_in_resolution(df: pd.DataFrame, s: ClaimSetup = SETUP) -> 
         x, samples = per_value_samples(g, "resolution", "render_samples")
         time = time_corroboration(x, samples, (-TIME_FLAT, TIME_FLAT), verdict)
         because = f"render work log-log slope {_g(work_slope)} (max/min x{_g(np.nanmax(w) / np.nanmin(w))}); " \
-                  f"{time['time']}"
+                  f"{time['time_note']}"
         found.append(_group(label, verdict, because, resolutions=res, render_work=w, render_work_loglog_slope=work_slope,
                             render_seconds_median=per["render_seconds"].to_numpy(), **time,
                             report_way=is_report_way(g)))
@@ -632,7 +632,7 @@ def claim_render_linear_in_pixels(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Ju
         verdict = _slope_verdict(work_slope, 1.0, LINEAR_TOL, LINEAR_FAIL)
         x, samples = per_value_samples(g, "pixels_total", "render_samples")
         time = time_corroboration(x, samples, (1.0 - TIME_LINEAR, 1.0 + TIME_LINEAR), verdict)
-        because = f"render work log-log slope {_g(work_slope)} against pixels; {time['time']}"
+        because = f"render work log-log slope {_g(work_slope)} against pixels; {time['time_note']}"
         found.append(_group(label, verdict, because, pixels=px, render_work=w, render_work_loglog_slope=work_slope,
                             render_seconds_median=per["render_seconds"].to_numpy(), **time,
                             report_way=is_report_way(g)))
@@ -661,7 +661,7 @@ def claim_render_flat_in_complexity(df: pd.DataFrame, s: ClaimSetup = SETUP) -> 
             x, samples = per_value_samples(g, "triangles", "render_samples")
         time = time_corroboration(x, samples, (-TIME_FLAT, TIME_FLAT), verdict)
         because = f"{what} work log-log slope {_g(decisive)} over {_g(tri.min())}..{_g(tri.max())} triangles; " \
-                  f"{time['time']}"
+                  f"{time['time_note']}"
         found.append(_group(label, verdict, because, triangles=tri, visibility_work=per["visibility_work"].to_numpy(),
                             render_work=per["render_work"].to_numpy(), visibility_work_loglog_slope=vis_slope,
                             render_work_loglog_slope=whole, render_seconds_median=per["render_seconds"].to_numpy(),

@@ -583,3 +583,17 @@ def test_the_claims_measure_the_methods_and_scenes_their_setup_names():
     e = judged(renamed(versus_light_buffer(0.7, sectors=8)), 5, setup)
     assert e["verdict"] == CONFIRMED and "sectors=8" in e["rule"] and "my_lb" in e["rule"]
     assert judged(renamed(versus_light_buffer(0.7, sectors=36)), 5, setup)["verdict"] == NOT_MEASURED
+
+
+def test_report_times_show_their_interval_and_old_records_their_median():
+    from reports.build import time_interval, timed_cell
+
+    assert timed_cell(0.5, [0.45, 0.6]).text == "0.5 ± 0.1" and timed_cell(0.5, [0.45, 0.6]).sort == 0.5
+    assert timed_cell(0.5, None).text == "0.5"  # a record written before samples were kept
+    assert timed_cell(None, [0, 1]) is None
+    r = {"render_ci": [1.0, 2.0], "build_ci": [0.5, 0.7], "build_seconds": 0.6}
+    assert time_interval(r, "render_seconds") == (1.0, 2.0)
+    assert time_interval(r, "total_seconds") == (1.5, 2.7)
+    assert time_interval({"render_ci": [1.0, 2.0], "build_seconds": 0.6}, "total_seconds") is None
+    assert time_interval({"render_ci": [1.0, 2.0], "build_seconds": 0.0}, "total_seconds") == (1.0, 2.0)
+    assert time_interval({}, "render_seconds") is None
