@@ -19,7 +19,8 @@
   (the reference's key covers scene, truth and exact clipping's code).
 
 Both are inputs of ``reports.claims`` (claims 5 and 11); the report reads
-them from the store and runs nothing."""
+them from the store (``read_paired``, ``read_holes``) and runs nothing: at
+import this module loads no method code."""
 
 from __future__ import annotations
 
@@ -33,7 +34,6 @@ from pathlib import Path
 import numpy as np
 
 from methods.atomic import npz_bytes, write_bytes, write_json
-from methods.paths import REPO_ROOT
 
 from . import timing as harness
 
@@ -47,6 +47,8 @@ def _say(message: str) -> None:
 
 
 def _scene_path(path: str) -> Path:
+    from methods.paths import REPO_ROOT  # here, not at the top: the report reads this module's files, no method code
+
     return REPO_ROOT / path if not Path(path).is_absolute() else Path(path)
 
 
