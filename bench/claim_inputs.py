@@ -2,8 +2,9 @@
 ``penumbra run`` after the cells (``after_run``):
 
 - **Paired timing** (``paired_timings``): for each ``[timing] pairs``
-  entry ``[A, B]`` of the matrix, every (group, scene, image size) with
-  cells of both methods is built once per method in this process, then the
+  entry ``[A, B]`` (or ``[A, B, group]``: that group only) of the matrix,
+  every (group, scene, image size) with cells of both methods (every
+  setting of A against every setting of B) is built once per method in this process, then the
   renders are timed interleaved, A B A B ... (``bench.timing.interleaved``:
   ``repeats`` calibrated samples each, each sample ≥ 0.2 s of renders), so
   the two see the same machine load and a ratio is taken per pair of
@@ -112,16 +113,18 @@ def paired_timings(matrix, out: Path, force: bool = False) -> int:
         return 0
     from .runner import cell_identity
 
-    by_identity = {r["identity"]: r for r in _records(out)}
+    by_identity = None  # the store's records, read once a pair has cells of both methods
     timed = 0
-    for a_name, b_name in pairs:
+    for a_name, b_name, *only in pairs:
         keyed: dict[tuple, dict[str, list]] = {}
         for c in matrix.cells:
-            if c.method in (a_name, b_name):
+            if c.method in (a_name, b_name) and (not only or c.group == only[0]):
                 keyed.setdefault((c.group, c.scene_path, c.image_size), {}).setdefault(c.method, []).append(c)
         for (group, scene_path, size), methods in sorted(keyed.items(), key=lambda kv: repr(kv[0])):
             for ca in methods.get(a_name, []):
                 for cb in methods.get(b_name, []):
+                    if by_identity is None:
+                        by_identity = {r["identity"]: r for r in _records(out)}
                     ia, ib = cell_identity(ca, matrix), cell_identity(cb, matrix)
                     ra, rb = by_identity.get(ia), by_identity.get(ib)
                     if ra is None or rb is None or ra.get("reason") or rb.get("reason") or ra.get("failure") \

@@ -10,7 +10,8 @@ sweeps, with the truth's settings and the number of timing repeats.
     repeats = 3               # timed samples (bench.timing: each >= 0.2 s of runs); one cold run and a
                               # warm-up apart
     pairs = [["polygonal_shadow_map", "light_buffer"]]  # optional: per (group, scene, size) these two
-                              # methods' renders timed interleaved after the run (bench.claim_inputs)
+                              # methods' renders timed interleaved after the run (bench.claim_inputs);
+                              # a third item names the only group paired
 
     [[group]]
     name = "all methods"
@@ -162,11 +163,12 @@ def load_matrix(path: str | Path) -> Matrix:
         if k not in ("repeats", "pairs"):
             raise MatrixError(src, f"timing.{k}", "unknown key (allowed: pairs, repeats)")
     pairs = timing.get("pairs", [])
-    if not isinstance(pairs, list) or not all(isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)
-                                              for p in pairs):
-        raise MatrixError(src, "timing.pairs", f"expected a list of [method A, method B] pairs, got {pairs!r}")
+    if not isinstance(pairs, list) or not all(isinstance(p, list) and len(p) in (2, 3) and
+                                              all(isinstance(x, str) for x in p) for p in pairs):
+        raise MatrixError(src, "timing.pairs", f"expected a list of [method A, method B] or [method A, method B, "
+                                               f"group] pairs, got {pairs!r}")
     for p in pairs:
-        for name in p:
+        for name in p[:2]:
             try:
                 get_method(name)
             except ParameterError as exc:

@@ -62,6 +62,12 @@ def test_matrix_pairs_are_checked(tmp_path):
     with pytest.raises(MatrixError, match="timing.pairs"):
         load_matrix(matrix_file(tmp_path, '[["polygonal_shadow_map", "no_such_method"]]'))
     assert load_matrix("claims").pairs == (("polygonal_shadow_map", "light_buffer"),)
+    assert load_matrix("paper").pairs == (("polygonal_shadow_map", "light_buffer", "table2"),)
+
+
+def test_a_pair_limited_to_a_group_pairs_only_that_groups_cells(tmp_path):
+    m = load_matrix(matrix_file(tmp_path, '[["polygonal_shadow_map", "light_buffer", "other"]]'))
+    assert CI.paired_timings(m, tmp_path / "no-store-needed") == 0  # no cell of group "other": nothing read or run
 
 
 @pytest.fixture(scope="module")
