@@ -293,15 +293,6 @@ def rank_correlation(x, y) -> float:
     return round(float(np.corrcoef(rx, ry)[0, 1]), 12)  # 0.8 from ranks is 0.8, not 0.7999999999999999
 
 
-def linear_fit(x, y) -> tuple[float, float, float]:
-    """Slope, intercept and R² of the least-squares line y = a x + b."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    a, b = np.polyfit(x, y, 1)
-    ss = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(np.sum((a * x + b - y) ** 2)) / ss if ss > 0 else 1.0
-    return float(a), float(b), r2
-
-
 # --- intervals and work counts ------------------------------------------------------------------------------------
 
 WORK_COUNTS = ("rays", "pair_tests", "crossings", "texels", "shading_evaluations")
@@ -513,21 +504,6 @@ def judge_report_way(found: list[dict], noun: str, judge=None) -> Judgement:
         judged.why += " Other settings (not the report's method, not deciding): " + ", ".join(
             f"{n} {v}" for v, n in tally.items() if n) + "."
     return judged
-
-
-def judge_median_ratio(found: list[dict], noun: str, confirm: float, refute: float, key: str = "ratio") -> Judgement:
-    """Confirmed if the median of the groups' ``key`` is ≥ ``confirm``,
-    refuted if below ``refute``: one scene where another error dominates does
-    not decide a claim about most scenes."""
-    values = [g[key] for g in found if g.get(key) is not None and math.isfinite(g[key])]
-    if not values:
-        return Judgement(INCONCLUSIVE, f"no finite {key} among {len(found)} {noun}", {"groups": found})
-    median = float(np.median(values))
-    verdict = CONFIRMED if median >= confirm else REFUTED if median < refute else INCONCLUSIVE
-    lo, hi = min(found, key=lambda g: g[key]), max(found, key=lambda g: g[key])
-    return Judgement(verdict, f"median {key} {_g(median)} over {len(values)} {noun} (lowest {lo['group']}: "
-                              f"{_g(lo[key])}; highest {hi['group']}: {_g(hi[key])}).",
-                     {"groups": found, f"median_{key}": clean(median)})
 
 
 def _psm_sweeps(df: pd.DataFrame, value: str, by=("scene", "size"), s: ClaimSetup = SETUP) -> list[tuple[str, pd.DataFrame]]:
