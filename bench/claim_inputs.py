@@ -145,7 +145,7 @@ def paired_timings(matrix, out: Path, force: bool = False) -> int:
                         "identity_a": ia, "identity_b": ib, "key_a": ra["key"], "key_b": rb["key"],
                         "method_a": ca.method, "method_b": cb.method, "params_a": ra["params"], "params_b": rb["params"],
                         "a": result["a"], "b": result["b"], "order": "a b a b ...",
-                        "min_sample_seconds": harness.MIN_SAMPLE_SECONDS, "samples": matrix.repeats,
+                        "min_sample_seconds": harness.min_sample_seconds(), "samples": matrix.repeats,
                         "seconds": time.perf_counter() - t0, "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
                     timed += 1
     return timed

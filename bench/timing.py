@@ -8,7 +8,9 @@ A *run* is one call of a function that returns ``(value, stage_records)``
 1. one **cold** run (drjit's JIT compilation and caches: reported apart);
 2. one **warm-up** run, whose time calibrates the *iterations*: the number
    of runs a sample loops so that one sample is at least ``min_seconds``
-   (default ``MIN_SAMPLE_SECONDS`` = 0.2 s) of work (timer resolution and
+   (default ``min_sample_seconds()``: 0.2 s, or ``PENUMBRA_MIN_SAMPLE_SECONDS``;
+   the test suite sets 0.001, since it checks what is stored, not how fast) of
+   work (timer resolution and
    scheduler jitter then weigh little); a sample that still came out shorter
    (its stages' seconds summed) recalibrates the next ones;
 3. ``samples`` samples; a sample's time of each stage is its mean over the
@@ -31,17 +33,37 @@ Nothing here imports a method: the runs are handed in."""
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
 
 MIN_SAMPLE_SECONDS = 0.2
+MIN_SAMPLE_ENV = "PENUMBRA_MIN_SAMPLE_SECONDS"
 MAX_ITERATIONS = 10_000
 LEVEL = 0.95
 BOOTSTRAP = 2000
 SEED = 0
 MIN_SAMPLES_FOR_CI = 3
+
+
+def min_sample_seconds() -> float:
+    """The shortest sample: ``MIN_SAMPLE_SECONDS`` unless the environment's
+    ``PENUMBRA_MIN_SAMPLE_SECONDS`` says otherwise (a number in (0, 60]);
+    stored with every record's timing, so a store says how it was timed."""
+    text = os.environ.get(MIN_SAMPLE_ENV, "").strip()
+    if not text:
+        return MIN_SAMPLE_SECONDS
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 < value <= 60.0:
+        from methods.limits import LimitError
+
+        raise LimitError(f"{MIN_SAMPLE_ENV}={text!r}: expected seconds in (0, 60]")
+    return value
 
 
 @dataclass
@@ -91,17 +113,19 @@ class _Timed:
             self.n = iterations_for(work / self.n, self.min_seconds)
 
 
-def sampled(run: Callable, samples: int, min_seconds: float = MIN_SAMPLE_SECONDS, cold: tuple | None = None) -> Sampled:
+def sampled(run: Callable, samples: int, min_seconds: float | None = None, cold: tuple | None = None) -> Sampled:
     """Cold run (or the given ``(value, records)`` of one), warm-up,
-    calibration, then ``samples`` samples of ≥ ``min_seconds`` each."""
-    timed = _Timed(run, min_seconds, cold)
+    calibration, then ``samples`` samples of ≥ ``min_seconds`` each
+    (default ``min_sample_seconds()``)."""
+    timed = _Timed(run, min_sample_seconds() if min_seconds is None else min_seconds, cold)
     for _ in range(samples):
         timed.sample()
     return timed.out
 
 
-def interleaved(runs: dict[str, Callable], samples: int, min_seconds: float = MIN_SAMPLE_SECONDS) -> dict[str, Sampled]:
+def interleaved(runs: dict[str, Callable], samples: int, min_seconds: float | None = None) -> dict[str, Sampled]:
     """``sampled`` for each run, the samples taken in turn (A B A B ...)."""
+    min_seconds = min_sample_seconds() if min_seconds is None else min_seconds
     timed = {name: _Timed(run, min_seconds) for name, run in runs.items()}
     for _ in range(samples):
         for t in timed.values():
@@ -142,10 +166,11 @@ def total_samples(stages: Sequence[dict]) -> list[float]:
     return [float(x) for x in np.sum(np.asarray(lists, float), axis=0)]
 
 
-def record_fields(build: Sequence[dict], render: Sequence[dict], min_seconds: float = MIN_SAMPLE_SECONDS) -> dict:
+def record_fields(build: Sequence[dict], render: Sequence[dict], min_seconds: float | None = None) -> dict:
     """A cell record's timing fields: ``build_samples`` and
     ``render_samples`` (seconds per run of each sample, the stages summed),
     their medians' intervals and how they were taken."""
+    min_seconds = min_sample_seconds() if min_seconds is None else min_seconds
     b, r = total_samples(build), total_samples(render)
     out = {"build_samples": b, "render_samples": r,
            "timing": {"harness": "bench.timing", "min_sample_seconds": min_seconds,

@@ -26,6 +26,11 @@ settings.register_profile("explore", derandomize=False, max_examples=1000, **_CO
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 SCENES = REPO / "scenes"
 
+# Timed samples of 1 ms instead of 0.2 s (bench/timing.py): the tests check what a run stores and
+# computes, never how fast it is (speed belongs in the benchmarks), and every matrix a test runs would
+# otherwise spend >= 2 x repeats x 0.2 s a cell looping renders. Subprocesses inherit it.
+os.environ.setdefault("PENUMBRA_MIN_SAMPLE_SECONDS", "0.001")
+
 BASE_SCENE = {
     "camera": {"eye": [0.0, -4.0, 3.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 1.0], "fov": 40.0,
                "resolution": [64, 64]},

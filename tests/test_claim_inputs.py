@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from bench import claim_inputs as CI
+from bench.timing import min_sample_seconds
 from bench.matrix import MatrixError, load_matrix
 from methods.paths import REPO_ROOT
 
@@ -91,7 +92,7 @@ def test_records_keep_their_timed_samples(store):
     _, out = store
     for p in (out / "records").glob("*.json"):
         r = json.loads(p.read_text())
-        assert len(r["render_samples"]) == 3 and r["timing"]["min_sample_seconds"] == 0.2
+        assert len(r["render_samples"]) == 3 and r["timing"]["min_sample_seconds"] == min_sample_seconds()
         assert all(len(s["samples"]) == 3 and s["warm_min"] <= s["warm_median"] <= s["warm_max"]
                    for s in r["stages"])
         assert r["render_ci"][0] <= r["render_ci"][1]

@@ -8,6 +8,25 @@ import numpy as np
 import pytest
 
 from bench import timing as T
+from methods.limits import LimitError
+
+
+@pytest.fixture(autouse=True)
+def default_sample_length(monkeypatch):
+    """These tests calibrate against the default 0.2 s (conftest shortens it for the rest of the suite)."""
+    monkeypatch.delenv(T.MIN_SAMPLE_ENV, raising=False)
+
+
+def test_the_sample_length_comes_from_the_environment(monkeypatch):
+    assert T.min_sample_seconds() == T.MIN_SAMPLE_SECONDS == 0.2
+    monkeypatch.setenv(T.MIN_SAMPLE_ENV, "0.05")
+    run, _ = fake_run(0.01)
+    assert T.sampled(run, 3).iterations == [5, 5, 5]  # 5 x 10 ms = 0.05 s
+    assert T.record_fields([], [])["timing"]["min_sample_seconds"] == 0.05
+    for bad in ("0", "-1", "nan", "fast", "61"):
+        monkeypatch.setenv(T.MIN_SAMPLE_ENV, bad)
+        with pytest.raises(LimitError, match=T.MIN_SAMPLE_ENV):
+            T.min_sample_seconds()
 
 
 @dataclass
@@ -88,7 +107,7 @@ def test_record_fields_sum_the_stages_per_sample():
     f = T.record_fields([], stages)
     assert f["render_samples"] == [2.0, 3.0, 4.0] and f["build_samples"] == []
     assert f["build_ci"] is None and f["render_ci"][0] <= 3.0 <= f["render_ci"][1]
-    assert f["timing"]["min_sample_seconds"] == T.MIN_SAMPLE_SECONDS
+    assert f["timing"]["min_sample_seconds"] == T.min_sample_seconds()
     assert T.total_samples([{"samples": [1.0]}, {"samples": [1.0, 2.0]}]) == []
     assert T.total_samples([{"warm_median": 1.0}]) == []  # an old record: no samples
 
