@@ -20,7 +20,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from conftest import BASE_SCENE, REPO
-from methods.clipping import visible_segments_from_pairs
+from test_clipping import exact_visibility  # every (point, triangle) pair clipped
 from methods.in_plane import IN_PLANE_EPS, light_in_plane_warning, light_line_in_plane
 from methods.run import prepare, run_method
 from methods.scene import Light
@@ -64,13 +64,6 @@ def brute_visibility(light, x, tris, normal=None, rays=RAYS):
             lit &= d @ normal[i] > 0
         out[i] = lit.mean()
     return out
-
-
-def exact_visibility(light, x, tris):
-    pp = np.repeat(np.arange(len(x)), len(tris))
-    pt = np.tile(np.arange(len(tris)), len(x))
-    seg, _ = visible_segments_from_pairs(light, x, tris, pp, pt)
-    return seg.visible_fraction()
 
 
 def quad(a, b, c, d):
