@@ -79,3 +79,14 @@ def add_decoy(d: dict) -> dict:
     d["objects"].append({"type": "triangle", "points": [[5.0, 5.0, top], [5.5, 5.0, top], [5.0, 5.5, top]],
                          "material": list(d["materials"])[0], "name": "decoy"})
     return d
+
+
+def one_error_line(capsys, *words):
+    """The captured output is one line ``penumbra: error: ...`` holding every word (no traceback)."""
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]

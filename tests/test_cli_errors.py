@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from conftest import REPO
+from conftest import REPO, one_error_line
 
 SCENE = """name = "tiny"
 [camera]
@@ -221,12 +221,7 @@ def test_bad_input_is_a_clean_error(tmp_path, monkeypatch, capsys, build):
     argv, words = build(tmp_path, monkeypatch)
     before = sorted(p.name for p in tmp_path.iterdir())
     assert main(argv) == 2
-    out, err = capsys.readouterr()
-    assert "Traceback" not in out + err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
+    one_error_line(capsys, *words)
     # refused before any work: nothing new beside the inputs (no output folder, no probe file)
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     for p in tmp_path.rglob(".penumbra-probe-*"):

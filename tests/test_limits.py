@@ -18,12 +18,13 @@ from bench import runner
 from bench.cli import main
 from bench.matrix import load_matrix
 from bench.store import read_store, record_path
-from conftest import REPO
+from conftest import REPO, one_error_line
 from methods import limits
 from methods.interface import MAX_CHUNK_PAIRS
 from methods.registry import available, get_method
 from methods.scene_file import load_scene, scene_from_dict
 from test_cli_errors import SCENE, replaced, scene_file, with_mesh
+from test_store import SMALL  # the two-setting matrix the store tests run
 
 DEEP_JSON = "[" * 100_000 + "]" * 100_000
 DEEP_TOML = {  # 5000 deep, each way TOML nests
@@ -34,14 +35,6 @@ DEEP_TOML = {  # 5000 deep, each way TOML nests
 }
 
 
-def one_error_line(capsys, *words):
-    out, err = capsys.readouterr()
-    assert "Traceback" not in out + err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    return lines[0]
 
 
 def refused(tmp_path, capsys, argv, *words):
@@ -61,19 +54,6 @@ def matrix(tmp_path, methods: str, sizes: str = "[16]", scene: str | None = None
     return str(path)
 
 
-SMALL = """
-name = "small"
-[truth]
-spp = 0
-[timing]
-repeats = 1
-[[group]]
-scenes = ["fig15"]
-image_sizes = [16]
-[group.methods.exact]
-[group.methods.point_sampling]
-points = [2, 4]
-"""
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from conftest import REPO
+from conftest import REPO, one_error_line
 from methods.scene import SceneError
 from methods.scene_file import MAX_NAME_LENGTH, load_scene, outside_meshes, scene_from_dict
 from test_cli_errors import SCENE, matrix_file, replaced, scene_file
@@ -27,13 +27,7 @@ TRI = "v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n"
 def one_line_error(capsys, code, argv, *words):
     """``main(argv)`` exits ``code`` with one line ``penumbra: error: ...`` holding every word."""
     assert main(argv) == code
-    out, err = capsys.readouterr()
-    assert "Traceback" not in out + err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("penumbra: error: "), err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    return lines[0]
+    return one_error_line(capsys, *words)
 
 
 def mesh_scene(tmp, mesh_path, name="s.toml"):
