@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from methods.atomic import npz_bytes, write_bytes, write_json
+from infra.atomic import npz_bytes, write_bytes, write_json
 
 from . import timing as harness
 
@@ -48,7 +48,7 @@ def _say(message: str) -> None:
 
 
 def _scene_path(path: str) -> Path:
-    from methods.paths import REPO_ROOT  # here, not at the top: the report reads this module's files, no method code
+    from infra.paths import REPO_ROOT  # here, not at the top: the report reads this module's files, no method code
 
     return REPO_ROOT / path if not Path(path).is_absolute() else Path(path)
 
@@ -64,7 +64,7 @@ def _load(path: str, size):
 
 
 def _records(out: Path) -> list[dict]:
-    from .store import read_store
+    from results.store import read_store
 
     return read_store(out).records
 

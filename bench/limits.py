@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from methods import limits
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 from .matrix import Matrix
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from methods import limits
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 MATRICES = REPO_ROOT / "bench" / "matrices"
 MAX_SIZE = math.isqrt(limits.MAX_PIXELS)  # square image sizes: 4096

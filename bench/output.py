@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from methods.atomic import write_bytes, write_json, write_npz, write_png
+from infra.atomic import write_bytes, write_json, write_npz, write_png
 from .provenance import provenance
-from .tonemap import auto_exposure, srgb, tonemap  # noqa: F401 (the one tone map, re-exported for callers)
+from results.tonemap import auto_exposure, srgb, tonemap  # noqa: F401 (the one tone map, re-exported for callers)
 
 
 def exr_bytes(rgb: np.ndarray) -> bytes:
@@ -33,7 +33,7 @@ def write_exr(path: Path, rgb: np.ndarray) -> None:
 
 def render_code(method: str) -> str:
     """Hash of the project code a ``render`` of ``method`` runs."""
-    from methods.code_hash import code_hash
+    from infra.code_hash import code_hash
     from methods.registry import get_method
 
     return code_hash([get_method(method).__module__, "methods.run"])[0]

@@ -8,7 +8,7 @@ import subprocess
 from datetime import datetime, timezone
 from pathlib import Path
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 
 def git_state() -> dict:

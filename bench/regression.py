@@ -16,7 +16,7 @@ new parameters included; a changed default shows as a changed error. The toleran
 ``noise_sigmas`` standard errors of the truth cannot fail.
 
 Which errors a baseline holds, and which way each is a regression, come
-from the metric registry (``bench.metrics``: ``gated`` and ``worse``); no
+from the metric registry (``results.metrics``: ``gated`` and ``worse``); no
 list of metrics lives here."""
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from methods import limits
-from methods.atomic import write_json
+from infra.atomic import write_json
 
-from .metrics import gated_metrics, registry as metric_registry
-from .store import StoreError, read_store
+from results.metrics import gated_metrics, registry as metric_registry
+from results.store import StoreError, read_store
 
 DEFAULT_REL_TOL = 0.05
 NOISE_SIGMAS = 3.0
@@ -153,7 +153,7 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
                 continue
             if m not in known:
                 failures.append(f"{cid}: the baseline's {m} is not a metric of this penumbra's registry "
-                                "(bench/metrics.py; remake the baseline)")
+                                "(results/metrics.py; remake the baseline)")
                 continue
             if m not in gated:  # the registry no longer gates it: not checked, and said once
                 ungated.add(m)
@@ -180,7 +180,7 @@ def check(results: Path, baseline_file: Path) -> tuple[list[str], list[str]]:
             if _finite(new) and _finite(old) and old > 0 and new / old > TIME_WARN_RATIO:
                 warnings.append(f"{cid}: {t} {new:.3g} s is {new / old:.2f}x the baseline's {old:.3g} s")
     for m in sorted(ungated):
-        warnings.append(f"the baseline holds {m}, which the registry no longer gates (bench/metrics.py): not "
+        warnings.append(f"the baseline holds {m}, which the registry no longer gates (results/metrics.py): not "
                         "checked; remake the baseline")
     for m in sorted(unbased):
         warnings.append(f"the registry gates {m}, but the baseline has no value of it for some cells: not "

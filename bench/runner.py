@@ -5,7 +5,7 @@ the cache (or rendered), exact clipping computed once as the analytic
 reference. Per (method, build parameters): one cold build and ``repeats``
 warm builds; per render parameters: one cold render and ``repeats`` warm
 renders of the last build. Stage times are stored cold and warm (median,
-min, max). Each finished cell is one atomic record (``bench.store``); a
+min, max). Each finished cell is one atomic record (``results.store``); a
 rerun skips the cells whose record is valid and current.
 
 A cell's key covers the scene's content, the method, its parameters, the
@@ -25,17 +25,17 @@ from itertools import groupby
 from pathlib import Path
 
 from methods import limits
-from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
-from methods.code_hash import code_hash
+from infra.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
+from infra.code_hash import code_hash
 from methods.registry import describe as method_registry, get_method
 from methods.scene_file import load_scene
 
-from . import metrics as metric_registry
-from . import store
+from results import metrics as metric_registry
+from results import store
 from .matrix import Cell, Matrix
-from .progress import Progress
+from infra.progress import Progress
 from .provenance import provenance
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 # What runs to make a cell's images besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound) and exact clipping (the
@@ -44,24 +44,17 @@ from methods.paths import REPO_ROOT
 # the tasks and the timing harness ``bench.timing``, whose calibration,
 # samples and bootstrap intervals a record stores: their own files, not
 # their imports, or a progress-bar change would recompute every store).
-# The metrics are hashed apart (``metrics_code``):
+# The metrics are hashed apart (``results.metrics.metrics_code``):
 # a record whose images are current but whose metric code changed is
-# re-scored from its stored arrays (``bench.rescore``), not re-run.
+# re-scored from its stored arrays (``results.rescore``), not re-run.
 CELL_CODE = ("methods.run", "methods.algorithms.exact")
-HARNESS_CODE = ("bench.runner", "bench.store", "bench.tasks", "bench.timing")
-METRICS_CODE = ("bench.metrics",)
+HARNESS_CODE = ("bench.runner", "results.store", "bench.tasks", "bench.timing")
 
 
 def cell_code(name: str) -> tuple[str, list[str]]:
     """Hash and files of every project module a cell of method ``name``
-    imports, transitively (``methods.code_hash``), and of the harness."""
+    imports, transitively (``infra.code_hash``), and of the harness."""
     return code_hash([get_method(name).__module__, *CELL_CODE], also=HARNESS_CODE)
-
-
-def metrics_code() -> tuple[str, list[str]]:
-    """Hash and files of the metric code (``bench.metrics`` and all it
-    imports, FLIP's module included): a record holds it as ``metrics_code``."""
-    return code_hash(list(METRICS_CODE))
 
 
 def cell_key(scene_hash: str, cell: Cell, code: str, truth_key: str | None) -> str:
@@ -118,7 +111,7 @@ def _reference_arrays(out: Path, ref_key: str, exact: dict, truth: dict | None) 
     if truth is not None:
         arrays.update({"truth_radiance": truth["mean"]["radiance"], "truth_visibility": truth["mean"]["visibility"],
                        "truth_radiance_var": truth["var"]["radiance"],
-                       # with these, every metric can be recomputed from the store alone (bench.rescore)
+                       # with these, every metric can be recomputed from the store alone (results.rescore)
                        "truth_visibility_var": truth["var"]["visibility"], "truth_valid": truth["valid"]})
     data = npz_bytes(arrays)
     digest = sha256(data)
@@ -195,7 +188,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     codes: dict[str, tuple[str, list[str]]] = {"exact": cell_code("exact")}
     truth_source, truth_files = truth_code()  # the truth's key holds it; a worker that renders a truth checks it
     tasks.require_loaded(codes["exact"][1] + truth_files)  # this process runs the code its keys name
-    scoring = metrics_code()[0]
+    scoring = metric_registry.metrics_code()[0]
     rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
     plans, jobs, groups = [], [], []
@@ -327,7 +320,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
 def _rescore(out: Path, records: list[dict], scoring: str) -> int:
     """Re-score kept records from their stored arrays (after any reference
     file was rewritten above); returns how many came out failed."""
-    from .rescore import RescoreError, rescored
+    from results.rescore import RescoreError, rescored
 
     if records:
         _say(f"{out}: re-scoring {len(records)} record(s) from their stored arrays (the metric code changed)")

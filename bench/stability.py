@@ -16,13 +16,13 @@ from typing import Callable
 
 import numpy as np
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 from methods.registry import available, get_method
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 
-from methods.atomic import write_bytes, write_json
-from .progress import Progress
+from infra.atomic import write_bytes, write_json
+from infra.progress import Progress
 
 STRESS = REPO_ROOT / "scenes" / "stress"
 ANALYTIC_TOL = 1e-6  # visibility, and relative radiance, for exact-class methods

@@ -30,9 +30,9 @@ import platform
 import resource
 import socket
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
-CODE_PACKAGES = ("methods", "bench", "reference", "reports")  # methods.code_hash.PACKAGES
+CODE_PACKAGES = ("infra", "methods", "reference", "results", "bench", "reports", "cli")  # infra.code_hash.PACKAGES
 
 
 def _file_state(path) -> tuple | None:
@@ -48,13 +48,13 @@ def _project_state() -> dict:
     return {str(f): _file_state(f) for pkg in CODE_PACKAGES for f in (REPO_ROOT / pkg).rglob("*.py")}
 
 
-# the project's files as this process found them before it imported any of its code but ``methods.paths``
+# the project's files as this process found them before it imported any of its code but ``infra.paths``
 # (a worker imports this module first, to unpickle its first task): the code it runs is these files'
 _LOADED = _project_state()
 
 import numpy as np  # noqa: E402 (after the snapshot above)
 
-from . import metrics as metric_registry  # noqa: E402
+from results import metrics as metric_registry  # noqa: E402
 from . import timing as harness  # noqa: E402
 from .timing import jit_tracking  # noqa: E402
 
@@ -198,7 +198,7 @@ def truth(scene, settings: dict, variant: str | None = None, code: str | None = 
 def exact(scene, variant: str | None = None, code: str | None = None) -> dict:
     from methods.run import run_method
 
-    from .store import StoreError
+    from results.store import StoreError
 
     require_code(("cell", "exact"), code)
     _use_variant(variant)
@@ -331,5 +331,5 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
         fields["failure"] = f"non-finite metric(s): {', '.join(bad_scores[:4])}"
         return {"fields": fields, "arrays": None}
     fields.update(scores)
-    fields["metric_fields"] = sorted(scores)  # what a re-score replaces (bench.rescore)
+    fields["metric_fields"] = sorted(scores)  # what a re-score replaces (results.rescore)
     return {"fields": fields, "arrays": {k: result.images[k] for k in ("radiance", "visibility", "valid")}}

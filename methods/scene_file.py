@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .paths import safe_name  # noqa: F401  (one rule for every name made a path)
+from infra.paths import safe_name  # noqa: F401  (one rule for every name made a path)
 from . import limits
 from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_grid_triangles,
                        quad_triangles, rotation_matrix, sphere_triangles)
@@ -51,7 +51,7 @@ MAX_INTENSITY = 1e20
 MIN_LIGHT_LENGTH_RATIO = 2.0 ** -21
 # Longest scene, object, material (and matrix, group) name, in characters. Names
 # are table labels and progress lines, and become folder and file names
-# (shortened with a hash beyond methods.paths.MAX_NAME_PART).
+# (shortened with a hash beyond infra.paths.MAX_NAME_PART).
 MAX_NAME_LENGTH = 128
 # Unicode categories refused in names: controls (newline, escape: they break
 # progress lines and tables), format characters (bidirectional overrides that

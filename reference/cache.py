@@ -2,7 +2,7 @@
 them: scene hash, truth settings (spp, seed, estimator, sampler, replicates,
 lobe sampling, light model),
 the Mitsuba and drjit versions and variant, and the hash of every project
-module the truth runs (``methods.code_hash`` of ``reference.cache``: this
+module the truth runs (``infra.code_hash`` of ``reference.cache``: this
 package and the ``methods/`` modules it calls — scene, camera rays, ray
 casting, Mitsuba conversion).
 
@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from methods.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
-from methods.code_hash import code_hash
+from infra.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
+from infra.code_hash import code_hash
 from methods.in_plane import light_in_plane_warning
 from methods.mitsuba_backend import versions
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 from methods.scene import Scene
 
 from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth

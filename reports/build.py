@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.metrics import pareto_front
-from bench.store import StoreError, StoreView, file_problem, read_store
-from methods.atomic import write_bytes, write_json
+from results.metrics import pareto_front
+from results.store import StoreError, StoreView, file_problem, read_store
+from infra.atomic import write_bytes, write_json
 from methods.limits import read_json
 from methods.work import COUNTS as WORK_COUNTS
 from reports import images as scene_images_lib
@@ -45,9 +45,9 @@ CROP_TARGET_PX = 240  # and at least this wide on the page
 
 def _file_part(name: str) -> str:
     """A scene name as part of a file name in the report folder: never a
-    path, never too long (``methods.paths.safe_name``: a long name is
+    path, never too long (``infra.paths.safe_name``: a long name is
     shortened with a hash)."""
-    from methods.paths import safe_name
+    from infra.paths import safe_name
 
     return safe_name(name)
 
@@ -566,18 +566,18 @@ class SceneImages:
     zoom: int = CROP_ZOOM_MIN
     grid: str | None = None  # the Markdown's image grid
     # FLIP error maps (issue 15, item 3), one per tile, {"key", "image", "mean"}: left empty here; the owner
-    # wires bench.image_metrics.flip_error_map(test_radiance, reference_radiance, valid) into
+    # wires results.image_metrics.flip_error_map(test_radiance, reference_radiance, valid) into
     # _flip_maps below at merge, and the page shows them in the scene's section where it marks "FLIP".
     flip: list[dict] = field(default_factory=list)
 
 
 def _flip_maps(images: SceneImages, radiance: dict[str, np.ndarray], reference: np.ndarray, valid: np.ndarray,
                out: Path) -> list[dict]:
-    """FLIP maps (``bench.image_metrics.flip_error_map``: LDR-FLIP of the
+    """FLIP maps (``results.image_metrics.flip_error_map``: LDR-FLIP of the
     tone-mapped images at the reference's exposure) of each tile against the
     reference (the truth, else exact), drawn on FLIP's 0..1 scale; computed
     from the stored arrays, as the error maps are."""
-    from bench.image_metrics import flip_error_map
+    from results.image_metrics import flip_error_map
 
     folder = Path(images.tiles[0]["image"]).parent.as_posix() if images.tiles else None
     maps = []

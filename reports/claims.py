@@ -106,7 +106,7 @@ ALIAS_RESOLUTION = 200
 # page, "Hindsight"). The threshold is therefore a citable colour-difference convention, put through FLIP
 # itself: one just-noticeable difference in CIELAB, Delta E*ab = 2.3 (Sharma, Digital Color Imaging
 # Handbook, CRC 2003, after Mahy et al., Color Res. Appl. 19(2), 1994), as a uniform difference between
-# two grey patches at this project's viewing condition (bench.image_metrics.FLIP_PPD), scores LDR-FLIP
+# two grey patches at this project's viewing condition (results.image_metrics.FLIP_PPD), scores LDR-FLIP
 # 0.1031 (the same at L* 30, 50 and 70; tests/test_claims.py recomputes it). A penumbra whose mean FLIP
 # is below that differs, on average, by less than a viewer can just notice, so not obviously.
 JND_DELTA_E = 2.3

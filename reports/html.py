@@ -19,8 +19,8 @@ import json
 import math
 from pathlib import Path
 
-from bench.image_metrics import FLIP_PPD
-from methods.atomic import write_bytes
+from results.image_metrics import FLIP_PPD
+from infra.atomic import write_bytes
 from reports.table import Cell, Table, fmt
 
 FLIP_PPD_TEXT = f"{FLIP_PPD:.2f} pixels per degree"

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.tonemap import auto_exposure, tonemap
-from methods.atomic import write_bytes, write_png
+from results.tonemap import auto_exposure, tonemap
+from infra.atomic import write_bytes, write_png
 from reports.axes import legible_log_axis
 
 ERROR_CMAP = "magma"
@@ -124,7 +124,7 @@ def best_windows(score: np.ndarray, size: int, count: int, taken: list[dict] = (
 
 
 def penumbra_mask(exact_visibility: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    from bench.metrics import penumbra_mask as mask  # the metrics' own mask, so crops and scores agree
+    from results.metrics import penumbra_mask as mask  # the metrics' own mask, so crops and scores agree
 
     return mask(exact_visibility, valid)
 

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from methods.gbuffer import GBuffer
-from methods.paths import REPO_ROOT as REPO
+from infra.paths import REPO_ROOT as REPO
 from methods.scene import Light, Material, Scene, Camera, SceneObject
 
 

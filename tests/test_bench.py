@@ -8,13 +8,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench import metrics
-from methods.atomic import write_json
-from bench.cli import main
+from results import metrics
+from infra.atomic import write_json
+from cli.main import main
 from bench.matrix import MatrixError, load_matrix
 from bench.regression import check, make_baseline
 from bench.runner import run_matrix
-from bench.store import read_store
+from results.store import read_store
 from conftest import REPO
 
 TINY = """
@@ -180,13 +180,13 @@ def test_check_fails_on_a_better_baseline(tiny, tmp_path):
 def test_report_reads_only_stored_results(tiny, tmp_path):
     out = tmp_path / "res"
     run_matrix(tiny, out)
-    # methods.atomic (writes), methods.work (the work counts' names and checks), methods.paths (the
+    # infra.atomic (writes), methods.work (the work counts' names and checks), infra.paths (the
     # repository root and safe_name, the rule for a name made a file name) and methods.limits (the depth-
     # and size-checked JSON reader): plain Python, no method code, are the only project modules outside
     # reports/ and bench/ a report may load
     code = ("import sys; from reports.build import build_report; p = build_report(sys.argv[1]); "
-            "bad = [m for m in sys.modules if (m.startswith('methods.') and m not in ('methods.atomic', "
-            "'methods.work', 'methods.paths', 'methods.limits')) "
+            "bad = [m for m in sys.modules if (m.startswith('methods.') and m not in ('infra.atomic', "
+            "'methods.work', 'infra.paths', 'methods.limits')) "
             "or m.startswith('mitsuba') or m.startswith('drjit')];"
             "assert not bad, bad; print(p)")
     res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, cwd=REPO)
@@ -242,7 +242,7 @@ def test_the_penumbra_mask_does_not_move_with_rounding():
     (what the union of intervals leaves between the cuts of two triangles
     sharing an edge), is umbra or lit, not penumbra; a millionth of the light
     and more is penumbra. So two roundings of one exact image give one mask."""
-    from bench import metrics
+    from results import metrics
 
     ulp = float(np.spacing(np.float32(1.0)) / 2)  # float32's step just below 1
     v = np.array([0.0, 1e-16, 2e-15, 1.0 - ulp, 1.0 - 8 * ulp, 1.0, 2e-6, 0.5, 1.0 - 2e-6], dtype=np.float64)

@@ -8,7 +8,7 @@ import pytest
 from bench import runner
 from bench.benchmarks import best_settings, fig09_cores
 from bench.matrix import load_matrix
-from bench.store import read_store, write_record
+from results.store import read_store, write_record
 
 MATRIX = """
 name = "scripts"

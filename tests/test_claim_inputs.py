@@ -12,7 +12,7 @@ import pytest
 from bench import claim_inputs as CI
 from bench.timing import min_sample_seconds
 from bench.matrix import MatrixError, load_matrix
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 
 def test_the_hole_mask_is_what_only_the_hidden_blocker_shadows():
@@ -116,7 +116,7 @@ def test_paired_timing_is_written_once_per_pair_and_kept_while_current(store):
 
 
 def test_the_claims_read_the_hole_mask_and_the_pairs_from_the_store(store):
-    from bench.store import read_store
+    from results.store import read_store
     from reports.claims import HOLE_COLUMN, store_inputs
 
     _, out = store

@@ -327,7 +327,7 @@ def test_claim6_threshold_is_flips_score_for_one_just_noticeable_difference():
     constant is tied to its derivation."""
     import flip_evaluator
 
-    from bench.image_metrics import FLIP_PPD
+    from results.image_metrics import FLIP_PPD
 
     def srgb(lightness):  # CIE L* of a grey -> its sRGB value
         y = ((lightness + 16) / 116) ** 3 if lightness > 8 else lightness / 903.3
@@ -653,7 +653,7 @@ def test_report_times_show_their_interval_and_old_records_their_median():
 def _scene_dicts():
     import tomllib
 
-    from methods.paths import REPO_ROOT
+    from infra.paths import REPO_ROOT
 
     with open(REPO_ROOT / "scenes" / "fig19c.toml", "rb") as f:
         crossed_scene = tomllib.load(f)

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from bench.cli import main
+from cli.main import main
 from conftest import SCENES, REPO
 
 
@@ -74,7 +74,7 @@ def test_errors_exit_nonzero_with_message(tmp_path, capsys):
 
 def test_console_script_help():
     exe = REPO / ".venv" / "bin" / "penumbra"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
     res = subprocess.run(cmd + ["--help"], capture_output=True, text=True)
     assert res.returncode == 0 and "render-scenes" in res.stdout
     res = subprocess.run(cmd + ["render", "--help"], capture_output=True, text=True)

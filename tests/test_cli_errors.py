@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.cli import main
+from cli.main import main
 from conftest import REPO, one_error_line
 
 SCENE = """name = "tiny"
@@ -91,7 +91,7 @@ def results(tmp):
 def read_only(tmp, monkeypatch):
     """Root ignores mode bits, so 'read-only' is simulated where the CLI
     probes it: creating a file in the folder fails with EROFS."""
-    import bench.cli
+    import cli.main
 
     folder = tmp / "ro"
     folder.mkdir()
@@ -102,7 +102,7 @@ def read_only(tmp, monkeypatch):
             raise OSError(30, "Read-only file system", str(path))
         return real_open(path, flags, *a, **kw)
 
-    monkeypatch.setattr(bench.cli.os, "open", refusing)
+    monkeypatch.setattr(cli.main.os, "open", refusing)
     return str(folder)
 
 
@@ -253,7 +253,7 @@ def test_immutable_folder_is_not_writable_even_for_root(tmp_path, capsys):
 
 def test_no_traceback_reaches_the_terminal(tmp_path):
     exe = REPO / ".venv" / "bin" / "penumbra"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
     bad = with_mesh(tmp_path, "m.ply", "ply\nformat ascii 1.0\nelement vertex abc\nend_header\n")
     res = subprocess.run(cmd + ["check-scene", bad], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 2

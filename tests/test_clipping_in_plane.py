@@ -264,7 +264,7 @@ def test_float32_renderers_warn_on_a_flush_light(capsys):
 
 
 def test_check_scene_notes_a_flush_light(capsys):
-    from bench.cli import main
+    from cli.main import main
 
     flush, plain = REPO / "scenes/stress/flush_tube.toml", REPO / "scenes/fig15.toml"
     assert main(["check-scene", str(flush), str(plain)]) == 0

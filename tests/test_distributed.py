@@ -19,10 +19,10 @@ from pathlib import Path
 import pytest
 
 from bench import runner
-from bench.metrics import registry
+from results.metrics import registry
 from bench.executors import DaskExecutor, ExecutorError
 from bench.matrix import load_matrix
-from bench.store import read_store
+from results.store import read_store
 
 DASK = Path(sys.executable).with_name("dask")
 
@@ -157,12 +157,13 @@ def test_a_worker_on_other_code_is_refused(tmp_path, monkeypatch, capsys):
     started, then a worker started on that edited checkout: each is refused
     with the worker, its code hash and the client's, one line, exit 2, and
     nothing of the refused cells is recorded."""
-    from bench.cli import main
-    from methods.paths import REPO_ROOT
+    from cli.main import main
+    from infra.code_hash import PACKAGES
+    from infra.paths import REPO_ROOT
 
     monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
     checkout = tmp_path / "checkout"  # another checkout of the same code, the workers' own
-    for package in ("methods", "bench", "reference", "reports"):
+    for package in PACKAGES:
         shutil.copytree(REPO_ROOT / package, checkout / package, ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PYTHONPATH=str(checkout))
     matrix = tmp_path / "tiny.toml"
@@ -299,7 +300,7 @@ def test_check_warns_when_times_come_from_another_host(tmp_path, monkeypatch):
 
 
 def test_bad_cluster_options_are_clean_errors(capsys):
-    from bench.cli import main
+    from cli.main import main
 
     assert main(["run", "smoke", "--workers", "0"]) == 2
     assert "--workers 0" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""FLIP (bench/image_metrics.py) as the suite uses it: LDR-FLIP of the
+"""FLIP (results/image_metrics.py) as the suite uses it: LDR-FLIP of the
 tone-mapped radiance, the reference's exposure for both images, 67 PPD.
 
 The closed form: on two *uniform* images FLIP's spatial filters change
@@ -15,9 +15,9 @@ package."""
 import numpy as np
 import pytest
 
-from bench import metrics
-from bench.image_metrics import FLIP_PPD, flip_error_map
-from bench.tonemap import auto_exposure
+from results import metrics
+from results.image_metrics import FLIP_PPD, flip_error_map
+from results.tonemap import auto_exposure
 
 
 def _srgb_to_xyz() -> np.ndarray:

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from bench import runner
-from bench.cli import main
+from cli.main import main
 from bench.matrix import load_matrix
-from bench.store import read_store, record_path
+from results.store import read_store, record_path
 from conftest import REPO, one_error_line
 from methods import limits
 from methods.interface import MAX_CHUNK_PAIRS
@@ -275,7 +275,7 @@ def test_a_deep_matrix_file_is_one_line(tmp_path, capsys, form):
 
 def test_a_deep_scene_file_is_one_line_at_the_terminal(tmp_path):
     exe = REPO / ".venv" / "bin" / "penumbra"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
     scene = scene_file(tmp_path, DEEP_TOML["inline arrays"])
     res = subprocess.run(cmd + ["check-scene", scene], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 2 and res.stdout == ""
@@ -397,7 +397,7 @@ def test_a_deep_record_at_the_terminal(store):
     victim = read_store(store).records[0]
     record_path(store, victim["identity"]).write_text(DEEP_JSON)
     exe = REPO / ".venv" / "bin" / "penumbra"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
     res = subprocess.run(cmd + ["report", str(store)], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 0 and "Traceback" not in res.stdout + res.stderr
     assert f"{record_path(store, victim['identity'])}: nested deeper than" in res.stderr
@@ -483,6 +483,6 @@ def test_the_readme_states_each_limit():
         assert text in section, text
     assert limits.MAX_SCENE_BYTES == limits.MAX_MATRIX_BYTES and MAX_CHUNK_PAIRS == 1 << 24
     assert len(load_matrix("paper").cells) == 494
-    from bench.store import MAX_RECORD_BYTES
+    from results.store import MAX_RECORD_BYTES
 
     assert f"a store's record {mib(MAX_RECORD_BYTES)}" in section

@@ -7,12 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from bench import metrics, runner
-from bench.cli import main
+from results import metrics
+from bench import runner
+from cli.main import main
 from bench.matrix import load_matrix
 from bench.regression import check, make_baseline
-from bench.rescore import rescore_store
-from bench.store import read_store, record_path, seal
+from results.rescore import rescore_store
+from results.store import read_store, record_path, seal
 
 TINY = """
 name = "tiny"
@@ -104,7 +105,7 @@ def test_the_pareto_front_follows_the_metrics_direction(higher_is_better):
 def test_the_reports_front_uses_the_registry():
     import reports.build as build
 
-    assert not hasattr(build, "pareto")  # one implementation: bench.metrics.pareto_front
+    assert not hasattr(build, "pareto")  # one implementation: results.metrics.pareto_front
     assert build.pareto_front is metrics.pareto_front
 
 
@@ -193,7 +194,7 @@ def test_a_new_metric_is_added_without_rerunning_any_method(tiny, tmp_path, monk
     before = _records(out)
     monkeypatch.setattr(metrics, "BASE_METRICS", dict(metrics.BASE_METRICS))
     metrics.register(metrics.Metric("closeness", "1 - mean absolute error", "lower", _closeness))
-    monkeypatch.setattr(runner, "metrics_code", lambda: ("changed-metrics", []))  # as if bench/metrics.py changed
+    monkeypatch.setattr(metrics, "metrics_code", lambda: ("changed-metrics", []))  # as if results/metrics.py changed
 
     def no_method(*a, **k):
         raise AssertionError("a method ran")
@@ -263,7 +264,7 @@ def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(tiny, tmp
     ref_file = out / rec["reference_arrays"]["file"]
     with np.load(ref_file) as data:
         older = {k: data[k] for k in data.files if k not in ("truth_visibility_var", "truth_valid")}
-    from methods.atomic import npz_bytes, sha256
+    from infra.atomic import npz_bytes, sha256
 
     blob = npz_bytes(older)
     ref_file.write_bytes(blob)
@@ -277,7 +278,7 @@ def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(tiny, tmp
 
 
 def _hold_lock(path, ready, release):
-    from methods.atomic import file_lock
+    from infra.atomic import file_lock
 
     with file_lock(path, wait=False, what="test store"):
         ready.set()

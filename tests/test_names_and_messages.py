@@ -13,14 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from bench.cli import main
+from cli.main import main
 from conftest import REPO, one_error_line
 from methods.scene import SceneError
 from methods.scene_file import MAX_NAME_LENGTH, load_scene, outside_meshes, scene_from_dict
 from test_cli_errors import SCENE, matrix_file, replaced, scene_file
 
 EXE = REPO / ".venv" / "bin" / "penumbra"
-CMD = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "bench.cli"]
+CMD = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "cli.main"]
 TRI = "v 0 0 1\nv 1 0 1\nv 0 1 1\nf 1 2 3\n"
 
 
@@ -88,7 +88,7 @@ def test_matrix_and_group_names_are_bounded(tmp_path, capsys):
 
 
 def test_long_folder_names_are_shortened_with_a_hash():
-    from methods.paths import MAX_NAME_PART, safe_name
+    from infra.paths import MAX_NAME_PART, safe_name
 
     a, b = "a" * 120 + "1", "a" * 120 + "2"
     assert len(safe_name(a)) == MAX_NAME_PART and safe_name(a) != safe_name(b)
@@ -350,7 +350,7 @@ def test_mesh_paths_stay_in_the_scene_folder_unless_allowed(tmp_path, capsys):
 
 @pytest.mark.parametrize("command", ["render", "reference", "run", "render-scenes"])
 def test_every_command_that_reads_scenes_takes_the_flag(command):
-    from bench.cli import build_parser
+    from cli.main import build_parser
 
     args = {"render": ["render", "s.toml", "--method", "exact", "--out", "o"], "reference": ["reference", "s.toml"],
             "run": ["run", "smoke"], "render-scenes": ["render-scenes"]}[command]

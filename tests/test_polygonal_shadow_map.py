@@ -7,7 +7,7 @@ from methods.raycast import RayCaster
 from methods.run import prepare, run_method
 from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
-from methods.multilevel_map import render_multilevel_map
+from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.shadow_maps import fit_frame
 from conftest import SCENES, add_decoy
 

@@ -1,11 +1,11 @@
-"""Progress (bench/progress.py): the ETA's arithmetic, the plain lines a log
+"""Progress (infra/progress.py): the ETA's arithmetic, the plain lines a log
 gets, the redrawn bar a terminal gets, and what `run` prints."""
 
 import io
 
 import pytest
 
-from bench.progress import Progress, eta_seconds, format_duration
+from infra.progress import Progress, eta_seconds, format_duration
 
 
 class Clock:

@@ -8,7 +8,7 @@ import numpy as np
 from methods.raycast import RayCaster
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
-from methods.multilevel_map import render_multilevel_map
+from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.shadow_maps import MapFrame, fit_frame
 from conftest import SCENES
 
@@ -57,7 +57,7 @@ def _pair_all(cp0, cp1, frame, tolerance):
     """Reference: every pair of one row and kind measured (the quadratic
     form pair_by_points had), nearest in cells, then the same
     mutual-nearest rounds: what differs is only which pairs are measured."""
-    from methods.critical_points import _lines, mutual_nearest_rounds
+    from methods.algorithms.polygonal_shadow_map.critical_points import _lines, mutual_nearest_rounds
     g0 = cp0["row"] * 2 + cp0["kind"]
     g1 = cp1["row"] * 2 + cp1["kind"]
     i, j = np.nonzero(g0[:, None] == g1[None, :])
@@ -78,7 +78,7 @@ def _frame(resolution=20):
 
 
 def test_pair_by_points_measures_only_a_window_and_pairs_as_all_pairs_would(rng):
-    from methods.critical_points import pair_by_points
+    from methods.algorithms.polygonal_shadow_map.critical_points import pair_by_points
     frame = _frame()
     for trial in range(200):
         n0, n1 = rng.integers(0, 50, 2)
@@ -103,7 +103,7 @@ def test_pair_by_points_is_not_quadratic_in_a_rows_points():
     a 300-post comb at resolution 2000 spent 45 s here against 24 s for
     both maps)."""
     import time
-    from methods.critical_points import pair_by_points
+    from methods.algorithms.polygonal_shadow_map.critical_points import pair_by_points
     n = 20000
     x = np.arange(n, dtype=np.float64) * 0.2  # cells of 0.1 at depth 1: 2 cells apart
     p0 = np.stack([x, np.zeros(n), np.ones(n)], axis=1)
@@ -117,7 +117,7 @@ def test_pair_by_points_is_not_quadratic_in_a_rows_points():
 
 
 def test_crossed_line_pairs_counts_as_all_pairs_would(rng):
-    from methods.critical_points import crossed_line_pairs
+    from methods.algorithms.polygonal_shadow_map.critical_points import crossed_line_pairs
     for trial in range(300):
         m = int(rng.integers(0, 40))
         row = np.sort(rng.integers(0, 3, m))
@@ -135,7 +135,7 @@ def test_crossed_line_pairs_is_not_quadratic_in_a_rows_lines(rng):
     before, 35 s; a 500x500 grid with pairing=primitive, scan-line: 5.4 s of
     diagnostics against 0.7 s of method)."""
     import time
-    from methods.critical_points import crossed_line_pairs
+    from methods.algorithms.polygonal_shadow_map.critical_points import crossed_line_pairs
     m = 60000
     a0 = np.arange(m, dtype=np.float64)
     lines = {"row": np.zeros(m, np.int32), "a0": a0, "a1": -a0}
@@ -150,7 +150,7 @@ def test_scanline_rows_of_a_mesh_crossing_the_maps_plane(monkeypatch, base_scene
     took 15 s and 4.5 GB at resolution 300. Now only its part in front is
     scanned: the rows tested per triangle stay a handful, and the result
     is that of testing every row."""
-    import methods.critical_points as cp
+    import methods.algorithms.polygonal_shadow_map.critical_points as cp
     from methods.scene_file import scene_from_dict
     d = base_scene_dict
     d["objects"].append({"type": "quad", "points": [[-3, 2, 0], [3, 2, 0], [3, 2, 4], [-3, 2, 4]],
@@ -191,7 +191,7 @@ def test_a_higher_tolerance_never_pairs_fewer_points(rng):
     """Nearest first in world units, a pair at a smaller depth admitted by
     a higher tolerance could take a point from two pairs admitted before
     (the first case below: 2 pairs at tolerance 1.7, 1 at 1.8)."""
-    from methods.critical_points import pair_by_points
+    from methods.algorithms.polygonal_shadow_map.critical_points import pair_by_points
     frame = _frame(10)  # cells of 0.2 per unit depth
 
     def points(p):
@@ -217,7 +217,7 @@ def test_scanline_points_of_a_grid_whose_lines_lie_on_row_planes(rng):
     the plane, a triangle left out of a row by the row range but cut by the
     sign test, a vertex reached as q + 1 (p - q) from another edge) left
     up to 86 points in a row: 184 of 200 such grids had extra points."""
-    from methods.critical_points import scanline_points, scanline_segments
+    from methods.algorithms.polygonal_shadow_map.critical_points import scanline_points, scanline_segments
     from methods.geometry import quad_grid_triangles
     from methods.shadow_maps import MapFrame
     for trial in range(60):

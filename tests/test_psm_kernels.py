@@ -12,7 +12,7 @@ import pytest
 
 from methods.kernels import download
 from methods.kernels.psm import DeviceLines, DeviceMap, cell_directions, multilevel_hits, row_segments, step2_counts
-from methods.multilevel_map import render_multilevel_map
+from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.raycast import RayCaster
 from methods.segments import blocks
 from methods.shadow_maps import MapFrame

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.tonemap import auto_exposure, srgb, tonemap
+from results.tonemap import auto_exposure, srgb, tonemap
 from conftest import REPO
 from reports import images as I
 from reports.axes import legible_log_axis
@@ -404,7 +404,7 @@ def test_the_throughput_table_divides_stored_counts_by_stored_times(small_report
     largest spp on the same scene and size, recomputed here from the store."""
     import pandas as pd
 
-    from bench.store import read_store
+    from results.store import read_store
 
     rows = pd.read_csv(small_report / "rates.csv")
     assert not rows.empty

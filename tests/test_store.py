@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from bench import runner
-from bench.cli import main
+from cli.main import main
 from bench.matrix import load_matrix
 from bench.regression import check, make_baseline
-from bench.store import RECORD_FORMAT, StoreError, read_store, record_path
+from results.store import RECORD_FORMAT, StoreError, read_store, record_path
 from conftest import REPO
-from methods.atomic import LockedError, file_lock, npz_bytes
-from methods.code_hash import code_hash, module_closure
+from infra.atomic import LockedError, file_lock, npz_bytes
+from infra.code_hash import code_hash, module_closure
 
 SMALL = """
 name = "small"
@@ -56,11 +56,13 @@ def test_method_code_covers_sibling_modules_it_imports():
         assert {"methods/run.py", "methods/gbuffer.py", "methods/shading.py", "methods/algorithms/exact.py",
                 "methods/clipping.py", "methods/__init__.py"} <= files, name
         # the metrics are hashed apart: a record with current images is re-scored, not re-run
-        assert "bench/metrics.py" not in files, name
+        assert "results/metrics.py" not in files, name
     # a method's key does not depend on methods it does not import
     assert "methods/algorithms/pcf.py" not in runner.cell_code("light_buffer")[1]
     # the metric code: the registry, FLIP's module and the tone map it scores through
-    assert {"bench/metrics.py", "bench/image_metrics.py", "bench/tonemap.py"} <= set(runner.metrics_code()[1])
+    from results.metrics import metrics_code
+
+    assert {"results/metrics.py", "results/image_metrics.py", "results/tonemap.py"} <= set(metrics_code()[1])
 
 
 def test_truth_code_covers_the_methods_modules_it_runs():
@@ -73,7 +75,7 @@ def test_truth_code_covers_the_methods_modules_it_runs():
 
 
 def test_code_hash_changes_with_any_file_in_the_closure(tmp_path, monkeypatch):
-    import methods.code_hash as ch
+    import infra.code_hash as ch
 
     for pkg in ("methods", "reference", "bench", "reports"):
         shutil.copytree(REPO / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
@@ -164,7 +166,7 @@ def test_corruption_is_named_skipped_and_recomputed(small, tmp_path, capsys, tar
 
 
 def store_file_ok(out, record):
-    from bench.store import file_problem
+    from results.store import file_problem
 
     return file_problem(out, record["reference_arrays"]) is None
 
@@ -187,7 +189,7 @@ def test_a_record_of_other_code_than_its_key_is_stale(small, tmp_path, capsys):
     """What a worker on other code would have stored (its own hash as
     ``ran_code``, the client's in the key): ``check`` flags it, ``run``
     recomputes it."""
-    from bench.store import write_record
+    from results.store import write_record
 
     out = tmp_path / "res"
     runner.run_matrix(small, out)
@@ -321,7 +323,7 @@ def test_stale_temp_files_of_a_killed_writer_are_removed(small, tmp_path):
 def test_files_get_the_umask_mode(tmp_path):
     import os
 
-    from methods.atomic import write_json
+    from infra.atomic import write_json
 
     old = os.umask(0o022)
     try:
@@ -416,7 +418,7 @@ def test_report_cli_never_shows_a_traceback(tmp_path):
     out = tmp_path / "res"
     (out / "records").mkdir(parents=True)
     (out / "records" / "x.json").write_bytes(b"\xff\xfe garbage")
-    res = subprocess.run([sys.executable, "-m", "bench.cli", "report", str(out)], capture_output=True, text=True,
+    res = subprocess.run([sys.executable, "-m", "cli.main", "report", str(out)], capture_output=True, text=True,
                          cwd=REPO)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "x.json" in res.stderr and "not valid UTF-8" in res.stderr
@@ -432,7 +434,7 @@ def test_a_run_killed_mid_way_loses_nothing_finished(small, tmp_path):
 
     out = tmp_path / "res"
     env = dict(os.environ, PENUMBRA_CACHE=str(tmp_path / "cache"))
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", str(tmp_path / "small.toml"), "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "run", str(tmp_path / "small.toml"), "--out", str(out)],
                             cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "records").glob("*.json")) and proc.poll() is None:
@@ -513,7 +515,7 @@ def test_an_interrupted_sweep_keeps_every_finished_setting(tmp_path, monkeypatch
     log = tmp_path / "renders.log"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(hook), *filter(None, [os.environ.get("PYTHONPATH")])]),
                PENUMBRA_TEST_RENDER_LOG=str(log))
-    cmd = [sys.executable, "-m", "bench.cli", "run", str(path), "--out", str(out)]
+    cmd = [sys.executable, "-m", "cli.main", "run", str(path), "--out", str(out)]
     # SIGINT at its default in the child: a test run started in the background by a non-interactive shell
     # (`cmd &`) has it ignored, and a child inherits that (Python then installs no KeyboardInterrupt handler)
     proc = subprocess.Popen(cmd + (["--workers", str(workers)] if workers else []), cwd=REPO, env=env,
@@ -602,14 +604,14 @@ def test_the_runner_holds_one_cells_arrays_at_a_time(small, tmp_path):
 
 def test_the_harness_is_in_every_cell_key():
     files = set(runner.cell_code("exact")[1])
-    assert {"bench/runner.py", "bench/store.py", "bench/tasks.py", "bench/timing.py"} <= files
-    assert "bench/progress.py" not in files  # the harness's own files, not all it imports
+    assert {"bench/runner.py", "results/store.py", "bench/tasks.py", "bench/timing.py"} <= files
+    assert "infra/progress.py" not in files  # the harness's own files, not all it imports
 
 
 def test_a_change_to_the_timing_harness_changes_every_cell_key(tmp_path, monkeypatch):
     """A record stores bench.timing's calibration, samples and intervals: a change there (the bootstrap,
     the calibration) must recompute the records, as a change to the method's code does."""
-    import methods.code_hash as ch
+    import infra.code_hash as ch
 
     for pkg in ("methods", "reference", "bench", "reports"):
         shutil.copytree(REPO / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
@@ -660,7 +662,7 @@ def test_a_malformed_store_description_is_a_clean_error(small, tmp_path, capsys,
 
 
 def test_a_resealed_record_missing_a_field_is_not_valid(small, tmp_path):
-    from bench.store import write_record
+    from results.store import write_record
 
     out = tmp_path / "res"
     runner.run_matrix(small, out)
@@ -777,7 +779,7 @@ def test_work_counts_round_trip_through_the_store(small, tmp_path):
 
 
 def test_format_2_records_without_work_are_refused_then_recomputed(small, tmp_path, capsys):
-    from bench.store import _body_checksum
+    from results.store import _body_checksum
 
     out = tmp_path / "res"
     runner.run_matrix(small, out)
@@ -798,7 +800,7 @@ def test_format_2_records_without_work_are_refused_then_recomputed(small, tmp_pa
 
 
 def test_a_record_with_malformed_work_counts_is_not_valid(small, tmp_path):
-    from bench.store import write_record
+    from results.store import write_record
 
     out = tmp_path / "res"
     runner.run_matrix(small, out)

@@ -15,7 +15,7 @@ import sys
 import pytest
 
 from methods.mitsuba_backend import SUPPORTED_VARIANTS, variant
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 METHOD_TESTS = ("test_kernels.py", "test_shading.py", "test_clipping.py", "test_clipping_in_plane.py",
                 "test_exact_method.py", "test_light_buffer.py", "test_point_sampling.py", "test_pcf_kernel.py",

@@ -2,7 +2,7 @@
 the files are committed). Each scene's correct result is stated in
 bench/stability.py beside its case."""
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 OUT = REPO_ROOT / "scenes" / "stress"
 FLOOR = [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]]

@@ -21,7 +21,7 @@ import math
 
 import pandas as pd
 
-from ..store import StoreError, read_store
+from results.store import StoreError, read_store
 
 WORK_COUNTS = ("rays", "pair_tests", "crossings", "texels", "texel_reads", "shading_evaluations")
 

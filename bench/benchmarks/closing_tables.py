@@ -17,7 +17,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from ..store import StoreError, read_store
+from results.store import StoreError, read_store
 
 SIZE = "256x256"
 
@@ -84,7 +84,7 @@ def flip_vs_rmse(df: pd.DataFrame) -> None:
 
 
 def psm_bias_fig09(_df=None) -> None:
-    from methods.paths import REPO_ROOT
+    from infra.paths import REPO_ROOT
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene
 

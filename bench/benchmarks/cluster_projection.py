@@ -23,7 +23,7 @@ import os
 from collections import defaultdict
 from pathlib import Path
 
-from ..store import read_store
+from results.store import read_store
 
 
 def task_durations(results: Path, default_repeats: int = 3) -> dict:

@@ -19,11 +19,11 @@ import sys
 
 import numpy as np
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 from methods.run import prepare
 from methods.scene_file import load_scene
 
-from ..store import StoreError, read_store
+from results.store import StoreError, read_store
 
 CORE_HALF = 0.3  # the 0.6 x 0.6 centre of each 1.2 x 1.2 shadow
 HIGH_CORE, LOW_CORE = (-1.6, 1.0), (1.6, 1.0)

@@ -21,7 +21,7 @@ from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.truth import render_truth
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 
 def main(argv=None) -> int:

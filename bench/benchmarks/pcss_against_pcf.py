@@ -21,7 +21,7 @@ from methods.limits import image_side
 from methods.run import build_method, prepare, render_method, result_from
 from methods.scene_file import load_scene
 
-from methods.paths import REPO_ROOT as REPO
+from infra.paths import REPO_ROOT as REPO
 
 # PCF with Reeves et al.'s cell kernel at 9 and 33 cells, and at its own default (the light kernel)
 RUNS = (("exact", {}), ("pcss", {}), ("pcf", {"kernel": "cells", "filter": 9}),

@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 
-from ..store import read_store
+from results.store import read_store
 
 
 def main(argv=None) -> int:

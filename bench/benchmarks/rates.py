@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import argparse
 
-from methods.paths import REPO_ROOT as REPO
+from infra.paths import REPO_ROOT as REPO
 from methods.run import build_method, prepare, render_method
 from methods.scene_file import load_scene
 from methods.work import COUNTS

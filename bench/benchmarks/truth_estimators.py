@@ -19,7 +19,7 @@ from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from reference.stats import pixel_test
 from reference.truth import render_truth
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 
 ESTIMATORS = (

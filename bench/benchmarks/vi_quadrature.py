@@ -23,7 +23,7 @@ from methods.registry import get_method
 from methods.limits import image_side
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 
 def lit_error(img: dict, exact: dict, lit: np.ndarray) -> float:

@@ -15,7 +15,7 @@ from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from methods.work import COUNTS
 
-from methods.paths import REPO_ROOT as REPO
+from infra.paths import REPO_ROOT as REPO
 
 
 def main(argv=None) -> int:

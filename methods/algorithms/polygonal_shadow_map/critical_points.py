@@ -39,9 +39,9 @@ from __future__ import annotations
 import numpy as np
 
 from .multilevel_map import MultiLevelMap
-from .segments import blocks, expand_ranges
-from .shadow_maps import MIN_DEPTH, MapFrame
-from .work import count
+from ...segments import blocks, expand_ranges
+from ...shadow_maps import MIN_DEPTH, MapFrame
+from ...work import count
 
 ENTER, LEAVE = 0, 1
 PAIRINGS = ("report", "primitive")

@@ -5,7 +5,7 @@ it by default, with its §5 future work and our pairing as options.
    light-aligned frame (``methods.shadow_maps``): row i of both is the same
    plane through the light's line, and a fixed point's column moves
    linearly with the light position.
-2. Critical points and critical lines (``methods.critical_points``): by
+2. Critical points and critical lines (``methods.algorithms.polygonal_shadow_map.critical_points``): by
    default where a row's element count changes, paired across the maps when
    their recorded 3-D intersection points agree within ``tolerance`` cells
    (§4.2, §5); unmatched points are counted and dropped. Options: pairing by
@@ -60,18 +60,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..clipping import exact_visible_segments
-from ..critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_view_of, pair_by_points,
-                               pair_by_primitive, sampled_counts, sampled_runs, scanline_count_in_front,
-                               scanline_points, scanline_segments, segment_coordinates)
-from ..interface import MAX_CHUNK_PAIRS, Context, Method, Param, ParameterError
-from ..kernels.psm import DeviceLines, DeviceMap, row_segments, step2_counts
-from ..multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
-from ..registry import register
-from ..segments import Segments, blocks
-from ..shading import Shading, shade_point_samples, shade_segments
-from ..shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
-from ..visibility import shadow_ray_visibility
+from ...clipping import exact_visible_segments
+from .critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_view_of, pair_by_points,
+                              pair_by_primitive, sampled_counts, sampled_runs, scanline_count_in_front,
+                              scanline_points, scanline_segments, segment_coordinates)
+from ...interface import MAX_CHUNK_PAIRS, Context, Method, Param, ParameterError
+from ...kernels.psm import DeviceLines, DeviceMap, row_segments, step2_counts
+from .multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
+from ...registry import register
+from ...segments import Segments, blocks
+from ...shading import Shading, shade_point_samples, shade_segments
+from ...shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
+from ...visibility import shadow_ray_visibility
 
 # Share of critical points without a partner in the other map above which
 # the result carries a warning (the two ends see different objects, §5).

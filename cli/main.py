@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
 DEFAULT_SCENES = REPO_ROOT / "scenes"
 
@@ -113,7 +113,7 @@ def cmd_render(args) -> int:
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene
 
-    from .output import write_result
+    from bench.output import write_result
 
     from methods.limits import check_render_memory
     from methods.registry import get_method
@@ -138,7 +138,7 @@ class MethodFailure(Exception):
 
 
 def _refuse_nonfinite(result, scene) -> None:
-    from .tasks import nonfinite_counts
+    from bench.tasks import nonfinite_counts
 
     bad = nonfinite_counts(result.images or {})
     if bad:
@@ -166,8 +166,8 @@ def cmd_render_scenes(args) -> int:
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene, safe_name
 
-    from .output import render_code, write_result
-    from .progress import Progress
+    from bench.output import render_code, write_result
+    from infra.progress import Progress
 
     files = _scene_files(args.scenes or [str(DEFAULT_SCENES)])
     params = _parse_sets(args.set)
@@ -237,11 +237,11 @@ def cmd_reference(args) -> int:
     from methods.scene_file import load_scene
     from reference.cache import get_truth
 
-    from methods.atomic import write_json, write_npz, write_png
-    from .output import write_exr
-    from .tonemap import auto_exposure, tonemap
-    from .progress import Progress
-    from .provenance import provenance
+    from infra.atomic import write_json, write_npz, write_png
+    from bench.output import write_exr
+    from results.tonemap import auto_exposure, tonemap
+    from infra.progress import Progress
+    from bench.provenance import provenance
 
     from reference.truth import DEFAULT_REPLICATES
 
@@ -296,15 +296,15 @@ def cmd_reference(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .matrix import load_matrix
-    from .runner import run_matrix
+    from bench.matrix import load_matrix
+    from bench.runner import run_matrix
 
     from methods.scene_file import safe_name
 
     from methods.limits import check_workers
 
-    from .executors import make_executor
-    from .limits import check_run
+    from bench.executors import make_executor
+    from bench.limits import check_run
 
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be at least 1")
@@ -318,7 +318,7 @@ def cmd_run(args) -> int:
         summary = run_matrix(matrix, out, force=args.force, executor=executor)
     finally:
         executor.close()
-    from .claim_inputs import after_run
+    from bench.claim_inputs import after_run
 
     after_run(matrix, out, force=args.force)  # the claims' paired timings and hole masks (in this process)
     failed = f", {summary['failed']} FAILED (see the lines above and the records)" if summary["failed"] else ""
@@ -328,7 +328,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_metrics(args) -> int:
-    from .rescore import rescore_store
+    from results.rescore import rescore_store
 
     results = _result_folder(args.results)
     summary = rescore_store(results)
@@ -351,7 +351,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_baseline(args) -> int:
-    from .regression import make_baseline
+    from bench.regression import make_baseline
 
     if not (math.isfinite(args.rel_tol) and args.rel_tol >= 0):
         raise CliError(f"--rel-tol {args.rel_tol}: must be a finite number >= 0")
@@ -363,7 +363,7 @@ def cmd_baseline(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .regression import check
+    from bench.regression import check
 
     failures, warnings = check(Path(args.results), Path(args.baseline))
     for w in warnings:
@@ -375,7 +375,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from .stability import run_stability, table_markdown
+    from bench.stability import run_stability, table_markdown
 
     methods = args.methods.split(",") if args.methods else None
     out = _writable_folder(args.out)
@@ -546,9 +546,9 @@ def main(argv: list[str] | None = None) -> int:
     from methods.scene_file import outside_meshes
     from methods.scene import SceneError
 
-    from .executors import ExecutorError
-    from .matrix import MatrixError
-    from .store import StoreError
+    from bench.executors import ExecutorError
+    from bench.matrix import MatrixError
+    from results.store import StoreError
 
     try:
         args = build_parser().parse_args(argv)

@@ -3,9 +3,8 @@
 A result is stale when any project module that could have run to produce
 it changed. The modules are found statically: the ``import`` statements of
 a module (at any depth of the file, so imports inside functions count) are
-followed transitively through the project's four packages (``methods``,
-``bench``, ``reference``, ``reports``), and each package's ``__init__.py``
-counts too, since importing a module runs it. Modules outside the project
+followed transitively through the project's packages (``PACKAGES``), and
+each package's ``__init__.py`` counts too, since importing a module runs it. Modules outside the project
 (numpy, Mitsuba) are covered by the version numbers stored beside a key.
 
 Static, not ``sys.modules``: what a run happened to import before the hash
@@ -20,9 +19,9 @@ import ast
 import hashlib
 from pathlib import Path
 
-from methods.paths import REPO_ROOT
+from infra.paths import REPO_ROOT
 
-PACKAGES = ("methods", "bench", "reference", "reports")
+PACKAGES = ("infra", "methods", "reference", "results", "bench", "reports", "cli")
 
 
 def _module_file(name: str) -> Path | None:

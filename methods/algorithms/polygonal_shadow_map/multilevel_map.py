@@ -27,11 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import backend, download, opaque
-from .kernels.psm import multilevel_hits
-from .raycast import RayCaster
-from .shadow_maps import MapFrame
-from .work import count
+from ...kernels import backend, download, opaque
+from ...kernels.psm import multilevel_hits
+from ...raycast import RayCaster
+from ...shadow_maps import MapFrame
+from ...work import count
 
 STORAGES = ("records", "compact")
 DEPTH_CODE_MAX = np.float64(2 ** 32 - 1)

@@ -3,7 +3,7 @@ pixel values: FLIP (Andersson et al. 2020, NVIDIA's ``flip-evaluator``).
 
 **LDR-FLIP on the tone-mapped images, not HDR-FLIP on radiance.** The
 images a user of the suite looks at (``radiance.png``, the report's grids)
-are the project's one tone map (``bench.tonemap``: an exposure that
+are the project's one tone map (``results.tonemap``: an exposure that
 puts the 99th percentile of the brightest channel at 0.9, then sRGB), and
 FLIP is meant to score what a viewer sees flipping between two images.
 HDR-FLIP instead tone-maps with its own curve (ACES by default) at a range
@@ -19,7 +19,7 @@ everywhere is scored for it (a per-image exposure would hide that).
 Pixels outside ``valid`` (no surface, or not valid in either image) are
 given the reference's value in the test image before FLIP runs, so they add
 no difference of their own; the map is 0 there. FLIP is then a mean of the
-map over the pixels a registry mask selects (``bench.metrics``)."""
+map over the pixels a registry mask selects (``results.metrics``)."""
 
 from __future__ import annotations
 

@@ -14,7 +14,7 @@ Each base metric is taken on the quantities it declares (``radiance``, per
 channel then averaged, and ``visibility``), against the Mitsuba truth and
 against exact clipping, on all valid pixels and on penumbra pixels only
 (0 < exact visibility < 1). A pixel metric is a function of the masked
-values ``(t, r)``; a whole-image metric (FLIP, ``bench.image_metrics``)
+values ``(t, r)``; a whole-image metric (FLIP, ``results.image_metrics``)
 returns a per-pixel map from the full images and the valid mask, and its
 value on a mask is the map's mean there.
 
@@ -165,7 +165,7 @@ def direction(name: str) -> str:
     """Which way metric column ``name`` is worse: "higher" or "lower"."""
     info = registry().get(name)
     if info is None:
-        raise ValueError(f"{name}: not a metric of the registry (bench/metrics.py)")
+        raise ValueError(f"{name}: not a metric of the registry (results/metrics.py)")
     return info["worse"]
 
 
@@ -194,7 +194,7 @@ def pareto_front(times, values, metric: str) -> np.ndarray:
 def compute(test: dict, exact: dict, truth: dict | None) -> dict[str, float]:
     """All metrics of one result (``{column: value}``, plus the pixel
     counts). ``test``/``exact`` hold images (radiance [H,W,3], visibility
-    [H,W], valid); ``truth`` holds mean/var/valid. ``bench.rescore`` calls
+    [H,W], valid); ``truth`` holds mean/var/valid. ``results.rescore`` calls
     it on the stored arrays, so it must need nothing else."""
     valid = test["valid"] & exact["valid"]
     if truth is not None:
@@ -229,3 +229,16 @@ def compute(test: dict, exact: dict, truth: dict | None) -> dict[str, float]:
                 out[f"truth_noise_mse_{q}{suffix}"] = noise
                 out[f"bias_corrected_mse_{q}_truth{suffix}"] = out[metric_name("mse", q, "truth", mask_name)] - noise
     return out
+
+
+# The metric code is hashed apart from a cell's (``bench.runner.cell_code``): a record whose images are
+# current but whose metric code changed is re-scored from its stored arrays (``results.rescore``), not re-run.
+METRICS_CODE = ("results.metrics",)
+
+
+def metrics_code() -> tuple[str, list[str]]:
+    """Hash and files of the metric code (``results.metrics`` and all it
+    imports, FLIP's module included): a record holds it as ``metrics_code``."""
+    from infra.code_hash import code_hash
+
+    return code_hash(list(METRICS_CODE))

@@ -5,11 +5,11 @@ no ``run --force``.
 A record's metrics come from its own arrays (``arrays/<identity>.npz``:
 radiance, visibility, valid) and its scene's reference images
 (``arrays/reference-<k>.npz``: exact clipping, and the truth's mean,
-variance and valid mask), through ``bench.metrics.compute``, the function
+variance and valid mask), through ``results.metrics.compute``, the function
 the runner calls: the values are the ones a fresh run computes, bit for
 bit. Only the metric fields change (those the record lists in
 ``metric_fields``), with ``metrics_code`` (the hash of the metric code,
-``bench.runner.metrics_code``) and the checksum; every other field, the
+``results.metrics.metrics_code``) and the checksum; every other field, the
 key included, stays. Each record is rewritten atomically, so an
 interrupted rescore leaves every record valid, some already rescored.
 
@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from methods.atomic import file_lock, write_json
+from infra.atomic import file_lock, write_json
 
 from . import metrics as metric_registry
 from . import store
-from .progress import Progress
+from infra.progress import Progress
 
 # what a reference file holds for the metrics, beside exact clipping's images
 TRUTH_ARRAYS = ("truth_radiance", "truth_visibility", "truth_radiance_var", "truth_visibility_var", "truth_valid")
@@ -111,12 +111,10 @@ def rescore_store(out: Path) -> Summary:
     ``metrics.json`` and ``results.csv``. Records that are not valid, or
     whose arrays cannot be read, are named in ``problems`` and left as
     they are."""
-    from .runner import metrics_code
-
     out = Path(out)
     if not (out / "records").is_dir():
         store.read_store(out)  # raises the store's own error: not a folder, no records/
-    code = metrics_code()[0]
+    code = metric_registry.metrics_code()[0]
     summary = Summary()
     with file_lock(out / ".lock", wait=False, what=f"result store {out}"):
         paths = sorted((out / "records").glob("*.json"))

@@ -4,9 +4,9 @@ times an exposure, clipped to [0, 1], then the sRGB transfer curve
 (IEC 61966-2-1: linear below 0.0031308, a 1/2.4 power above). The default
 exposure puts the 99th percentile of the brightest channel over the valid
 pixels at 0.9, so a few specular peaks do not darken the image. It is also
-what FLIP scores (``bench.image_metrics``). Its own module, importing
+what FLIP scores (``results.image_metrics``). Its own module, importing
 nothing of the project, so that the metric code's hash
-(``bench.runner.metrics_code``) covers it and nothing else."""
+(``results.metrics.metrics_code``) covers it and nothing else."""
 
 from __future__ import annotations
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import pandas as pd
 
 from methods import limits
-from methods.atomic import json_bytes, sha256, write_bytes, write_json
+from infra.atomic import json_bytes, sha256, write_bytes, write_json
 from methods.work import Work
 
 # 3: every record carries ``work``, the machine-independent work counts of
