@@ -24,18 +24,19 @@ import time
 from itertools import groupby
 from pathlib import Path
 
-from methods import limits
 from infra.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write_bytes, write_json
 from infra.code_hash import code_hash
+from infra.paths import REPO_ROOT
+from infra.progress import Progress
+from methods import limits
 from methods.registry import describe as method_registry, get_method
 from methods.scene_file import load_scene
-
 from results import metrics as metric_registry
 from results import store
+from results.rescore import rescore
+
 from .matrix import Cell, Matrix
-from infra.progress import Progress
 from .provenance import provenance
-from infra.paths import REPO_ROOT
 
 # What runs to make a cell's images besides the method's own module: the
 # shared run path (G-buffer, shading, occluder bound) and exact clipping (the
@@ -189,7 +190,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
     truth_source, truth_files = truth_code()  # the truth's key holds it; a worker that renders a truth checks it
     tasks.require_loaded(codes["exact"][1] + truth_files)  # this process runs the code its keys name
     scoring = metric_registry.metrics_code()[0]
-    rescore = []  # kept records whose images are current but whose metrics are not: re-scored from the store
+    stale_metrics = []  # kept records whose images are current but whose metrics are not: re-scored from the store
     variant = os.environ.get("PENUMBRA_MI_VARIANT") or None
     plans, jobs, groups = [], [], []
     by_scene = groupby(matrix.cells, key=lambda c: (c.scene_path, c.image_size, c.spp_or(matrix.spp)))
@@ -216,7 +217,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
                     continue
                 if isinstance(record.get("arrays"), dict):
                     kept.append(record)
-                    rescore.append(record)
+                    stale_metrics.append(record)
                     continue
                 # failed without arrays: nothing to re-score, so the cell runs again under the new metrics
             if why and why != "stale":
@@ -312,31 +313,24 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         raise
     for plan in plans:  # groups whose cells were all kept but whose reference images must be rewritten
         _scene_ready(plan, out, executor)
-    failed += _rescore(out, rescore, scoring)
+    failed += _rescore(out, stale_metrics, scoring)
     progress.close()
     return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name}
 
 
 def _rescore(out: Path, records: list[dict], scoring: str) -> int:
     """Re-score kept records from their stored arrays (after any reference
-    file was rewritten above); returns how many came out failed."""
-    from results.rescore import RescoreError, rescored
-
+    file was rewritten above), through the one re-score loop
+    (``results.rescore.rescore``); returns how many came out failed or
+    could not be re-scored."""
     if records:
         _say(f"{out}: re-scoring {len(records)} record(s) from their stored arrays (the metric code changed)")
-    failed = 0
-    for record in records:
-        try:
-            new = rescored(out, record, scoring)
-        except RescoreError as exc:
-            _say(f"{exc}; it keeps its old metrics (rerun with --force to recompute it)")
-            failed += 1
-            continue
-        store.write_record(out, new)
-        if new.get("failure"):
-            failed += 1
-            _say(f"{new['label']}: FAILED: {new['failure']}")
-    return failed
+    summary = rescore(out, records, scoring)
+    for problem in summary.problems:
+        _say(f"{problem}; it keeps its old metrics (rerun with --force to recompute it)")
+    for failure in summary.failures:
+        _say(failure)
+    return summary.failed + len(summary.problems)
 
 
 def _scene_ready(plan: _ScenePlan, out: Path, executor):

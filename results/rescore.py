@@ -13,8 +13,9 @@ bit. Only the metric fields change (those the record lists in
 key included, stays. Each record is rewritten atomically, so an
 interrupted rescore leaves every record valid, some already rescored.
 
-``run`` does the same for a record whose key is current but whose
-``metrics_code`` is not (see ``bench.runner``)."""
+One loop (``rescore``) serves both callers: ``rescore_store`` (the
+``metrics`` command, every valid record) and ``bench.runner`` (``run``'s
+kept records whose key is current but whose ``metrics_code`` is not)."""
 
 from __future__ import annotations
 
@@ -24,10 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from infra.atomic import file_lock, write_json
+from infra.progress import Progress
 
 from . import metrics as metric_registry
 from . import store
-from infra.progress import Progress
 
 # what a reference file holds for the metrics, beside exact clipping's images
 TRUTH_ARRAYS = ("truth_radiance", "truth_visibility", "truth_radiance_var", "truth_visibility_var", "truth_valid")
@@ -103,6 +104,32 @@ class Summary:
     unchanged: int = 0  # records with nothing to score: not applicable, or failed without arrays
     failed: int = 0  # a metric came out non-finite: the cell is now failed
     problems: list[str] = field(default_factory=list)  # records that are not valid or cannot be rescored
+    failures: list[str] = field(default_factory=list)  # "label: FAILED: why", one per record now failed
+
+
+def rescore(out: Path, records: list[dict], code: str, progress: Progress | None = None) -> Summary:
+    """The one re-score loop, for ``penumbra metrics`` (``rescore_store``)
+    and for ``run`` (its kept records whose metric code is not current):
+    each record's metrics recomputed (``rescored``) and the record rewritten
+    atomically. A record that cannot be rescored is named in ``problems``
+    and left as it is. The caller holds the store's lock."""
+    summary = Summary()
+    for i, record in enumerate(records):
+        if progress is not None:
+            progress.update(i, item=record.get("label") or record.get("identity"))
+        try:
+            new = rescored(out, record, code)
+        except RescoreError as exc:
+            summary.problems.append(f"{store.record_path(out, record.get('identity'))}: {exc}")
+            continue
+        store.write_record(out, new)
+        summary.rescored += 1
+        if new.get("failure"):
+            summary.failed += 1
+            summary.failures.append(f"{new.get('label')}: FAILED: {new['failure']}")
+    if progress is not None:
+        progress.update(len(records))
+    return summary
 
 
 def rescore_store(out: Path) -> Summary:
@@ -115,29 +142,20 @@ def rescore_store(out: Path) -> Summary:
     if not (out / "records").is_dir():
         store.read_store(out)  # raises the store's own error: not a folder, no records/
     code = metric_registry.metrics_code()[0]
-    summary = Summary()
     with file_lock(out / ".lock", wait=False, what=f"result store {out}"):
-        paths = sorted((out / "records").glob("*.json"))
-        progress = Progress(len(paths), label=f"metrics {out}", unit="records")
-        for i, path in enumerate(paths):
+        todo, unchanged, problems = [], 0, []
+        for path in sorted((out / "records").glob("*.json")):
             record, why = store.check_record(out, path)
-            progress.update(i, item=(record or {}).get("label") or path.stem)
             if record is None:
-                summary.problems.append(f"{path}: {why}; not rescored (rerun `penumbra run` to recompute it)")
-                continue
-            if record.get("reason") or not isinstance(record.get("arrays"), dict):
-                summary.unchanged += 1
-                continue
-            try:
-                new = rescored(out, record, code)
-            except RescoreError as exc:
-                summary.problems.append(f"{path}: {exc}")
-                continue
-            store.write_record(out, new)
-            summary.rescored += 1
-            summary.failed += bool(new.get("failure"))
-        progress.update(len(paths))
+                problems.append(f"{path}: {why}; not rescored (rerun `penumbra run` to recompute it)")
+            elif record.get("reason") or not isinstance(record.get("arrays"), dict):
+                unchanged += 1
+            else:
+                todo.append(record)
+        progress = Progress(len(todo), label=f"metrics {out}", unit="records")
+        summary = rescore(out, todo, code, progress)
         progress.close()
+        summary.unchanged, summary.problems = unchanged, problems + summary.problems
         write_json(out / "metrics.json", metric_registry.registry())
         store.write_table(out)
     return summary

@@ -277,6 +277,38 @@ def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(tiny, tmp
                for p in summary.problems)
 
 
+def test_run_and_metrics_name_a_record_that_cannot_be_rescored_alike(tiny, tmp_path, capsys):
+    """One re-score loop (``results.rescore.rescore``) serves ``run`` and
+    ``metrics``: a record whose reference file lacks the truth's arrays is
+    named by both, with its record file, and keeps its old metrics."""
+    out = tmp_path / "res"
+    runner.run_matrix(tiny, out)
+    rec = next(iter(_records(out).values()))
+    ref_file = out / rec["reference_arrays"]["file"]
+    with np.load(ref_file) as data:
+        older = {k: data[k] for k in data.files if k != "truth_valid"}
+    from infra.atomic import npz_bytes, sha256
+
+    blob = npz_bytes(older)
+    ref_file.write_bytes(blob)
+    for r in _records(out).values():  # checksums consistent, and an older metric code: run re-scores them
+        record_path(out, r["identity"]).write_text(json.dumps(seal(dict(
+            r, metrics_code="older", reference_arrays={"file": r["reference_arrays"]["file"], "sha256": sha256(blob)}))))
+    kept = _records(out)
+    capsys.readouterr()
+    summary = runner.run_matrix(tiny, out)
+    err = capsys.readouterr().err
+    assert summary["skipped"] == 3 and summary["failed"] == 3
+    for ident in kept:
+        assert f"{record_path(out, ident)}: record {ident}: the stored arrays lack" in err
+    assert err.count("it keeps its old metrics") == 3
+    assert _records(out) == kept  # not rewritten
+    from_metrics = rescore_store(out)
+    assert from_metrics.rescored == 0 and sorted(from_metrics.problems) == sorted(
+        line.removeprefix("penumbra: ").removesuffix("; it keeps its old metrics (rerun with --force to recompute it)")
+        for line in err.splitlines() if "keeps its old metrics" in line)
+
+
 def _hold_lock(path, ready, release):
     from infra.atomic import file_lock
 
