@@ -91,7 +91,7 @@ def results(tmp):
 def read_only(tmp, monkeypatch):
     """Root ignores mode bits, so 'read-only' is simulated where the CLI
     probes it: creating a file in the folder fails with EROFS."""
-    import cli.main
+    import cli.common
 
     folder = tmp / "ro"
     folder.mkdir()
@@ -102,7 +102,7 @@ def read_only(tmp, monkeypatch):
             raise OSError(30, "Read-only file system", str(path))
         return real_open(path, flags, *a, **kw)
 
-    monkeypatch.setattr(cli.main.os, "open", refusing)
+    monkeypatch.setattr(cli.common.os, "open", refusing)
     return str(folder)
 
 
