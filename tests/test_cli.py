@@ -83,6 +83,27 @@ def test_console_script_help():
     assert res.returncode != 0
 
 
+def test_reference_defaults_are_the_paper_matrixs_truth(tmp_path, monkeypatch):
+    """Without --spp and --estimator, ``reference`` takes paper.toml's
+    [truth] (read here with tomllib, apart from the matrix loader it uses)."""
+    import tomllib
+
+    import reference.cache
+
+    paper = tomllib.loads((REPO / "bench" / "matrices" / "paper.toml").read_text())["truth"]
+    asked = {}
+
+    def get_truth(scene, spp, seed, **kw):
+        asked.update(spp=spp, estimator=kw["estimator"])
+        raise KeyboardInterrupt  # stop before any render: main answers 130
+
+    monkeypatch.setattr(reference.cache, "get_truth", get_truth)
+    assert main(["reference", str(SCENES / "fig15.toml")]) == 130
+    assert asked == {"spp": paper["spp"], "estimator": paper["estimator"]}
+    assert main(["reference", str(SCENES / "fig15.toml"), "--spp", "64", "--estimator", "independent"]) == 130
+    assert asked == {"spp": 64, "estimator": "independent"}
+
+
 def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
     scene = tmp_path / "s.toml"
@@ -98,6 +119,8 @@ def test_reference_command_writes_truth_with_variance(tmp_path, monkeypatch, cap
     _assert_exr_holds(out / "radiance.exr", data["radiance"])
     meta = json.loads((out / "result.json").read_text())
     assert meta["settings"]["spp"] == 64 and meta["settings"]["sampler"] == "independent"
+    # written by the one result writer (bench.output.write_result_files), as render's result.json
+    assert meta["method"] == "truth" and meta["exposure"] > 0 and meta["provenance"]["versions"]["mitsuba"] == "3.9.1"
     assert main(["reference", str(scene), "--spp", "64"]) == 0
     assert "(cache)" in capsys.readouterr().out
     assert main(["reference", str(scene), "--spp", "50"]) == 2  # not a multiple of the 16 replicates

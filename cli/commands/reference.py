@@ -17,13 +17,12 @@ def add_parser(sub) -> None:
                                    "line emitter, Phong BSDF), with the variance of each pixel's mean, cached "
                                    "under cache/reference/ (PENUMBRA_CACHE overrides).")
     p.add_argument("scene", help="scene file (TOML)")
-    paper = _paper_truth()
-    p.add_argument("--spp", type=int, default=paper["spp"],
-                   help=f"samples per pixel, a multiple of the estimator's replicates (16 stratified, 32 "
-                        f"independent; default {paper['spp']}, the paper matrix's)")
+    p.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel, a multiple of the estimator's replicates (16 stratified, 32 "
+                        "independent; default: the paper matrix's, bench/matrices/paper.toml)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--estimator", default=paper["estimator"], choices=["stratified", "independent"],
-                   help=f"truth estimator (default {paper['estimator']}; see README, Ground truth)")
+    p.add_argument("--estimator", default=None, choices=["stratified", "independent"],
+                   help="truth estimator (default: the paper matrix's; see README, Ground truth)")
     p.add_argument("--sampler", default=None, choices=["independent", "stratified"],
                    help="Mitsuba sampler of the independent estimator (default independent)")
     p.add_argument("--no-lobe-sampling", action="store_true",
@@ -35,30 +34,27 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _paper_truth() -> dict:
-    """The paper matrix's truth settings: the defaults of ``reference``."""
-    from methods.limits import loads_toml
+def paper_truth() -> tuple[int, str]:
+    """The paper matrix's truth spp and estimator, the defaults of
+    ``reference``, read by the matrix loader (so a paper.toml it refuses is
+    refused here too, never replaced by a guess)."""
+    from bench.matrix import load_matrix
 
-    paper = REPO_ROOT / "bench" / "matrices" / "paper.toml"
-    try:
-        truth = loads_toml(paper.read_text(), str(paper)).get("truth", {})
-    except (OSError, ValueError):
-        truth = {}
-    return {"spp": int(truth.get("spp", 2048)), "estimator": str(truth.get("estimator", "stratified"))}
+    paper = load_matrix(REPO_ROOT / "bench" / "matrices" / "paper.toml")
+    return paper.spp, paper.estimator
 
 
 def run(args) -> int:
+    from bench.output import write_result_files
+    from infra.progress import Progress
     from methods.scene_file import load_scene
     from reference.cache import get_truth
-
-    from infra.atomic import write_json, write_npz, write_png
-    from bench.output import write_exr
-    from results.tonemap import auto_exposure, tonemap
-    from infra.progress import Progress
-    from bench.provenance import provenance
-
     from reference.truth import DEFAULT_REPLICATES
 
+    if args.spp is None or args.estimator is None:
+        spp, estimator = paper_truth()
+        args.spp = spp if args.spp is None else args.spp
+        args.estimator = estimator if args.estimator is None else args.estimator
     replicates = DEFAULT_REPLICATES[args.estimator]
     if args.spp <= 0 or args.spp % replicates:
         raise CliError(f"--spp {args.spp}: must be a positive multiple of {replicates} (the {args.estimator} "
@@ -97,13 +93,8 @@ def run(args) -> int:
         arrays["position"] = gb.image(gb.position.astype("float32"))
         arrays["normal"] = gb.image(gb.normal.astype("float32"))
         arrays["valid"] = truth.valid
-        write_npz(out / "result.npz", arrays)
-        exposure = auto_exposure(truth.mean["radiance"], truth.valid)
-        write_png(out / "radiance.png", tonemap(truth.mean["radiance"], exposure))
-        write_exr(out / "radiance.exr", truth.mean["radiance"])
-        write_json(out / "result.json", {"method": "truth", "scene": scene.name, "scene_hash": scene.content_hash(),
-                                         "key": key, "settings": truth.settings, "seconds": truth.seconds,
-                                         "noise_floor": truth.noise_floor(), "exposure": exposure,
-                                         "cache_file": str(path), "provenance": provenance()})
+        write_result_files(out, {"method": "truth", "scene": scene.name, "scene_hash": scene.content_hash(),
+                                 "key": key, "settings": truth.settings, "seconds": truth.seconds,
+                                 "noise_floor": truth.noise_floor(), "cache_file": str(path)}, arrays)
         print(f"  wrote {out / 'result.npz'}, radiance.png, radiance.exr")
     return 0
