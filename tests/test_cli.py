@@ -72,6 +72,19 @@ def test_errors_exit_nonzero_with_message(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_the_console_script_names_the_cli():
+    """pyproject.toml's ``penumbra`` entry point is ``cli.main:main`` (an
+    installed script made before the CLI moved needs ``pip install -e .``)."""
+    import importlib
+    import tomllib
+
+    import cli.main
+
+    entry = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]["penumbra"]
+    module, _, name = entry.partition(":")
+    assert getattr(importlib.import_module(module), name) is cli.main.main
+
+
 def test_console_script_help():
     exe = REPO / ".venv" / "bin" / "penumbra"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
