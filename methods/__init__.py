@@ -1,2 +1,3 @@
 """The common scene interface, the shared shading over light segments, the
-method interface, and one module per shadow method (``methods.algorithms``)."""
+method interface, and one module (the polygonal shadow map: one package) per
+shadow method (``methods.algorithms``)."""
