@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib
 
 COMMANDS = ("render", "render_scenes", "reference", "run", "metrics", "report", "baseline", "check", "stability",
-            "methods", "check_scene")
+            "methods", "check_scene", "study")
 
 
 def modules() -> dict:
