@@ -25,8 +25,8 @@ Estimators (``estimator=``):
   the first release, kept to cross-check the new one and for the native
   ``cylinder`` light model; samplers ``independent`` or ``stratified``.
   ``multijitter`` and ``ldsampler`` are refused as truth for now: their replicate means were correlated in this lane layout,
-  so their variance is too small (1% of pixels beyond |t| = 4, ``python -m
-  bench.benchmarks.multijitter_bias``).
+  so their variance is too small (1% of pixels beyond |t| = 4, ``penumbra
+  study multijitter-bias``).
 
 Per pixel it returns the mean, the variance of the mean and a resolution
 (``RESOLUTION_SAMPLES``) of

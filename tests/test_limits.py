@@ -95,20 +95,7 @@ def test_a_matrix_size_beyond_the_pixel_limit_is_refused(tmp_path, capsys):
     assert load_matrix(matrix(tmp_path, "[group.methods.exact]", sizes="[4096]")).cells[0].image_size == 4096
 
 
-@pytest.mark.parametrize("script, argv", [
-    ("methods_table", ["scenes/fig15.toml", "--method", "exact", "--resolution", "16", "4097"]),
-    ("multijitter_bias", ["--size", "4097"]), ("pcss_against_pcf", ["--size", "4097"]),
-    ("truth_estimators", ["--sizes", "64", "4097"]), ("vi_quadrature", ["--size", "4097"]),
-    ("work_counts", ["--size", "8192"])])
-def test_a_benchmark_script_size_beyond_the_pixel_limit_is_a_usage_error(capsys, script, argv):
-    import importlib
-
-    module = importlib.import_module(f"bench.benchmarks.{script}")
-    with pytest.raises(SystemExit) as exc:
-        module.main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert "must be in 1..4096" in err and str(limits.MAX_PIXELS) in err and "Traceback" not in err
+# (the studies' size options: tests/test_studies.py)
 
 
 # --- memory of maps and pixels against the free memory ----------------------------------------------------
