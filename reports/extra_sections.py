@@ -278,14 +278,15 @@ def _fig09_scene(cells: pd.DataFrame, view: StoreView):
 
 
 def fig09_cores(df: pd.DataFrame, view: StoreView) -> Section | None:
-    all_fig09 = df[df["scene"] == FIG09]
-    d = scored(all_fig09)
+    d = scored(df[df["scene"] == FIG09])
     if d.empty:
         return None
     d = at_main_size(d)
     title = "Fig. 9: one penumbra for two blockers"
-    failed = [f"{_label(r)}: {r['failure']}" for _, r in all_fig09.iterrows()
-              if "failure" in all_fig09 and isinstance(r.get("failure"), str)]
+    # failed cells from the store itself (the report may pass its scored cells only)
+    failed = [f"{_label(r)}: {r['failure']}" for r in view.records
+              if r.get("scene") == FIG09 and isinstance(r.get("failure"), str)
+              and f"{r['image_size'][0]}x{r['image_size'][1]}" == d["size"].iloc[0]]
     scene, why = _fig09_scene(d, view)
     if scene is None:
         return Section("fig09-cores", title, text=f"Not measured: {why}.")

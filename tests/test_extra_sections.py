@@ -153,9 +153,12 @@ def test_a_failed_fig09_cell_is_named_and_left_out(store, tmp_path):
                 r.pop(k, None)
             r.pop("arrays", None)
             write_record(out, {**r, "failure": "non-finite output: 3 of 1024 pixels", "metric_fields": []})
-    s = _build(xs.fig09_cores, out)
-    assert "pcss" not in _column(s.tables[0][1], "method")
-    assert "Left out, failed: pcss" in s.text and "non-finite output" in s.text
+    view = read_store(out)
+    df = view.table()
+    for cells in (df, df[df["failure"].isna()]):  # named whether or not the caller left failed cells out
+        s = xs.fig09_cores(cells, view)
+        assert "pcss" not in _column(s.tables[0][1], "method")
+        assert "Left out, failed: pcss(resolution=256): non-finite output: 3 of 1024 pixels." in s.text
 
 
 def test_cluster_projection_is_the_work_on_one_worker_and_the_longest_chain_on_many(store, tmp_path):
