@@ -226,3 +226,14 @@ def test_method_specs_are_read_as_typed():
     assert parse_method("exact") == ("exact", {})
     with pytest.raises(StudyError, match="key=value"):
         parse_method("pcf:256")
+
+
+def test_table_text_keeps_counts_whole_and_marks_nothing():
+    import numpy as np
+
+    from bench.studies import cell_text, markdown
+
+    assert [cell_text(x) for x in (None, float("nan"), pd.NA, np.int64(12_345_678), 7, 0.123456, np.float32(2.5),
+                                   True, "a|b")] == ["-", "-", "-", "12345678", "7", "0.1235", "2.5", "True", "a\\|b"]
+    t = pd.DataFrame({"n": pd.array([1, None], dtype="Int64"), "|t|": [0.5, 2.0]})
+    assert markdown(t) == "| n | \\|t\\| |\n|---|---|\n| 1 | 0.5 |\n| - | 2 |\n"

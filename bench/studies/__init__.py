@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 
@@ -118,11 +119,11 @@ def cell_text(x) -> str:
     significant digits, nothing (None, NaN) as ``-``."""
     if x is None or x is pd.NA or (isinstance(x, float) and math.isnan(x)):
         return "-"
-    if isinstance(x, bool):
-        return str(x)
-    if isinstance(x, int) or (hasattr(x, "is_integer") and type(x).__name__.startswith("int")):
+    if isinstance(x, (bool, np.bool_)):
+        return str(bool(x))
+    if isinstance(x, (int, np.integer)):
         return str(int(x))
-    if isinstance(x, float) or type(x).__name__.startswith("float"):
+    if isinstance(x, (float, np.floating)):
         return f"{float(x):.4g}"
     return str(x).replace("|", "\\|").replace("\n", " ")
 
