@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.store import StoreView
+from results.store import StoreView
 from methods.work import COUNTS as WORK_COUNTS
 from reports.section import Section
 from reports.table import Cell, Table
@@ -264,7 +264,7 @@ def core_masks(scene) -> tuple[np.ndarray, np.ndarray]:
 
 def _fig09_scene(cells: pd.DataFrame, view: StoreView):
     """The scene file the cells were run on, at their size, or a reason why not."""
-    from methods.paths import REPO_ROOT
+    from infra.paths import REPO_ROOT
     from methods.scene_file import load_scene
 
     r = cells.iloc[0]

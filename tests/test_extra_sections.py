@@ -13,7 +13,7 @@ import pytest
 
 from bench import runner
 from bench.matrix import load_matrix
-from bench.store import read_store, write_record
+from results.store import read_store, write_record
 from reports import extra_sections as xs
 from reports.section import Section
 
@@ -129,7 +129,7 @@ def test_fig09_cores_match_exact_clipping_and_pcf_gives_both_cores_one_value(sto
 
 
 def test_fig09_core_masks_are_the_floor_pixels_of_each_core():
-    from methods.paths import REPO_ROOT
+    from infra.paths import REPO_ROOT
     from methods.scene_file import load_scene
 
     scene = load_scene(REPO_ROOT / "scenes" / "fig09.toml").with_resolution(64, 64)

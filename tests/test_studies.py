@@ -9,7 +9,8 @@ import json
 import pandas as pd
 import pytest
 
-from bench import cli, runner
+import cli.main as cli
+from bench import runner
 from bench.matrix import load_matrix
 from bench.studies import STUDIES, StudyError, parse_method, scene_path, studies
 from bench.studies.command import csv_paths

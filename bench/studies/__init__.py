@@ -89,7 +89,7 @@ def studies() -> dict[str, Study]:
 
 def scene_path(name: str, option: str = "--scenes") -> Path:
     """A scene given by file or by name in ``scenes/`` (``fig15``)."""
-    from methods.paths import REPO_ROOT
+    from infra.paths import REPO_ROOT
 
     path = Path(name)
     if path.suffix == ".toml" or path.exists():

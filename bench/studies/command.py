@@ -49,7 +49,7 @@ def csv_paths(path: Path, output: StudyOutput) -> list[tuple[Path, str]]:
 
 
 def write_outputs(name: str, args: argparse.Namespace, output: StudyOutput) -> list[Path]:
-    from methods.atomic import json_bytes, write_bytes
+    from infra.atomic import json_bytes, write_bytes
 
     written = []
     if args.csv:

@@ -62,7 +62,7 @@ def _strip(path: Path, scene: str, images: list) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from methods.atomic import write_bytes
+    from infra.atomic import write_bytes
 
     fig, ax = plt.subplots(2, len(images), figsize=(4 * len(images), 8), squeeze=False)
     for i, (label, vis) in enumerate(images):
