@@ -40,8 +40,11 @@ cylindrical bounds, widened outward by ``SLACK`` (relative to the scene's
 extent) and ``ANGLE_SLACK``: the theta arc, t_min/t_max, rho_min (the
 distance from the axis to its projection along u, 0 when that projection
 holds the axis) and rho_max, and from them ``a0_min = atan2(rho_min,
-t_max)`` and ``a1_max = atan2(rho_max, t_min - L)`` (lower and upper bounds
-of a0 and a1 over the piece: atan2(rho, .) rises with rho, falls with t).
+t_max)`` and ``a1_max = atan2(rho_min, t_min - L)`` (lower and upper
+bounds of a0 and a1 over the piece's (t, rho) box: atan2(rho, t) falls as
+t rises, and rises with rho where t > 0; where the corner's t is negative,
+``a0_min`` takes rho_max, and where ``t_min - L`` is positive, ``a1_max``
+takes rho_max).
 A piece is stored in the bands k of its sector with ``a0_min <= (k+1)
 pi/B`` and ``a1_max >= k pi/B``: a contiguous range, never empty.
 
@@ -205,8 +208,9 @@ def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: 
     theta_lo = np.mod(phi[:, 0] + rel.min(1) - ANGLE_SLACK, 2 * np.pi)
     theta_span = rel.max(1) - rel.min(1) + 2 * ANGLE_SLACK
     theta_span = np.where(rho_min > 0.0, theta_span, 4 * np.pi)  # near or around the axis: every theta
-    a0_min = np.arctan2(rho_min, t_max) - ANGLE_SLACK
-    a1_max = np.arctan2(rho_max, t_min - light.length) + ANGLE_SLACK
+    # the box's corners: atan2(rho, t) falls as t rises; it rises with rho where t > 0, falls where t < 0
+    a0_min = np.arctan2(np.where(t_max > 0.0, rho_min, rho_max), t_max) - ANGLE_SLACK
+    a1_max = np.arctan2(np.where(t_min - light.length < 0.0, rho_min, rho_max), t_min - light.length) + ANGLE_SLACK
     dpsi = np.pi / bands
     band_lo = np.clip(np.ceil(a0_min / dpsi).astype(np.int64) - 1, 0, bands - 1)
     band_hi = np.clip(np.floor(a1_max / dpsi).astype(np.int64), 0, bands - 1)
