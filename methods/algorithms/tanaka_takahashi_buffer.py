@@ -177,7 +177,9 @@ def _spans(p1: np.ndarray, p2: np.ndarray, sectors: int):
 def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: float):
     """The cylindrical buffer: ``(offsets [S*B + 1], ids, bounds)``, the
     section lists (section ``s * B + b``) of piece ids and, per piece, its
-    parent triangle and widened cylindrical bounds (module docstring)."""
+    parent triangle and widened cylindrical bounds (module docstring), with
+    ``polygons [N, 5, 3]`` its vertices in ``(t, p1, p2)`` (``vertices`` of
+    them; the rest repeat the first)."""
     t, p1, p2 = cylindrical(light, triangles)  # [T, 3] each
     first, count = _spans(p1, p2, sectors)
     parent, sector = expand_ranges(first, count)
@@ -219,16 +221,14 @@ def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: 
     order = np.argsort(cell, kind="stable")
     offsets = np.zeros(sectors * bands + 1, dtype=np.int64)
     np.cumsum(np.bincount(cell, minlength=sectors * bands), out=offsets[1:])
-    bounds = {"parent": parent, "sector": sector, "vertices": n, "theta_lo": theta_lo, "theta_span": theta_span,
+    bounds = {"parent": parent, "sector": sector, "vertices": n, "polygons": poly, "theta_lo": theta_lo, "theta_span": theta_span,
               "rho_min": rho_min, "rho_max": rho_max, "t_min": t_min, "t_max": t_max, "a0_min": a0_min,
               "a1_max": a1_max}
     return offsets, piece[order].astype(np.int64), bounds
 
 
-def _check(sectors: int, bands: int) -> None:
-    if sectors * bands >= 1 << 31:
-        raise ParameterError(f"method 'tanaka_takahashi_buffer': sectors x bands = {sectors * bands} "
-                             f"sections (at most 2^31 - 1)")
+# Sections at most: the section offsets are 8 bytes each (32 MiB at the cap).
+MAX_SECTIONS = 1 << 22
 
 
 @register
@@ -249,14 +249,24 @@ class TanakaTakahashiBuffer(Method):
     build_stages = ("cylindrical buffer",)
     render_stages = ("rendering", "shading")
 
+    @classmethod
+    def resolve_params(cls, given: dict | None) -> tuple[dict, dict]:
+        build, render = super().resolve_params(given)
+        if build["sectors"] * build["bands"] > MAX_SECTIONS:
+            raise ParameterError(f"method {cls.name!r}, parameters 'sectors' x 'bands': {build['sectors']} x "
+                                 f"{build['bands']} = {build['sectors'] * build['bands']:,} sections, more than "
+                                 f"{MAX_SECTIONS:,} (the section offsets alone would take "
+                                 f"{8 * build['sectors'] * build['bands'] / 2**20:,.0f} MiB)")
+        return build, render
+
     def build(self, ctx: Context) -> None:
         scene = ctx.scene
         sectors, bands = self.build_params["sectors"], self.build_params["bands"]
-        _check(sectors, bands)
         with ctx.stage("cylindrical buffer") as stage:
             count_work(texels=sectors * bands)
             self.offsets, self.ids, self.bounds = build_buffer(scene.light, scene.triangles, sectors, bands,
                                                                scene.scale)
+            del self.bounds["polygons"]  # the pieces' vertices: only their bounds are kept
             self.can_hide = ~light_line_in_plane(scene.light, scene.triangles)
             kept = ("parent", "theta_lo", "theta_span", "rho_min", "t_min", "t_max", "a0_min", "a1_max")
             stage.bytes = self.offsets.nbytes + self.ids.nbytes + sum(self.bounds[k].nbytes for k in kept)

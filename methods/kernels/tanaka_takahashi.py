@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import LANES, backend, download, opaque, upload
+from . import backend, download, opaque, opaque3, upload
 from .clipping import Hits, LightFrame, _dot, _hint, occluded_interval
 
 TESTS = ("half_plane", "radius", "slab", "flap0", "flap1")
@@ -56,8 +56,6 @@ class Axis:
     """The buffer's frame and section counts as opaque values."""
 
     def __init__(self, e1: np.ndarray, e2: np.ndarray, sectors: int, bands: int):
-        from . import opaque3
-
         self.e1, self.e2 = opaque3(e1), opaque3(e2)
         self.sectors, self.bands = opaque(sectors, "u32"), opaque(bands, "u32")
         self.sector_width = opaque(2 * np.pi / sectors)
@@ -89,12 +87,13 @@ def sections(lf: LightFrame, ax: Axis, x: np.ndarray):
 
 
 def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lanes: int,
-               test_pairs: bool = True, bounding_tests: bool = True):
+               test_pairs: bool = True, bounding_tests: bool = True, enabled: tuple = (True,) * 5):
     """One kernel, one lane a point (points ``p0 .. p0 + lanes - 1``): the
     section lookup, the loop over the section's pieces, the five tests
     (``bounding_tests``) and the pair test of each survivor's parent
     (``test_pairs``; without it every survivor is emitted with an empty
-    interval, for the tests' oracle). Returns ``(Hits, counts)``, ``counts``
+    interval, for the tests' oracle); ``enabled`` switches single tests off
+    (for the oracle: each test alone must keep every occluder). Returns ``(Hits, counts)``, ``counts``
     the totals of ``listed``, each of ``TESTS`` (rejected) and ``pairs``."""
     mi, dr = backend()
     capacity = min(lanes * max(pc.longest, 1), int(lanes * _hint["hits_per_point"])) + 1024
@@ -138,6 +137,8 @@ def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lane
                 & (dr.gather(mi.Float64, b["t_min"], piece) <= t_hi)             # 3. slab along the axis
             ok4 = dr.gather(mi.Float64, b["a0_min"], piece) <= a0                # 4. the end-0 flap
             ok5 = dr.gather(mi.Float64, b["a1_max"], piece) >= a1                # 5. the end-1 flap
+            ok1, ok2, ok3, ok4, ok5 = (ok if on else mi.Bool(True)
+                                       for ok, on in zip((ok1, ok2, ok3, ok4, ok5), enabled))
             own = tri == ownp
             one, zero = mi.UInt32(1), mi.UInt32(0)
             live = ~own & apply
