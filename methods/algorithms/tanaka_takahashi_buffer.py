@@ -95,7 +95,7 @@ from ..kernels import LANES, upload
 from ..kernels import clipping as clip_kernel
 from ..kernels import tanaka_takahashi as kernel
 from ..registry import register
-from ..segments import Segments, expand_ranges
+from ..segments import Segments, blocks, expand_ranges
 from ..shading import Shading, shade_segments
 from ..work import count as count_work
 from .light_buffer import axis_frame
@@ -268,6 +268,7 @@ class TanakaTakahashiBuffer(Method):
                                                                scene.scale)
             del self.bounds["polygons"]  # the pieces' vertices: only their bounds are kept
             self.can_hide = ~light_line_in_plane(scene.light, scene.triangles)
+            self.device = self.device_buffer(scene)  # the buffer on the device, once (the same layout as kept)
             kept = ("parent", "theta_lo", "theta_span", "rho_min", "t_min", "t_max", "a0_min", "a1_max")
             stage.bytes = self.offsets.nbytes + self.ids.nbytes + sum(self.bounds[k].nbytes for k in kept)
             listed = np.diff(self.offsets)
@@ -291,6 +292,8 @@ class TanakaTakahashiBuffer(Method):
         return shading
 
     def device_buffer(self, scene):
+        """The buffer on the device (built once, in the build stage):
+        ``(LightFrame, Axis, Pieces)``."""
         _, e1, e2 = axis_frame(scene.light)
         sectors, bands = self.build_params["sectors"], self.build_params["bands"]
         pieces = kernel.Pieces(scene.triangles, self.can_hide, self.offsets, self.ids, self.bounds)
@@ -300,22 +303,29 @@ class TanakaTakahashiBuffer(Method):
                          bounding_tests: bool = True):
         """Exact visible segments of the points ``x`` (own triangles ``own``)
         through the buffer, and the counts (``listed``, each test's
-        rejections, ``pairs``, ``occluding_pairs``)."""
+        rejections, ``pairs``, ``occluding_pairs``). Points go in blocks of
+        consecutive points whose lists hold at most ``chunk_pairs`` pieces
+        (at least one point, at most ``LANES``): each point's section comes
+        from a first kernel (``kernels.tanaka_takahashi.sections``)."""
         points = len(x)
         counts = {"listed": 0, **{name: 0 for name in kernel.TESTS}, "pairs": 0, "occluding_pairs": 0}
         if len(self.ids) == 0 or points == 0:
             return Segments.full(points), counts
-        lf, ax, pieces = self.device_buffer(scene)
+        if getattr(self, "device", None) is None:
+            self.device = self.device_buffer(scene)
+        lf, ax, pieces = self.device
         x_dr, own_dr = upload(x, "v3"), upload(_own(own), "u32")
-        block = min(LANES, max(1, chunk_pairs // max(1, pieces.longest)))
+        listed = kernel.listed(lf, ax, pieces, x_dr)
         parts = []
-        for p0 in range(0, points, block):
-            lanes = min(block, points - p0)
-            hits, c = kernel.clip_block(lf, ax, pieces, x_dr, own_dr, p0, lanes, bounding_tests=bounding_tests)
-            seg_point, t0, t1 = clip_kernel.union_complement(hits)
-            parts.append((p0, Segments(seg_point, t0, t1, lanes)))
-            counts["occluding_pairs"] += hits.found
-            for k, v in c.items():
-                counts[k] += v
+        for first, stop in blocks(listed, chunk_pairs):
+            for p0 in range(first, stop, LANES):
+                lanes = min(LANES, stop - p0)
+                hits, c = kernel.clip_block(lf, ax, pieces, x_dr, own_dr, p0, lanes,
+                                            bounding_tests=bounding_tests, longest=int(listed[p0:p0 + lanes].max()))
+                seg_point, t0, t1 = clip_kernel.union_complement(hits)
+                parts.append((p0, Segments(seg_point, t0, t1, lanes)))
+                counts["occluding_pairs"] += hits.found
+                for k, v in c.items():
+                    counts[k] += v
         count_work(pair_tests=counts["pairs"])
         return concatenate(parts, points), counts

@@ -86,17 +86,31 @@ def sections(lf: LightFrame, ax: Axis, x: np.ndarray):
     return download(sector).astype(np.int64), download(band).astype(np.int64)
 
 
+def listed(lf: LightFrame, ax: Axis, pc: Pieces, x_dr) -> np.ndarray:
+    """The length of each point's section list (numpy ``int64``): one lane a
+    point, the section lookup alone (for the blocks of ``clip_block``)."""
+    mi, dr = backend()
+    _, _, _, sector, band = point_coordinates(mi, dr, lf, ax, x_dr)
+    cell = sector * ax.bands + band
+    n = dr.gather(mi.UInt32, pc.offsets, cell + 1) - dr.gather(mi.UInt32, pc.offsets, cell)
+    dr.eval(n)
+    return download(n).astype(np.int64)
+
+
 def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lanes: int,
-               test_pairs: bool = True, bounding_tests: bool = True, enabled: tuple = (True,) * 5):
+               test_pairs: bool = True, bounding_tests: bool = True, enabled: tuple = (True,) * 5,
+               longest: int | None = None):
     """One kernel, one lane a point (points ``p0 .. p0 + lanes - 1``): the
     section lookup, the loop over the section's pieces, the five tests
     (``bounding_tests``) and the pair test of each survivor's parent
     (``test_pairs``; without it every survivor is emitted with an empty
-    interval, for the tests' oracle); ``enabled`` switches single tests off
+    interval, for the tests' oracle); ``longest``, the block's longest
+    list, bounds the hit buffer; ``enabled`` switches single tests off
     (for the oracle: each test alone must keep every occluder). Returns ``(Hits, counts)``, ``counts``
     the totals of ``listed``, each of ``TESTS`` (rejected) and ``pairs``."""
     mi, dr = backend()
-    capacity = min(lanes * max(pc.longest, 1), int(lanes * _hint["hits_per_point"])) + 1024
+    longest = pc.longest if longest is None else longest  # bounds the hit buffer
+    capacity = min(lanes * max(longest, 1), int(lanes * _hint["hits_per_point"])) + 1024
     two_pi = 2.0 * np.pi
     while True:
         p = dr.arange(mi.UInt32, lanes)
