@@ -239,7 +239,8 @@ class TanakaTakahashiBuffer(Method):
     citation = "Tanaka & Takahashi 1995; report §3.2"
     analytic = True
     params = (
-        Param("sectors", 72, "build", "sectors around the light's axis (half-planes through it)", int,
+        Param("sectors", 360, "build", "sectors around the light's axis (half-planes through it; the light "
+              "buffer's, finer: its lists are cheaper to walk)", int,
               minimum=1, maximum=1 << 16),
         Param("bands", 16, "build", "bands in each sector (the angle at the light's centre, 0..pi)", int,
               minimum=1, maximum=1 << 12),
