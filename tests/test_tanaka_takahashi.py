@@ -168,3 +168,13 @@ def test_bad_parameters_are_named(given, words):
     with pytest.raises(ParameterError) as e:
         get_method("tanaka_takahashi_buffer").resolve_params(given)
     assert "tanaka_takahashi_buffer" in str(e.value) and words in str(e.value)
+
+
+def test_memory_estimate_bounds_the_buffer_and_grows_with_bands():
+    scene = load_scene(SCENES / "series" / "complexity_968.toml")
+    cls = get_method("tanaka_takahashi_buffer")
+    small = cls.estimated_bytes(scene, {"sectors": 36, "bands": 4})
+    large = cls.estimated_bytes(scene, {"sectors": 36, "bands": 64})
+    assert large > 8 * small
+    r = run_method("tanaka_takahashi_buffer", prepare(scene.with_resolution(16, 16)), {"sectors": 36, "bands": 4})
+    assert r.stages[0].bytes <= small  # what the build keeps is within its estimated peak

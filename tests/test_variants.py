@@ -20,7 +20,7 @@ from infra.paths import REPO_ROOT
 METHOD_TESTS = ("test_kernels.py", "test_shading.py", "test_clipping.py", "test_clipping_in_plane.py",
                 "test_exact_method.py", "test_light_buffer.py", "test_point_sampling.py", "test_pcf_kernel.py",
                 "test_pcss.py", "test_pcf_view_interpolation.py", "test_polygonal_shadow_map.py",
-                "test_path_traced.py", "test_self_test.py", "test_vi_kernel.py")
+                "test_path_traced.py", "test_self_test.py", "test_vi_kernel.py", "test_tanaka_takahashi.py")
 NESTED = "PENUMBRA_VARIANT_SWEEP"  # set in the child: no sweep inside a sweep
 
 PROBE = ("import mitsuba as mi, drjit as dr, numpy as np, sys; mi.set_variant(sys.argv[1]); "

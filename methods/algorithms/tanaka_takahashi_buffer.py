@@ -229,6 +229,13 @@ def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: 
 
 # Sections at most: the section offsets are 8 bytes each (32 MiB at the cap).
 MAX_SECTIONS = 1 << 22
+# The build's memory (estimated_bytes): a piece's clipping temporaries (~10 arrays of up to 10 vertices x 3
+# float64), a section entry's int64 arrays (expand_ranges' two, the cell, its sort order, the ids, the
+# device copy). Measured (tracemalloc's peak of build_buffer, numpy's allocations): 0.42-0.67 of this
+# estimate on complexity_100352 at 360 x 16 and 1440 x 64, fig18b 360 x 16, fig20 360 x 64, clutter_1800
+# 4096 x 256 (136 MiB, 297 MiB, 0.6 MiB, 7.3 MiB, 95 MiB).
+PIECE_BYTES = 1024
+ENTRY_BYTES = 48
 
 
 @register
@@ -259,6 +266,17 @@ class TanakaTakahashiBuffer(Method):
                                  f"{MAX_SECTIONS:,} (the section offsets alone would take "
                                  f"{8 * build['sectors'] * build['bands'] / 2**20:,.0f} MiB)")
         return build, render
+
+    @classmethod
+    def estimated_bytes(cls, scene, params: dict) -> int:
+        """The build's peak, bounded from the sector spans (O(T)): up to
+        ``PIECE_BYTES`` a piece (the clipping's temporaries) and
+        ``ENTRY_BYTES`` a section entry, as if every piece spanned every band."""
+        if len(scene.triangles) == 0:
+            return 0
+        _, p1, p2 = cylindrical(scene.light, scene.triangles)
+        pieces = int(_spans(p1, p2, params["sectors"])[1].sum())
+        return pieces * (PIECE_BYTES + ENTRY_BYTES * params["bands"])
 
     def build(self, ctx: Context) -> None:
         scene = ctx.scene
