@@ -170,11 +170,21 @@ def test_bad_parameters_are_named(given, words):
     assert "tanaka_takahashi_buffer" in str(e.value) and words in str(e.value)
 
 
-def test_memory_estimate_bounds_the_buffer_and_grows_with_bands():
+def test_memory_estimate_bounds_the_build_and_grows_with_bands():
+    """The estimate (checked before any work, methods.limits) lies above the
+    build's measured peak (tracemalloc sees numpy's allocations) and grows
+    with the bands as the section entries do."""
+    import tracemalloc
+
     scene = load_scene(SCENES / "series" / "complexity_968.toml")
     cls = get_method("tanaka_takahashi_buffer")
+    for bands in (4, 64):
+        params = {"sectors": 36, "bands": bands}
+        tracemalloc.start()
+        build_buffer(scene.light, scene.triangles, 36, bands, scene.scale)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak <= cls.estimated_bytes(scene, params), bands
     small = cls.estimated_bytes(scene, {"sectors": 36, "bands": 4})
     large = cls.estimated_bytes(scene, {"sectors": 36, "bands": 64})
-    assert large > 8 * small
-    r = run_method("tanaka_takahashi_buffer", prepare(scene.with_resolution(16, 16)), {"sectors": 36, "bands": 4})
-    assert r.stages[0].bytes <= small  # what the build keeps is within its estimated peak
+    assert large / small == pytest.approx((1024 + 48 * 64) / (1024 + 48 * 4))
