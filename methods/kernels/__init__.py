@@ -13,6 +13,9 @@ kernel:
   with per-point visibility);
 - ``segment_shading``: the shared shading over visible light segments;
 - ``clipping``: exact clipping's cull, pair tests and union, one lane a point;
+- ``tanaka_takahashi``: the Tanaka-Takahashi buffer's section lookup, five
+  bounding-volume tests and pair tests, one lane a point (the clipping's
+  pair test and union);
 - ``view_interpolation``: view interpolation's morph (end maps warped to
   every position, z-buffered);
 - ``psm``: the polygonal shadow map's multi-level maps and its Steps 2-4;
