@@ -172,7 +172,7 @@ class _ScenePlan:
         self.truth = self.exact = None  # futures, or values
         self.truth_value = None  # the truth itself, where the client has it (from the cache)
         self.truth_cached = False  # True: plan.truth came from the cache (no need to store it)
-        self.ready = None  # (truth, noise floor, exact images, reference) once collected
+        self.ready = None  # (truth, noise floor, reference arrays) once collected (_scene_ready)
 
 
 def _value(x, executor):

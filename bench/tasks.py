@@ -1,7 +1,10 @@
-"""The units of work of a matrix run, as pure functions: inputs in (the
-scene object with its geometry, settings, images), results out (records'
-fields and arrays). They touch no file of the store, so they run the same
-in-process or on a Dask worker that cannot see the client's filesystem.
+"""The units of work of a matrix run: inputs in (the scene object with its
+geometry, settings, images), results out (records' fields and arrays).
+They touch no file of the store, so they run the same in-process or on a
+Dask worker that cannot see the client's filesystem. They are not pure:
+each keeps per-process caches (the last scenes prepared, ``_PREPARED``; the
+build groups in progress, ``_BUILT``; its own code hashes, ``_OWN``) and
+sets ``PENUMBRA_MI_VARIANT`` in ``os.environ`` (below).
 
 - ``truth``: one Mitsuba truth render of a (scene, size, truth settings);
 - ``exact``: the exact clipping images of a scene (every error is also

@@ -5,7 +5,9 @@
     arrays/<identity>.npz      the cell's per-pixel arrays (radiance, visibility, valid)
     arrays/reference-<k>.npz   exact clipping and truth images, shared by a scene's cells
     runs/run-<id>.json         provenance of each run (unique names: runs may overlap in time)
-    metrics.json, results.csv  the metric registry; the valid records as one table
+    metrics.json               the metric registry (description, direction, mask per metric) as run
+    methods.json               the method registry (title, parameters, stages, quality parameter)
+    results.csv                the valid records as one table
 
 A cell's *identity* is what the matrix asks for (scene file, image size,
 method, every parameter); its *key* adds what the answer depends on (scene

@@ -13,7 +13,7 @@ MITSUBA = True  # the Mitsuba variant is checked before any work (exit 3)
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(NAME, help="render every scene of a folder with one method (the main job)",
+    p = sub.add_parser(NAME, help="render every scene of a folder with one method",
                        description="Render each scene file with METHOD into DIR/<scene name>/. A scene whose "
                                    "result is already there (same scene hash, method and parameters) is "
                                    "skipped unless --force.")
