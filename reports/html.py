@@ -1,12 +1,14 @@
-"""``index.html``: the report as one self-contained page.
+"""``index.html``: the report's sections (``reports.section``) as one
+self-contained page.
 
 No network: the CSS and the script are inline, the images are PNG files
 beside the page, referenced by relative paths, so the page reads from
-``file://`` without a server. Order: the claims with their verdicts, then
-Tables 1 and 2 (and the other tables), then one section per scene with
-its images at full resolution (shown pixelated at >= 256 CSS px), a slider
-and a toggle that flip between a method and the truth, zoomed crops of
-the penumbra, error maps on one log scale with a colour bar, and the plots.
+``file://`` without a server. The sections come in the order of the list
+(``reports.sections.SECTIONS``), the table of contents from its top level;
+a scene's section adds its images block (``images_block``): its images at
+full resolution (shown pixelated at >= 256 CSS px), a slider and a toggle
+that flip between a method and the truth, zoomed crops of the penumbra,
+error maps on one log scale with a colour bar, and FLIP maps.
 
 The script (small, no library) sorts a table by a clicked header (cells
 with ``data-sort`` numerically, the others as text), flips a section's
@@ -15,13 +17,14 @@ images to the truth, and drives the comparison slider."""
 from __future__ import annotations
 
 import html
-import json
 import math
+import re
 from pathlib import Path
 
-from results.image_metrics import FLIP_PPD
-from infra.atomic import write_bytes
-from reports.table import Cell, Table, fmt
+from bench.image_metrics import FLIP_PPD
+from methods.atomic import write_bytes
+from reports.section import Section, unique_ids
+from reports.table import fmt
 
 FLIP_PPD_TEXT = f"{FLIP_PPD:.2f} pixels per degree"
 
@@ -145,27 +148,9 @@ def _scale(width: int, height: int) -> int:
     return max(1, math.ceil(MIN_DISPLAY_PX / max(1, min(width, height))))
 
 
-def _verdict(v: str) -> str:
+def verdict_badge(v: str) -> str:
+    """A claim's verdict as a coloured label."""
     return f'<span class="verdict {VERDICT_CLASS.get(v, "v-not-measured")}">{esc(v)}</span>'
-
-
-def claims_section(entries: list[dict]) -> str:
-    counts = ", ".join(f"{sum(e['verdict'] == v for e in entries)} {v}" for v in VERDICT_CLASS)
-    table = Table(["#", "the report says", "verdict", "why", "rule and numbers"])
-    for e in entries:
-        reading = f"<p><b>Read as:</b> {esc(e['reading'])}</p>" if e.get("reading") else ""
-        detail = (f"<details><summary>rule, numbers</summary>{reading}<p>{esc(e['rule'])}</p>"
-                  f"<pre class=\"numbers\">{esc(json.dumps(e['numbers'], indent=1, ensure_ascii=False))}</pre>"
-                  "</details>")
-        table.rows.append([e["id"], Cell(f"\"{e['claim']}\" ({e['source']})",
-                                         markup=f"&ldquo;{esc(e['claim'])}&rdquo; <span class=\"muted\">"
-                                                f"({esc(e['source'])})</span>"),
-                           Cell(e["verdict"], markup=_verdict(e["verdict"])), e["why"], Cell("", markup=detail)])
-    return (f'<h2 id="claims">The report\'s claims in our numbers</h2><p>Each claim of the report, measured in this '
-            f"store and judged by a stated rule ({esc(counts)}); the same in <a href=\"claims.json\">claims.json</a>. "
-            "Errors are <code>rmse_visibility_exact</code> (noise-free); times are medians of calibrated samples with "
-            "bootstrap 95% intervals (bench.timing); the scaling claims (1-4) are decided on the work counts, the "
-            "time beside them.</p>" + table.html())
 
 
 def _tile_img(src: str, truth: str | None, width: int, height: int, scale: int, alt: str, extra: str = "") -> str:
@@ -263,95 +248,60 @@ def images_block(images) -> str:
     return f'<div id="images-{esc(anchor)}">' + "".join(out) + "</div>"
 
 
-def scene_section(s: dict) -> str:
-    out = [f'<section id="scene-{esc(s["scene"])}"><h2>{esc(s["scene"])} <span class="muted">({esc(s["size"])})'
-           f"</span></h2><p>{esc(s['truth'])}"]
-    if s["other_sizes"]:
-        out.append(f" Also run at {esc(', '.join(s['other_sizes']))}: see Table 2.")
-    out.append("</p>")
-    for line in s["not_applicable"]:
-        out.append(f'<p class="muted">not applicable: {esc(line)}</p>')
-    if s["images"] is not None:
-        out.append(images_block(s["images"]))
-    else:
-        out.append('<p class="muted">No stored reference images for this scene: images left out.</p>')
-    if s["plots"]:
-        out.append('<h3>Error against time</h3><div class="plots">' + "".join(
-            f'<img class="plot" src="{esc(f)}" alt="{esc(s["scene"])}: error against {esc(what)}">'
-            for what, f in s["plots"]) + "</div>")
-    if s["convergence"]:
-        out.append("<details><summary>convergence plots (error against each method's quality parameter)"
-                   '</summary><div class="plots">' + "".join(
-                       f'<img class="plot" src="{esc(f)}" alt="{esc(s["scene"])}: convergence of {esc(m)}">'
-                       for m, f in s["convergence"]) + "</div></details>")
-    if s["cells"] is not None:
-        out.append("<h3>Cells</h3>" + s["cells"].html())
-    return "".join(out) + "</section>"
+def _inline(text: str) -> str:
+    """One paragraph of a section's small Markdown as HTML: escaped first,
+    then `code`, [links](to relative files), **bold** and *italic*."""
+    parts = esc(text).split("`")
+    out = []
+    for i, p in enumerate(parts):
+        if i % 2:
+            out.append(f"<code>{p}</code>")
+            continue
+        p = re.sub(r"\[([^\]]+)\]\(([A-Za-z0-9._/#-]+)\)", r'<a href="\2">\1</a>', p)
+        p = re.sub(r"\*\*(\S(?:.*?\S)?)\*\*", r"<b>\1</b>", p)
+        p = re.sub(r"(?<![*\w])\*(\S(?:.*?\S)?)\*(?![*\w])", r"<i>\1</i>", p)
+        out.append(p)
+    return "".join(out)
 
 
-def write_page(path: Path, *, title: str, store_state: list[str], lede: str, claims: list[dict],
-               failures: Table | None, resolve: Table | None, resolve_text: str, table1: list[dict],
-               table2: list[tuple[str, Table]], speed: Table | None, speed_text: str, matching: Table | None,
-               matching_text: str, sections: list[dict], summary: str | None, quality: dict,
-               quality_source: str, rates: Table | None = None, rates_text: str = "") -> None:
-    def md_text(text: str) -> str:
-        """Backquoted names of the Markdown texts as <code> on the page."""
-        parts = esc(text).split("`")
-        return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+def text_html(text: str) -> str:
+    """A section's text (``Section.text``): blank-line separated paragraphs,
+    a block of ``- `` lines as a list."""
+    out = []
+    for block in re.split(r"\n\s*\n", text.strip()):
+        lines = [line for line in block.split("\n") if line.strip()]
+        if not lines:
+            continue
+        if all(line.startswith("- ") for line in lines):
+            out.append("<ul>" + "".join(f"<li>{_inline(line[2:])}</li>" for line in lines) + "</ul>")
+        else:
+            out.append(f"<p>{_inline(' '.join(lines))}</p>")
+    return "".join(out)
 
-    toc = ['<a href="#claims">The report\'s claims</a>', '<a href="#table1">Table 1: stages</a>',
-           '<a href="#table2">Table 2: image size</a>', '<a href="#more-tables">Other tables</a>']
-    toc += [f'<a href="#scene-{esc(s["scene"])}">{esc(s["scene"])} ({esc(s["size"])})</a>' for s in sections]
-    body = [f"<h1>{esc(title)}</h1>"] + [f"<p><b>{esc(line)}</b></p>" for line in store_state] + \
-        [f"<p>{md_text(lede)}</p>",
-         "<p class=\"muted\">Each method's quality parameter (" + esc(quality_source) + "): " +
-         esc(", ".join(f"{m} {q or '(none)'}" for m, q in sorted(quality.items()))) +
-         ". Settings are listed in its numeric order; click a column header to sort a table by it. Also: "
-         '<a href="index.md">index.md</a>, <a href="table1_stages.csv">table1_stages.csv</a>, '
-         '<a href="table2_sizes.csv">table2_sizes.csv</a>, <a href="rates.csv">rates.csv</a>, '
-         '<a href="claims.json">claims.json</a>.</p>',
-         '<nav class="toc">' + "".join(toc) + "</nav>"]
-    if failures is not None:
-        body.append("<h2 id=\"failed\">Failed cells (not scored)</h2>" + failures.html())
-    body.append(claims_section(claims))
-    body.append('<h2 id="table1">Table 1: time and memory per stage</h2><p>Per method, every scene and setting: '
-                "only the stages the method has. Times are warm medians (s); bytes are what the build keeps. "
-                "Beside them, machine-independent work counts of each cell's build + render: Mitsuba rays, pair "
-                "tests, critical-line crossings, texels written, shading evaluations (a count that is 0 in every "
-                "setting of a method is left out; <i>not counted</i> marks one the method cannot give).</p>")
-    for entry in table1:
-        body.append(f"<details{' open' if len(table1) <= 2 else ''}><summary><b>{esc(entry['method'])}</b> "
-                    f"({entry['cells']} cells)</summary>")
-        if entry["table"] is not None:
-            body.append(entry["table"].html())
-        for w in entry["warnings"][:5]:
-            body.append(f'<p class="muted">warning: {esc(w)}</p>')
-        for line in entry["not_applicable"]:
-            body.append(f'<p class="muted">not applicable: {esc(line)}</p>')
-        body.append("</details>")
-    body.append('<h2 id="table2">Table 2: rendering time against image size</h2>')
-    if table2:
-        for scene, table in table2:
-            body.append(table.html(caption=f"{scene}: rendering time (s, warm median; the report's measure, "
-                                           "shading included) and visibility time (the rendering stage alone, "
-                                           "the shared shading timed apart) against image size"))
-    else:
-        body.append('<p class="muted">No setting of any scene ran at more than one image size.</p>')
-    body.append('<h2 id="more-tables">Other tables</h2>')
-    if resolve is not None:
-        body.append(f"<h3>What the truth can resolve</h3><p>{md_text(resolve_text)}</p>" + resolve.html())
-    if speed is not None:
-        body.append(f"<h3>Faster than path tracing at equal error?</h3><p>{md_text(speed_text)}</p>" + speed.html())
-    if rates is not None:
-        body.append(f"<h3>Throughput per unit of work, beside the path tracer</h3><p>{md_text(rates_text)}</p>"
-                    + rates.html())
-    if matching is not None:
-        body.append(f"<h3>Unmatched critical points and fallback points</h3><p>{md_text(matching_text)}</p>"
-                    + matching.html())
-    if summary:
-        body.append(f'<h3>Best error per scene and method</h3><img class="plot" src="{esc(summary)}" '
-                    'alt="best error per scene and method">')
-    body += [scene_section(s) for s in sections]
+
+def section_html(s: Section, level: int = 2) -> str:
+    """One section as ``<section id>``: its title (or, folded, a
+    ``<details>`` summary), text, HTML block, tables, figures, children."""
+    parts = [text_html(s.text) if s.text else "", s.html]
+    parts += [table.html(caption=caption) for caption, table in s.tables]
+    if s.figures:
+        parts.append('<div class="plots">' + "".join(
+            f'<img class="plot" src="{esc(f.file)}" alt="{esc(f.caption or f.file)}">' for f in s.figures) + "</div>")
+    parts += [section_html(c, min(level + 1, 6)) for c in s.children]
+    if s.fold:
+        return (f'<section id="{esc(s.id)}"><details><summary><b>{esc(s.title)}</b></summary>' + "".join(parts)
+                + "</details></section>")
+    return f'<section id="{esc(s.id)}"><h{level}>{esc(s.title)}</h{level}>' + "".join(parts) + "</section>"
+
+
+def write_page(path: Path, title: str, intro: str, sections: list[Section]) -> None:
+    """``index.html``: the title, the intro (a section's small Markdown), a
+    table of contents of the top-level sections, then every section."""
+    unique_ids(sections)
+    toc = "".join(f'<a href="#{esc(s.id)}">{esc(s.title)}</a>' for s in sections)
+    body = [f"<h1>{esc(title)}</h1>", text_html(intro),
+            '<p class="muted">Click a column header to sort a table by it.</p>',
+            f'<nav class="toc">{toc}</nav>'] + [section_html(s) for s in sections]
     page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
             f"<title>{esc(title)}</title><link rel=\"icon\" href=\"data:,\"><style>{CSS}</style></head><body>"

@@ -634,7 +634,7 @@ def test_the_claims_measure_the_methods_and_scenes_their_setup_names():
 
 
 def test_report_times_show_their_interval_and_old_records_their_median():
-    from reports.build import time_interval, timed_cell
+    from reports.tables import time_interval, timed_cell
 
     assert timed_cell(0.5, [0.45, 0.6]).text == "0.5 ± 0.1" and timed_cell(0.5, [0.45, 0.6]).sort == 0.5
     assert timed_cell(0.5, None).text == "0.5"  # a record written before samples were kept

@@ -103,10 +103,10 @@ def test_the_pareto_front_follows_the_metrics_direction(higher_is_better):
 
 
 def test_the_reports_front_uses_the_registry():
-    import reports.build as build
+    import reports.plots as plots
 
-    assert not hasattr(build, "pareto")  # one implementation: results.metrics.pareto_front
-    assert build.pareto_front is metrics.pareto_front
+    assert not hasattr(plots, "pareto")  # one implementation: results.metrics.pareto_front
+    assert plots.pareto_front is metrics.pareto_front
 
 
 # --- baseline and check ----------------------------------------------------------------------------------

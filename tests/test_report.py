@@ -15,7 +15,8 @@ from results.tonemap import auto_exposure, srgb, tonemap
 from conftest import REPO
 from reports import images as I
 from reports.axes import legible_log_axis
-from reports.build import crop_geometry, quality_series
+from reports.plots import quality_series
+from reports.scene_images import crop_geometry
 from reports.settings import label_keys, quality_params, setting_columns, in_setting_order
 
 SMALL = """
@@ -165,9 +166,9 @@ def test_the_one_tone_map_is_exposure_then_the_srgb_curve():
 def test_log_axis_tick_labels_do_not_overlap(low, high):
     """The issue's case: 2x10^-2 3x10^-2 4x10^-2 overlapped on a log axis
     spanning under a decade. The labels' boxes, as drawn, must not touch."""
-    from reports.build import _plt
+    from reports.plots import pyplot
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot([low, high], [low, high])
     ax.set_xscale("log")
@@ -247,7 +248,7 @@ def test_the_page_is_self_contained_and_in_the_asked_order(small_report):
     pcf = re.findall(r"<td>pcf</td><td>(filter_size=[\d.]+)", cells_table)
     assert pcf == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"], pcf
     table1 = text[text.index('id="table1"'):text.index('id="table2"')]
-    pcf = re.findall(r"<td>(filter_size=[\d.]+)</td>", table1[table1.index("<b>pcf</b>"):])
+    pcf = re.findall(r"<td>(filter_size=[\d.]+)</td>", table1[table1.index("<b>pcf ("):])
     assert pcf == ["filter_size=0.5", "filter_size=2.0", "filter_size=10.0"], pcf
     assert "<td>light_buffer</td><td>sectors=36</td>" in text and ">default<" not in text
     # FLIP maps, one per method tile, from the stored arrays: their means are
@@ -378,7 +379,7 @@ def test_table2_gives_render_and_visibility_time():
     # apart; a method without a shading stage has no visibility time
     import json
 
-    from reports.build import size_tables
+    from reports.tables import size_tables
 
     rows = []
     for px, side in ((100 * 100, "100x100"), (200 * 200, "200x200")):
@@ -418,3 +419,92 @@ def test_the_throughput_table_divides_stored_counts_by_stored_times(small_report
         mine = rows[rows["scene"] == best["scene"]]
         np.testing.assert_allclose(mine["path_tracer_rays_per_s"].dropna(), base, rtol=1e-12)
         np.testing.assert_allclose(mine["ratio"].dropna(), (mine["per_s"] / base).dropna(), rtol=1e-12)
+
+
+# --- the sections as data: index.md and index.html render one list --------------------------------------------
+
+
+def _md_headings(md: str) -> list[str]:
+    import html as H
+
+    return [H.unescape(t).replace("\\|", "|").replace("\\\\", "\\")
+            for t in re.findall(r"(?m)^#{2,6} (.*)$", md)]
+
+
+def _page_titles(page: str) -> list[str]:
+    import html as H
+
+    found = re.findall(r'<section id="[^"]+">(?:<h([2-6])>(.*?)</h\1>|<details><summary><b>(.*?)</b></summary>)', page)
+    return [H.unescape(heading or folded) for _, heading, folded in found]
+
+
+def test_index_md_and_the_page_render_the_same_sections_and_tables(small_report):
+    """One list of sections: the same titles in the same order (Markdown
+    headings against the page's section titles), and the same tables in the
+    same order (header and row count), in both files."""
+    import html as H
+
+    md = (small_report / "index.md").read_text()
+    page = (small_report / "index.html").read_text()
+    titles = _md_headings(md)
+    assert titles == _page_titles(page) and len(titles) > 10
+    assert {"The report's claims in our numbers", "Table 1: time and memory per stage", "Cold start: JIT compilation",
+            "fig15 (32x32)", "fig21 (24x24)"} <= set(titles)
+    md_tables = [t.splitlines() for t in re.findall(r"(?m)((?:^\|.*\|\n)+)", md)]
+    md_shapes = [([H.unescape(c.strip()) for c in re.split(r"(?<!\\)\|", rows[0])[1:-1]], len(rows) - 2)
+                 for rows in md_tables]
+    page_tables = re.findall(r'<table class="sortable">.*?</table>', page, flags=re.S)
+    page_shapes = [([H.unescape(h) for h in re.findall(r'<th scope="col"[^>]*>(.*?)</th>', t)], t.count("<tr>") - 1)
+                   for t in page_tables]
+    assert md_shapes == page_shapes and len(md_shapes) >= 8
+    # the work-count note is written once, and shown once in each
+    from reports.sections import WORK_NOTE
+
+    assert md.count("machine-independent work counts") == 1 and page.count("machine-independent work counts") == 1
+    assert WORK_NOTE.split(":")[0] in md
+    # the table of contents is the list's top level
+    toc = re.search(r'<nav class="toc">(.*?)</nav>', page).group(1)
+    top = re.findall(r"(?m)^## (.*)$", md)
+    assert [H.unescape(t) for t in re.findall(r">([^<]+)</a>", toc)] == [H.unescape(t) for t in top]
+
+
+def test_the_cold_start_section_is_the_records_jit_seconds(small_report):
+    """The section added as one builder: in index.md and on the page, with
+    each method's cell count, median cold run and largest JIT time as the
+    records hold them (recomputed here from the records)."""
+    from bench.store import read_store
+    from reports.table import fmt
+
+    md = (small_report / "index.md").read_text()
+    page = (small_report / "index.html").read_text()
+    assert '<section id="cold-start"><h2>Cold start: JIT compilation</h2>' in page
+    section = md[md.index("\n## Cold start: JIT compilation\n"):]
+    section = section[:section.index("\n## ", 1)]
+    rows = {r.split(" | ")[0].strip("| "): r.strip("|").split(" | ") for r in section.splitlines()
+            if r.startswith("| ") and not r.startswith("| method")}
+    records = [r for r in read_store(small_report.parent).records if not r.get("reason") and not r.get("failure")]
+    methods = sorted({r["method"] for r in records})
+    assert sorted(rows) == methods
+    for m in methods:
+        mine = [r for r in records if r["method"] == m]
+        cells, cold, jit_max = int(rows[m][1]), rows[m][2].strip(), rows[m][4].strip()
+        assert cells == len(mine)
+        assert cold == fmt(float(np.median([r["cold_seconds"] for r in mine])))
+        assert jit_max == fmt(max(r["jit_seconds"] for r in mine))
+        # the JIT time is part of the cold run: every record's is at most its cold time
+        assert all(0 <= r["jit_seconds"] <= r["cold_seconds"] for r in mine)
+
+
+def test_section_text_is_escaped_on_the_page_and_only_relative_links_link():
+    from reports.html import text_html
+    from reports.markdown import text_markdown
+    from reports.section import Section, unique_ids
+
+    page = text_html("a <b>|</b> & `x<y` **bold** *it* [f](table1_stages.csv) [bad](javascript:alert(1))\n\n- one\n- two")
+    assert page == ('<p>a &lt;b&gt;|&lt;/b&gt; &amp; <code>x&lt;y</code> <b>bold</b> <i>it</i> '
+                    '<a href="table1_stages.csv">f</a> [bad](javascript:alert(1))</p><ul><li>one</li><li>two</li></ul>')
+    assert text_markdown("a|b <i>\n\n- c") == "a\\|b &lt;i&gt;\n\n- c"  # escaped line by line, breaks kept
+    with pytest.raises(ValueError, match="letters, digits"):
+        Section("a b", "t")
+    with pytest.raises(ValueError, match="share the id 'x'"):
+        unique_ids([Section("x", "one"), Section("y", "two", children=[Section("x", "three")])])
