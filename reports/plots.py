@@ -20,6 +20,7 @@ from reports.tables import time_interval
 
 
 def pyplot():
+    """matplotlib's pyplot on the Agg back end (files only, no display)."""
     import matplotlib
 
     matplotlib.use("Agg")

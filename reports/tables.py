@@ -52,8 +52,10 @@ def timed_cell(median, ci) -> Cell | None:
 
 
 def time_interval(r, column: str) -> tuple[float, float] | None:
-    """``(lo, hi)`` of a cell's ``render``/``build`` median from its record's
-    ``*_ci``; for ``total`` their sum. None where unknown."""
+    """``(lo, hi)`` of a cell's ``render_seconds`` (its record's
+    ``render_ci``), or of its ``total_seconds`` (``build_ci`` plus
+    ``render_ci``; the render's alone where the cell has no build time).
+    None where unknown, and for any other column."""
     def ci(name):
         v = r.get(f"{name}_ci") if hasattr(r, "get") else None
         return v if isinstance(v, (list, tuple)) and len(v) == 2 else None
@@ -143,8 +145,9 @@ def table1_csv(df: pd.DataFrame, err: str) -> pd.DataFrame:
 
 
 def table1_by_method(df: pd.DataFrame, err: str) -> list[dict]:
-    """Table 1 for the page: one sortable table per method over every scene,
-    and the scenes where it did not apply, with the reason."""
+    """Table 1 (``reports.sections.table1``): one table per method over
+    every scene, its warnings, and the scenes where it did not apply, with
+    the reason."""
     out = []
     for method, g in df.groupby("method", sort=True):
         applicable = _applicable(g)
