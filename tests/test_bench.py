@@ -234,7 +234,10 @@ def test_a_method_that_does_not_apply_is_recorded_with_its_reason(tmp_path, monk
     from reports.build import build_report
 
     index = build_report(out).read_text()
-    assert "**never_applies**: not applicable: this method needs a scene it will never get" in index
+    # in Table 1 under the method, and in the scene's section
+    assert "### never_applies (0 cells)\n\nnot applicable: fig15 (16x16): this method needs a scene it will never get" \
+        in index
+    assert "not applicable: never_applies: this method needs a scene it will never get" in index
 
 
 def test_the_penumbra_mask_does_not_move_with_rounding():
