@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.store import StoreError, StoreView, read_store
-from methods.atomic import write_bytes
+from results.store import StoreError, StoreView, read_store
+from infra.atomic import write_bytes
 from methods.limits import read_json
 from reports.columns import ERROR_VIS, error_column
 from reports.html import write_page

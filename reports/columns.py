@@ -19,9 +19,9 @@ UNRESOLVED = "†"
 
 def file_part(name: str) -> str:
     """A scene name as part of a file name in the report folder: never a
-    path, never too long (``methods.paths.safe_name``: a long name is
+    path, never too long (``infra.paths.safe_name``: a long name is
     shortened with a hash)."""
-    from methods.paths import safe_name
+    from infra.paths import safe_name
 
     return safe_name(name)
 

@@ -21,8 +21,8 @@ import math
 import re
 from pathlib import Path
 
-from bench.image_metrics import FLIP_PPD
-from methods.atomic import write_bytes
+from results.image_metrics import FLIP_PPD
+from infra.atomic import write_bytes
 from reports.section import Section, unique_ids
 from reports.table import fmt
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.metrics import pareto_front
+from results.metrics import pareto_front
 from reports.axes import legible_log_axis
 from reports.columns import ERROR_VIS, FLOOR, RESOLVE_FACTOR, SPEEDUP_BASE, file_part, scene_error
 from reports.settings import sort_value

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.store import file_problem
+from results.store import file_problem
 from reports import images as scene_images_lib
 from reports.columns import file_part, noise_rmse, scene_error
 from reports.plots import pyplot
@@ -42,17 +42,17 @@ class SceneImages:
     zoom: int = CROP_ZOOM_MIN
     grid: str | None = None  # the Markdown's image grid
     # FLIP error maps, one per method tile, {"key", "label", "image", "mean"}: written by _flip_maps
-    # (bench.image_metrics.flip_error_map of the stored arrays), shown on the page under "FLIP error maps"
+    # (results.image_metrics.flip_error_map of the stored arrays), shown on the page under "FLIP error maps"
     flip: list[dict] = field(default_factory=list)
 
 
 def _flip_maps(images: SceneImages, radiance: dict[str, np.ndarray], reference: np.ndarray, valid: np.ndarray,
                out: Path) -> list[dict]:
-    """FLIP maps (``bench.image_metrics.flip_error_map``: LDR-FLIP of the
+    """FLIP maps (``results.image_metrics.flip_error_map``: LDR-FLIP of the
     tone-mapped images at the reference's exposure) of each tile against the
     reference (the truth, else exact), drawn on FLIP's 0..1 scale; computed
     from the stored arrays, as the error maps are."""
-    from bench.image_metrics import flip_error_map
+    from results.image_metrics import flip_error_map
 
     folder = Path(images.tiles[0]["image"]).parent.as_posix() if images.tiles else None
     maps = []

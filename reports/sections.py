@@ -18,10 +18,11 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from bench.store import StoreView
-from methods.atomic import write_bytes, write_json
+from results.store import StoreView
+from infra.atomic import write_bytes, write_json
 from reports.claims import VERDICTS, evaluate, store_inputs
 from reports.columns import ERROR_VIS, RESOLVE_FACTOR, SPEEDUP_BASE, UNRESOLVED, noise_rmse, scene_error
+from reports.extra_sections import EXTRA_SECTIONS
 from reports.html import esc, images_block, verdict_badge
 from reports.plots import convergence_plots, error_time_plots, method_colours, summary_figure
 from reports.rates import rates_table
@@ -301,5 +302,15 @@ def scenes(r: Report) -> list[Section]:
     return out
 
 
+def _store_section(builder):
+    """One of ``reports.extra_sections``' builders, which read the scored
+    cells and the store, as a builder of this list."""
+    def build(r: Report):
+        return builder(r.df, r.view)
+    build.__name__ = builder.__name__
+    return build
+
+
 SECTIONS: list[Callable[[Report], Section | list[Section] | None]] = [
-    failed_cells, claims, table1, table2, resolution, speedup, rates, matching, cold_start, summary, files, scenes]
+    failed_cells, claims, table1, table2, resolution, speedup, rates, matching, cold_start, summary,
+    *(_store_section(b) for b in EXTRA_SECTIONS), files, scenes]

@@ -472,7 +472,7 @@ def test_the_cold_start_section_is_the_records_jit_seconds(small_report):
     """The section added as one builder: in index.md and on the page, with
     each method's cell count, median cold run and largest JIT time as the
     records hold them (recomputed here from the records)."""
-    from bench.store import read_store
+    from results.store import read_store
     from reports.table import fmt
 
     md = (small_report / "index.md").read_text()
