@@ -4,6 +4,15 @@ uses (scene files, matrices, the truth cache, code hashes, git provenance)."""
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+# the truth cache's folder: $PENUMBRA_CACHE, else cache/reference in the repository (here, not in
+# reference/cache.py, so that the report can find the cache's manifest without loading Mitsuba)
+DEFAULT_TRUTH_CACHE = REPO_ROOT / "cache" / "reference"
+
+
+def truth_cache_dir() -> Path:
+    import os
+
+    return Path(os.environ.get("PENUMBRA_CACHE") or DEFAULT_TRUTH_CACHE)  # empty means unset, not the current folder
 
 # A name made into one path component is at most this many characters: file
 # systems refuse components over 255 bytes, and the report appends sizes,

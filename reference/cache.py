@@ -33,18 +33,18 @@ from infra.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write
 from infra.code_hash import code_hash
 from methods.in_plane import light_in_plane_warning
 from methods.mitsuba_backend import versions
-from infra.paths import REPO_ROOT
+from infra.paths import DEFAULT_TRUTH_CACHE, REPO_ROOT, truth_cache_dir
 from methods.scene import Scene
 
 from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
 
-DEFAULT_CACHE = REPO_ROOT / "cache" / "reference"
+DEFAULT_CACHE = DEFAULT_TRUTH_CACHE
 # no write of an entry takes this long: older temp files are a killed writer's
 STALE_TEMP_SECONDS = 3600.0
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("PENUMBRA_CACHE") or DEFAULT_CACHE)  # empty means unset, not the current folder
+    return truth_cache_dir()
 
 
 def source_hash() -> tuple[str, list[str]]:

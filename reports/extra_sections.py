@@ -377,7 +377,7 @@ def schedule(per_truth: dict, truths: dict, scale: int, workers: int) -> float:
 
 
 def cluster_projection(df: pd.DataFrame, view: StoreView, cache: Path | None = None) -> Section | None:
-    from reference.cache import cache_dir
+    from infra.paths import truth_cache_dir
 
     ids = set(df["key"]) if "key" in df else None
     records = [r for r in view.records if ids is None or r.get("key") in ids]
@@ -385,7 +385,7 @@ def cluster_projection(df: pd.DataFrame, view: StoreView, cache: Path | None = N
     if not records:
         return None
     per_truth = task_durations(records)
-    cache = Path(cache) if cache else cache_dir()
+    cache = Path(cache) if cache else truth_cache_dir()
     truths = truth_seconds(cache, per_truth)
     cells = [c for cs in per_truth.values() for c in cs]
     work = sum(cells) + sum(truths.values())
