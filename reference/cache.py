@@ -33,7 +33,7 @@ from infra.atomic import file_lock, npz_bytes, remove_stale_temps, sha256, write
 from infra.code_hash import code_hash
 from methods.in_plane import light_in_plane_warning
 from methods.mitsuba_backend import versions
-from infra.paths import DEFAULT_TRUTH_CACHE, REPO_ROOT, truth_cache_dir
+from infra.paths import DEFAULT_TRUTH_CACHE, truth_cache_dir
 from methods.scene import Scene
 
 from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
