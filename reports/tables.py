@@ -15,6 +15,7 @@ import pandas as pd
 
 from methods.work import COUNTS as WORK_COUNTS
 from reports.claims import fallback_share, stage_named, unmatched_share
+from reports.claims.records import time_interval, visibility_ci, visibility_seconds  # noqa: F401 - plots.py imports time_interval from here
 from reports.columns import ERROR_VIS, FLOOR, RESOLVE_FACTOR, SPEEDUP_BASE, SPEEDUP_ERROR, UNRESOLVED, noise_rmse
 from reports.settings import in_setting_order, label, label_keys, sort_value
 from reports.table import Cell, Table, fmt
@@ -49,24 +50,6 @@ def timed_cell(median, ci) -> Cell | None:
         half = max(float(median) - float(ci[0]), float(ci[1]) - float(median), 0.0)
         return Cell(f"{fmt(median)} ± {fmt(half, 2)}", float(median))
     return Cell(fmt(median), float(median))
-
-
-def time_interval(r, column: str) -> tuple[float, float] | None:
-    """``(lo, hi)`` of a cell's ``render_seconds`` (its record's
-    ``render_ci``), or of its ``total_seconds`` (``build_ci`` plus
-    ``render_ci``; the render's alone where the cell has no build time).
-    None where unknown, and for any other column."""
-    def ci(name):
-        v = r.get(f"{name}_ci") if hasattr(r, "get") else None
-        return v if isinstance(v, (list, tuple)) and len(v) == 2 else None
-    if column == "render_seconds":
-        return tuple(ci("render")) if ci("render") else None
-    if column == "total_seconds":
-        b, rr = ci("build"), ci("render")
-        has_build = bool(r.get("build_seconds")) if hasattr(r, "get") else False
-        if rr and (b or not has_build):
-            return (rr[0] + (b[0] if b else 0.0), rr[1] + (b[1] if b else 0.0))
-    return None
 
 
 def _stages_of(cells: pd.DataFrame) -> list[str]:
@@ -239,18 +222,6 @@ def _ci_text(ci) -> str | None:
     return f"{ci[0]:.6g}..{ci[1]:.6g}" if isinstance(ci, (list, tuple)) and len(ci) == 2 else None
 
 
-def _visibility_ci(stages: list):
-    names = {s.get("name"): s for s in stages}
-    return names["rendering"].get("warm_ci") if "shading" in names and "rendering" in names else None
-
-
-def _visibility_seconds(stages: list) -> float | None:
-    """The rendering stage's warm median where the method times the shared
-    shading apart (a ``shading`` stage): its visibility work alone."""
-    names = {s.get("name"): s for s in stages}
-    return names["rendering"].get("warm_median") if "shading" in names and "rendering" in names else None
-
-
 def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]], pd.DataFrame]:
     """Table 2 style: rendering time against image size, per scene and
     setting that was run at several sizes; each column labelled with its
@@ -277,9 +248,9 @@ def size_tables(df: pd.DataFrame, quality: dict) -> tuple[list[tuple[str, Table]
             for m, p, name in columns:
                 sel = g[(g["method"] == m) & (g["params_json"] == p) & (g["pixels_total"] == px)]
                 t = sel["render_seconds"].iloc[0] if len(sel) else None
-                v = _visibility_seconds(sel["stages"].iloc[0]) if len(sel) else None
+                v = visibility_seconds(sel["stages"].iloc[0]) if len(sel) else None
                 t_ci = sel["render_ci"].iloc[0] if len(sel) and "render_ci" in sel else None
-                v_ci = _visibility_ci(sel["stages"].iloc[0]) if len(sel) else None
+                v_ci = visibility_ci(sel["stages"].iloc[0]) if len(sel) else None
                 row += [timed_cell(t, t_ci), timed_cell(v, v_ci)]
                 rows_csv.append({"scene": scene, "size": size, "method": m, "setting": name, "params": p,
                                  "render (s)": t, "render 95% CI (s)": _ci_text(t_ci),

@@ -49,7 +49,7 @@ def cell(scene="fig18a", method=PSM, size=256, params=None, info=None, stage_lis
     row = {"scene": scene, "method": method, "image_size": [size, size], "params": params or {}, "info": info or {},
            "stages": st, "render_seconds": render, "total_seconds": total if total is not None else render + 0.1,
            "pixels_total": size * size, "pixels": size * size, "triangles": triangles, "reason": None,
-           C.ERROR: error}
+           C.RMSE_VISIBILITY_EXACT: error}
     if timed:  # the cell's samples: its stages' samples summed (bench.timing.record_fields)
         from bench.timing import total_samples
 
@@ -457,7 +457,7 @@ def test_claim10_crossed_orders_against_the_control_all_branches():
 def test_claim10_reads_the_99th_percentile_not_the_rmse():
     """The rule reads C.CROSSED_COLUMN: a whole-image RMSE ratio of 10 (a line of pixels) does not decide."""
     rows = crossed(0.015)
-    rows[0][C.ERROR], rows[1][C.ERROR] = 0.002, 0.02
+    rows[0][C.RMSE_VISIBILITY_EXACT], rows[1][C.RMSE_VISIBILITY_EXACT] = 0.002, 0.02
     assert verdict(rows, 10)["verdict"] == CONFIRMED
     no_p99 = [{k: v for k, v in r.items() if k != C.CROSSED_COLUMN} for r in rows]
     assert verdict(no_p99, 10)["verdict"] == NOT_MEASURED
@@ -551,18 +551,82 @@ def test_claim13_tanaka_takahashi_all_branches():
 # --- everything together -----------------------------------------------------------------------------------------
 
 
-def test_thirteen_claims_in_order_with_the_reports_words():
+def test_every_registered_claim_in_order_with_the_reports_words():
     entries = C.evaluate(pd.DataFrame([cell()]))
-    assert [e["id"] for e in entries] == list(range(1, 14))
+    assert [e["id"] for e in entries] == C.claim_ids() == sorted(C.REGISTRY)
     assert all(set(e) == {"id", "claim", "source", "reading", "numbers", "rule", "verdict", "why"} for e in entries)
-    assert all(e["reading"] for e in entries)
-    assert "68%" in entries[4]["claim"] and "10 Mbytes" in entries[6]["claim"]
+    assert all(e["reading"] and e["rule"] and e["claim"] and e["source"] for e in entries)
+    by_id = {e["id"]: e for e in entries}
+    assert "68%" in by_id[5]["claim"] and "10 Mbytes" in by_id[7]["claim"]
+
+
+@pytest.fixture
+def toy_claim():
+    """A claim registered the way every claim is (one decorated judge), and
+    taken out of the registry after the test."""
+    toy_id = max(C.claim_ids()) + 1
+    limit = 2.0
+
+    @C.claim(toy_id, "Shadows take at most two seconds.", "nowhere",
+             rule=lambda s: f"every {s.psm} cell's render time ≤ {limit:g} s", reading="a toy")
+    def judge_toy(df, s):
+        psm = df[df["method"] == s.psm]
+        if psm.empty:
+            return C.not_measured(f"no {s.psm} cells")
+        worst = float(psm["render_seconds"].max())
+        return C.Judgement(CONFIRMED if worst <= limit else REFUTED, f"slowest {worst:g} s", {"slowest_s": worst})
+
+    try:
+        yield toy_id
+    finally:
+        C.REGISTRY.pop(toy_id)
+
+
+def test_a_claim_registered_in_one_place_is_evaluated_and_printed(toy_claim):
+    entries = C.evaluate(pd.DataFrame([cell(render=1.5), cell(scene="fig18b", render=0.5)]))
+    assert [e["id"] for e in entries][-1] == toy_claim
+    toy = entries[-1]
+    assert toy["verdict"] == CONFIRMED and toy["numbers"] == {"slowest_s": 1.5}
+    assert toy["rule"] == "every polygonal_shadow_map cell's render time ≤ 2 s" and toy["reading"] == "a toy"
+    # the rule is stated for the setup's names
+    other = C.evaluate(pd.DataFrame([cell(method="my_psm", render=3.0)]), C.ClaimSetup(psm="my_psm"))[-1]
+    assert other["verdict"] == REFUTED and other["rule"].startswith("every my_psm cell's")
+    md = C.claims_markdown(entries)
+    row = next(line for line in md.splitlines() if line.startswith(f"| {toy_claim} |"))
+    assert "Shadows take at most two seconds." in row and "**confirmed**: slowest 1.5 s" in row
+
+
+def test_a_claim_id_is_registered_once_and_needs_its_words(toy_claim):
+    with pytest.raises(ValueError, match=f"claim {toy_claim}: registered twice"):
+        C.claim(toy_claim, "again", "nowhere", "a rule")(lambda df, s: None)
+    with pytest.raises(ValueError, match="rule is empty"):
+        C.claim(toy_claim + 1, "words", "nowhere", " ")
+    with pytest.raises(ValueError, match="positive integer"):
+        C.claim(0, "words", "nowhere", "a rule")
+    assert toy_claim + 1 not in C.REGISTRY
+
+
+def test_the_report_reads_the_one_copy_of_the_record_accessors():
+    """The report's tables take their stage accessors from
+    reports.claims.records: no second definition to drift apart."""
+    from reports import tables
+    from reports.claims import records
+
+    for name in ("visibility_seconds", "visibility_ci", "time_interval", "stage_named", "fallback_share",
+                 "unmatched_share"):
+        assert getattr(tables, name) is getattr(records, name), name
+    shaded = stages(render=0.3, shading=0.2)
+    shaded[-2]["warm_ci"] = [0.25, 0.35]
+    assert records.visibility_seconds(shaded) == 0.3 and records.visibility_ci(shaded) == [0.25, 0.35]
+    alone = stages(render=0.3)  # no shading stage: the rendering stage is not the visibility work alone
+    assert np.isnan(records.visibility_seconds(alone)) and records.visibility_ci(alone) is None
 
 
 def test_verdicts_ignore_warnings_and_cells_that_did_not_apply():
     rows = curved_vs_flat(0.3, 0.05)
     warned = [dict(r, warnings=["the polygonal shadow map does not apply to curved surfaces"]) for r in rows]
-    refused = warned + [dict(cell(scene="fig20", params={"resolution": 100}), reason="does not apply", **{C.ERROR: None})]
+    refused = warned + [dict(cell(scene="fig20", params={"resolution": 100}), reason="does not apply",
+                                  **{C.RMSE_VISIBILITY_EXACT: None})]
     assert C.evaluate(pd.DataFrame(rows)) == C.evaluate(pd.DataFrame(warned)) == C.evaluate(pd.DataFrame(refused))
 
 
@@ -571,7 +635,7 @@ def test_the_markdown_section_is_one_table_with_every_claim():
     md = C.claims_markdown(entries)
     assert md.startswith("## The report's claims in our numbers")
     rows = [line for line in md.splitlines() if line.startswith("| ")]
-    assert rows[0] == "| # | claim | numbers | rule | verdict |" and len(rows) == 1 + 13
+    assert rows[0] == "| # | claim | numbers | rule | verdict |" and len(rows) == 1 + len(C.claim_ids())
     assert all(line.count(" | ") == 4 for line in rows[1:])  # no unescaped | inside a cell
     assert "**confirmed**" in md and "**not measured**" in md
 
@@ -597,7 +661,7 @@ def smoke_report(tmp_path_factory):
 
 def test_smoke_report_writes_claims_json(smoke_report):
     entries = json.loads((smoke_report / "claims.json").read_text())
-    assert [e["id"] for e in entries] == list(range(1, 14))
+    assert [e["id"] for e in entries] == C.claim_ids()
     assert all(e["verdict"] in VERDICTS and e["why"] and e["rule"] and e["claim"] for e in entries)
     by_id = {e["id"]: e for e in entries}
     # the smoke matrix: fig15 at 64x64, PSM at resolutions 100 and 200, the light buffer at 8 and 36 sectors
@@ -634,7 +698,8 @@ def test_the_claims_measure_the_methods_and_scenes_their_setup_names():
 
 
 def test_report_times_show_their_interval_and_old_records_their_median():
-    from reports.tables import time_interval, timed_cell
+    from reports.tables import timed_cell
+    from reports.claims.records import time_interval
 
     assert timed_cell(0.5, [0.45, 0.6]).text == "0.5 ± 0.1" and timed_cell(0.5, [0.45, 0.6]).sort == 0.5
     assert timed_cell(0.5, None).text == "0.5"  # a record written before samples were kept
