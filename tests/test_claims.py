@@ -242,22 +242,37 @@ def test_claim4_decides_on_the_visibility_stage_where_shading_is_apart():
 # --- 5. PSM rendering less than the light buffer's ---------------------------------------------------------------
 
 
-def versus_light_buffer(ratio, sectors=36, shading=None, timed=True, width=0.05):
-    lb_render = 1.0
+def versus_light_buffer(ratio, sectors=36, shading=None, timed=True, width=0.05, sizes=(100, 200, 300),
+                        scene="fig18b"):
+    """PSM and light-buffer cells on ``scene`` at ``sizes`` (Table 2's by
+    default), the PSM's render ``ratio`` (one, or one per size) times the
+    light buffer's 1 s; ``timed``: 10 samples spread ±``width`` each."""
+    ratios = ratio if isinstance(ratio, (list, tuple)) else [ratio] * len(sizes)
 
     def samples(t):
         return spread(t, width=width) if timed else None
 
-    return [cell(scene="fig18b", params={"resolution": 300}, timed=timed,
-                 stage_list=stages(render=ratio * lb_render, shading=shading, render_samples=samples(ratio))),
-            cell(scene="fig18b", method="light_buffer", params={"sectors": sectors}, timed=timed,
-                 stage_list=stages(render=lb_render, shading=shading, render_samples=samples(lb_render)))]
+    rows = []
+    for size, r in zip(sizes, ratios):
+        rows += [cell(scene=scene, size=size, params={"resolution": 300}, timed=timed,
+                      stage_list=stages(render=r, shading=shading, render_samples=samples(r))),
+                 cell(scene=scene, size=size, method="light_buffer", params={"sectors": sectors}, timed=timed,
+                      stage_list=stages(render=1.0, shading=shading, render_samples=samples(1.0)))]
+    return rows
 
 
-def test_claim5_ratio_interval_all_branches():
+def interleaved(size, psm_samples, lb_samples, scene="fig18b"):
+    """A store's interleaved timing of the two (bench.claim_inputs' pair format)."""
+    return {"scene": scene, "image_size": [size, size], "method_a": PSM, "method_b": "light_buffer",
+            "a": {"render_samples": list(psm_samples), "visibility_samples": []},
+            "b": {"render_samples": list(lb_samples), "visibility_samples": []}}
+
+
+def test_claim5_one_ratio_over_table2s_sizes_all_branches():
     e = verdict(versus_light_buffer(0.4), 5)  # far below 0.68: faster still confirms "less than"
     g = e["numbers"]["groups"][0]
     assert e["verdict"] == CONFIRMED and g["ratio_render"] == pytest.approx(0.4) and g["ratio_render_ci"][1] < 1
+    assert g["sizes"] == [100, 200, 300] and len(g["per_size"]) == 3
     assert "0.81-0.88" in e["why"] and "68%" in e["why"] and "disagrees with itself" in e["why"]
     assert e["numbers"]["seed_text_ratio"] == 0.68 and e["numbers"]["seed_table2_ratios"] == pytest.approx([0.81, 0.88], abs=0.005)
     assert verdict(versus_light_buffer(1.3), 5)["verdict"] == REFUTED
@@ -265,6 +280,51 @@ def test_claim5_ratio_interval_all_branches():
     assert across["verdict"] == INCONCLUSIVE and "interval" in across["why"]
     missing = verdict(versus_light_buffer(0.7, sectors=8), 5)
     assert missing["verdict"] == NOT_MEASURED and "sectors=36" in missing["why"]
+
+
+def test_claim5_the_seeds_table2_pooled_the_same_way():
+    """The seed's own Table 2 (its six rows, PSM / light buffer) as one ratio
+    the way the rule pools: the geometric mean (0.849), printed beside."""
+    table = [(2.6, 3.06), (9.95, 11.7), (22.48, 26.4), (40.18, 49.39), (68.45, 77.72), (248.87, 292.31)]
+    pooled = float(np.prod([p / lb for p, lb in table]) ** (1 / 6))
+    e = verdict(versus_light_buffer(0.5), 5)
+    assert e["numbers"]["seed_table2_pooled"] == pytest.approx(pooled, abs=5e-4) and f"{pooled:.2f}" in e["why"]
+
+
+def test_claim5_pools_the_sizes_into_one_geometric_mean():
+    """Per-pair ratios constant within each size: every resample gives the same statistic, so the
+    interval is the point, the geometric mean of the sizes' ratios."""
+    rows = versus_light_buffer([0.5, 0.8, 1.25], timed=False)
+    pairs = [interleaved(n, [r * t for t in np.linspace(1.0, 2.0, 10)], np.linspace(1.0, 2.0, 10))
+             for n, r in ((100, 0.5), (200, 0.8), (300, 1.25))]
+    g = verdict(rows, 5, paired=pairs)["numbers"]["groups"][0]
+    expected = (0.5 * 0.8 * 1.25) ** (1 / 3)
+    assert g["ratio_render"] == pytest.approx(expected, rel=1e-3)
+    assert g["ratio_render_ci"] == pytest.approx([expected, expected], rel=1e-3)
+    assert [s["ratio_render"] for s in g["per_size"]] == pytest.approx([0.5, 0.8, 1.25])
+
+
+def test_claim5_a_ratio_near_one_is_decided_by_all_sizes_not_by_the_widest():
+    """Each size's interval alone straddles 1; the pooled one (three sizes resampled apart, the mean
+    of three independent log-ratios) is narrower than each and lies below 1."""
+    rows = versus_light_buffer(0.9, width=0.15)
+    e = verdict(rows, 5)
+    g = e["numbers"]["groups"][0]
+    widths = [s["ratio_render_ci"][1] - s["ratio_render_ci"][0] for s in g["per_size"]]
+    assert all(s["verdict"] == INCONCLUSIVE for s in g["per_size"])
+    assert g["ratio_render_ci"][1] - g["ratio_render_ci"][0] < min(widths)
+    assert e["verdict"] == CONFIRMED and g["ratio_render_ci"][1] < 1
+
+
+def test_claim5_is_decided_on_table2s_scene_and_sizes_only():
+    table2 = versus_light_buffer(0.7)
+    slower_elsewhere = versus_light_buffer(1.5, sizes=(256,)) + versus_light_buffer(1.5, scene="fig15", sizes=(100,))
+    e = verdict(table2 + slower_elsewhere, 5)
+    assert e["verdict"] == CONFIRMED and e["numbers"]["groups"][0]["sizes"] == [100, 200, 300]
+    assert sorted(p["verdict"] for p in e["numbers"]["other_pairs"]) == [REFUTED, REFUTED]
+    assert "not deciding" in e["why"]
+    only_elsewhere = verdict(slower_elsewhere, 5)
+    assert only_elsewhere["verdict"] == NOT_MEASURED and len(only_elsewhere["numbers"]["other_pairs"]) == 2
 
 
 def test_claim5_without_samples_the_interval_is_unknown():
@@ -278,12 +338,15 @@ def test_claim5_prefers_the_interleaved_timing():
     rows = versus_light_buffer(0.4, timed=False)
     # per-pair ratios 0.5 exactly while both drift 2x over the run: interleaving cancels the drift
     drift = list(np.linspace(1.0, 2.0, 10))
-    pair = {"scene": "fig18b", "image_size": [256, 256], "method_a": PSM, "method_b": "light_buffer",
-            "a": {"render_samples": [0.5 * d for d in drift], "visibility_samples": []},
-            "b": {"render_samples": drift, "visibility_samples": []}}
-    e = verdict(rows, 5, paired=[pair])
+    pairs = [interleaved(n, [0.5 * d for d in drift], drift) for n in (100, 200, 300)]
+    e = verdict(rows, 5, paired=pairs)
     g = e["numbers"]["groups"][0]
-    assert e["verdict"] == CONFIRMED and g["ratio_render_ci"] == [0.5, 0.5] and "interleaved" in g["timing"]
+    assert e["verdict"] == CONFIRMED and g["ratio_render_ci"] == [0.5, 0.5]
+    assert all("interleaved" in s["timing"] for s in g["per_size"])
+    # a pair whose record keys are another cell's is not these cells' timing
+    keyed = [dict(r, key=f"k{i}") for i, r in enumerate(rows)]
+    stale = [dict(p, key_a="another", key_b="k1") for p in pairs]
+    assert verdict(keyed, 5, paired=stale)["numbers"]["groups"][0]["ratio_render_ci"] is None
 
 
 def test_claim5_visibility_ratio_beside():
@@ -295,7 +358,7 @@ def test_claim5_visibility_ratio_beside():
 
 
 def test_claim5_compares_the_report_way_only():
-    rows = versus_light_buffer(0.7) + [cell(scene="fig18b", params={"resolution": 300, "pairing": "primitive"},
+    rows = versus_light_buffer(0.7) + [cell(scene="fig18b", size=100, params={"resolution": 300, "pairing": "primitive"},
                                             stage_list=stages(render=5.0, render_samples=spread(5.0)))]
     assert verdict(rows, 5)["verdict"] == CONFIRMED
 
@@ -665,9 +728,10 @@ def test_smoke_report_writes_claims_json(smoke_report):
     assert all(e["verdict"] in VERDICTS and e["why"] and e["rule"] and e["claim"] for e in entries)
     by_id = {e["id"]: e for e in entries}
     # the smoke matrix: fig15 at 64x64, PSM at resolutions 100 and 200, the light buffer at 8 and 36 sectors
-    for i in (1, 2, 3, 4, 6, 7, 8, 9, 10, 11, 12, 13):
+    for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13):
         assert by_id[i]["verdict"] == NOT_MEASURED, by_id[i]
-    assert by_id[5]["verdict"] != NOT_MEASURED and len(by_id[5]["numbers"]["groups"]) == 2
+    # claim 5 is decided on Table 2's scene and sizes; the two fig15 pairs (one per PSM setting) are beside
+    assert "Table 2's scene fig18b" in by_id[5]["why"] and len(by_id[5]["numbers"]["other_pairs"]) == 2
     index = (smoke_report / "index.md").read_text()
     assert "The report's claims in our numbers" in index and "[claims.json](claims.json)" in index
     assert "## Unmatched critical points and fallback points" in index

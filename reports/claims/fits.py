@@ -64,3 +64,71 @@ def ratio_of(a_cells: pd.DataFrame, b_cells: pd.DataFrame, pair: dict | None, co
     if ci is not None:
         return {"ratio": ci[0], "ci": [ci[1], ci[2]], "timing": "the two cells' samples, resampled apart"}
     return {"ratio": point, "ci": None, "timing": TIME_UNKNOWN}
+
+
+def _finite(values) -> np.ndarray | None:
+    """The finite values, or None with fewer than ``bench.timing.MIN_SAMPLES_FOR_CI``."""
+    from bench.timing import MIN_SAMPLES_FOR_CI
+
+    a = np.asarray([v for v in (values or []) if isinstance(v, (int, float))], float)
+    a = a[np.isfinite(a)]
+    return a if a.size >= MIN_SAMPLES_FOR_CI else None
+
+
+def pooled_ratio_ci(strata: list[dict]):
+    """``(ratio, lo, hi)``: one ratio over several strata (image sizes), the
+    geometric mean of each stratum's ratio, with a stratified percentile
+    bootstrap (``bench.timing``'s level, resample count and seed) that
+    resamples within each stratum only. A stratum is ``{"pairs": ratios}``
+    (per-pair ratios of samples taken interleaved: their median, pairs
+    resampled together) or ``{"a": samples, "b": samples}`` (median(a) /
+    median(b), the two resampled apart). None where a stratum has too few
+    samples or a non-positive one, or there is no stratum."""
+    from bench.timing import BOOTSTRAP, LEVEL, SEED
+
+    if not strata:
+        return None
+    rng = np.random.default_rng(SEED)
+    points, boots = [], []
+    for st in strata:
+        sides = [_finite(st.get("pairs"))] if "pairs" in st else [_finite(st.get("a")), _finite(st.get("b"))]
+        if any(x is None or np.any(x <= 0) for x in sides):
+            return None
+        medians = [np.median(x[rng.integers(0, x.size, (BOOTSTRAP, x.size))], axis=1) for x in sides]
+        if len(sides) == 1:
+            points.append(np.log(np.median(sides[0])))
+            boots.append(np.log(medians[0]))
+        else:
+            points.append(np.log(np.median(sides[0])) - np.log(np.median(sides[1])))
+            boots.append(np.log(medians[0]) - np.log(medians[1]))
+    stats = np.exp(np.mean(boots, axis=0))
+    tail = (1 - LEVEL) / 2 * 100
+    lo, hi = np.percentile(stats, [tail, 100 - tail])
+    return float(np.exp(np.mean(points))), float(lo), float(hi)
+
+
+def geometric_mean(values) -> float:
+    """exp(mean(log v)); NaN where any value is missing or not positive."""
+    v = np.asarray([np.nan if x is None else x for x in values], float)
+    if not v.size or not np.all(np.isfinite(v)) or np.any(v <= 0):
+        return np.nan
+    return float(np.exp(np.mean(np.log(v))))
+
+
+def ratio_stratum(a_cells: pd.DataFrame, b_cells: pd.DataFrame, pair: dict | None,
+                  column: str = "render_samples") -> dict:
+    """The samples ``ratio_of`` reads for the same arguments, as a stratum of
+    ``pooled_ratio_ci``: the pair's per-pair ratios where ``ratio_of`` takes
+    the interleaved samples, else the two cells' own samples."""
+    from bench.timing import ratio_ci
+
+    if pair is not None:
+        key = column if column in ("render_samples", "visibility_samples") else "render_samples"
+        a, b = pair["a"].get(key), pair["b"].get(key)
+        if ratio_ci(a, b, paired=True) is not None:
+            m = min(len(a), len(b))
+            return {"pairs": [x / y for x, y in zip(a[:m], b[:m])]}
+    if column == "visibility_samples":
+        return {"a": [x for st in a_cells["stages"] for x in visibility_samples(st)],
+                "b": [x for st in b_cells["stages"] for x in visibility_samples(st)]}
+    return {"a": samples_of(a_cells, column), "b": samples_of(b_cells, column)}

@@ -37,6 +37,7 @@ class ClaimSetup:
     psm: str = PSM
     light_buffer: str = LIGHT_BUFFER
     light_buffer_sectors: int = 36  # claims 5 and 13: Table 2's light buffer has 36 sections
+    table2_scene: str = "fig18b"  # claim 5: Table 2's scene, "the second image" (Fig. 18(b))
     view_interpolation: str = VIEW_INTERPOLATION
     tanaka_takahashi: str = TANAKA_TAKAHASHI
     complexity_families: tuple[str, ...] = COMPLEXITY_FAMILIES  # claim 4: scenes named <family>_<n>
