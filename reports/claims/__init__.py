@@ -32,8 +32,10 @@ visibility error for claim 10 (which a one-pixel line at a light-parallel
 shadow edge does not move), the error on the hole pixels for claim 11.
 Where a claim is tested on several groups (scenes, image sizes, settings)
 it is confirmed when every group confirms it and refuted when any group
-refutes it; otherwise it is inconclusive. Claim 12 says only that artifacts
-*may* appear, so there one rising step confirms it.
+refutes it; otherwise it is inconclusive. Claim 5 is the exception: the
+seed gives one number for its Table 2, so Table 2's sizes are pooled into
+one ratio with one interval. Claim 12 says only that artifacts *may*
+appear, so there one rising step confirms it.
 
 The package, by idea:
 
