@@ -603,7 +603,7 @@ def test_claim13_tanaka_takahashi_all_branches():
                                                                              render_samples=spread(render)))
 
     e = verdict([lb], 13)
-    assert e["verdict"] == NOT_MEASURED and "not implemented" in e["why"]
+    assert e["verdict"] == NOT_MEASURED and "no tanaka_takahashi_buffer records on the complexity and clutter series" in e["why"]
     assert verdict([lb, tt(1 / 12)], 13)["verdict"] == CONFIRMED
     assert verdict([lb, tt(1 / 5)], 13)["verdict"] == REFUTED
     assert verdict([lb, tt(1 / 10)], 13)["verdict"] == INCONCLUSIVE  # the interval straddles 10

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 PSM = "polygonal_shadow_map"
 LIGHT_BUFFER = "light_buffer"
 VIEW_INTERPOLATION = "view_interpolation"
-TANAKA_TAKAHASHI = "tanaka_takahashi"
+TANAKA_TAKAHASHI = "tanaka_takahashi_buffer"
 # The polygonal shadow map's default setting: the report's method (element-count critical points
 # paired by 3-D points within the default tolerance, sampled maps of records, nearest row, random-ray
 # fallback), with continuous point columns (the report's integer columns are `columns=snapped`, measured

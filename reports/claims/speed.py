@@ -170,7 +170,7 @@ def claim_psm_vs_light_buffer(df: pd.DataFrame, s: ClaimSetup = SETUP, paired: l
            f"{s.tanaka_takahashi} against {s.light_buffer} with sectors={s.light_buffer_sectors} on the "
            f"complexity and clutter series, same scene and image size: the render-time speed-up with its "
            f"bootstrap 95% interval; confirmed if it lies wholly ≥ {TT_SPEEDUP:g}, refuted if wholly below; "
-           f"not measured without {s.tanaka_takahashi} records (the method is not implemented yet)."),
+           f"not measured without {s.tanaka_takahashi} records on those series."),
        reading="A speed-up that must hold as scenes grow: measured on the complexity and clutter series, "
                "not on one 20-triangle scene.")
 def claim_tanaka_takahashi(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
@@ -178,8 +178,7 @@ def claim_tanaka_takahashi(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement
     family = lambda name: any(name.startswith(f + "_") for f in s.complexity_families)  # noqa: E731
     tt = tt[tt["scene"].map(family)] if len(tt) else tt
     if tt.empty:
-        return not_measured(f"no {s.tanaka_takahashi} records on the complexity and clutter series (the "
-                            "Tanaka-Takahashi buffer is not implemented yet)")
+        return not_measured(f"no {s.tanaka_takahashi} records on the complexity and clutter series")
     tt = with_timings(tt)
     found = []
     for label, g in groups(tt, ("scene", "size")):
