@@ -26,10 +26,10 @@ import pandas as pd
 
 from results.store import StoreView
 from methods.work import COUNTS as WORK_COUNTS
+from reports.claims.records import visibility_seconds
+from reports.columns import ERROR_VIS
 from reports.section import Section
 from reports.table import Cell, Table
-
-ERROR_VIS = "rmse_visibility_exact"
 
 
 # --- shared helpers ---------------------------------------------------------------------------------------
@@ -97,11 +97,6 @@ def stage(stages, name: str, field: str = "warm_median") -> float:
         if s.get("name") == name and isinstance(s.get(field), (int, float)):
             return float(s[field])
     return math.nan
-
-
-def visibility_seconds(stages) -> float:
-    """The ``rendering`` stage's warm median where the shading is timed apart."""
-    return stage(stages, "rendering") if not math.isnan(stage(stages, "shading")) else math.nan
 
 
 def _number(x):
