@@ -156,7 +156,17 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     origin = mi.Point3f(*[float(c) for c in (eye - shift)])
     e0 = mi.Point3f(*[float(c) for c in (scene.light.end0 - shift)])
     e1 = mi.Point3f(*[float(c) for c in (scene.light.end1 - shift)])
-    if not dr.any(mscene.ray_intersect_preliminary(mi.Ray3f(origin, dirs)).is_valid()):
+    pixel_si = None
+    if estimator == "stratified":
+        # every sample of a pixel shares its centre's ray: one full intersection per pixel, gathered
+        # per lane (bit-identical to intersecting each lane's copy of the ray); it doubles as the check
+        pixel_si = mscene.ray_intersect(mi.Ray3f(origin, dirs))
+        dr.eval(pixel_si)
+        pixel_valid = np.asarray(pixel_si.is_valid(), dtype=bool)
+        seen = bool(pixel_valid.any())
+    else:
+        seen = dr.any(mscene.ray_intersect_preliminary(mi.Ray3f(origin, dirs)).is_valid())
+    if not seen:
         # refuse before the sampling, so no truth (and no cache entry) exists for nothing
         raise SceneError(scene.source, "camera", f"sees no surface at {scene.camera.width}x{scene.camera.height} "
                                                  "(every pixel misses the scene): the truth has nothing to render")
@@ -171,10 +181,12 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
 
         offset = SHADOW_RAY_OFFSET * scene.scale
 
-        def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes):
-            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes, offset)
+        def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel):
+            si = dr.gather(type(pixel_si), pixel_si, pixel)
+            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes, offset, si)
     else:
-        one_pass = _independent_pass
+        def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel):
+            return _independent_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
     msampler = mi.load_dict({"type": sampler if estimator == "independent" else "independent",
                              "sample_count": per_batch})
     for b in range(batches):
@@ -185,19 +197,23 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
             ray = mi.Ray3f(origin, dr.gather(mi.Vector3f, dirs, pixel))
             msampler.set_samples_per_wavefront(per_batch)
             msampler.seed(lane_seed(purpose, seed, b, lo), lanes)
-            values, valid, potential = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
-            dr.eval(values, potential, valid)  # one kernel for the shared ray casts, before the reductions read them
+            values, valid, potential = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel)
+            magnitude = {k: dr.abs(v) for k, v in potential.items()}
+            # a pixel's lanes share its validity: where the pixel's intersection is at hand, it gives the hits
+            counted = pixel_si is None
+            # one kernel for the shared ray casts (and the magnitudes), before the reductions read them
+            dr.eval(values, magnitude, valid) if counted else dr.eval(values, magnitude)
             reduced = {k: dr.block_sum(v, per_batch) for k, v in values.items()}
-            largest = {k: dr.block_reduce(dr.ReduceOp.Max, dr.abs(v), per_batch) for k, v in potential.items()}
-            hits = dr.block_sum(dr.select(valid, 1, 0), per_batch)
-            dr.eval(*reduced.values(), *largest.values(), hits)
+            largest = {k: dr.block_reduce(dr.ReduceOp.Max, v, per_batch) for k, v in magnitude.items()}
+            hits = dr.block_sum(dr.select(valid, 1, 0), per_batch) if counted else None
+            dr.eval(*reduced.values(), *largest.values(), *([hits] if counted else []))
             for k, v in reduced.items():
                 arr = np.asarray(v, dtype=np.float64)
                 sums[k][b, lo:hi] = (arr.T if arr.ndim == 2 else arr.reshape(-1, 1)) / per_batch
                 top = np.asarray(largest[k], dtype=np.float64)
                 top = top.T if top.ndim == 2 else top.reshape(-1, 1)
                 peaks[k][lo:hi] = np.maximum(peaks[k][lo:hi], top)
-            hit[lo:hi] |= np.asarray(hits) > 0
+            hit[lo:hi] |= np.asarray(hits) > 0 if counted else pixel_valid[lo:hi]
             calls += 1
             if progress:
                 progress(calls / total_calls)
@@ -310,7 +326,7 @@ class _LobeTable:
         return n, ratio
 
 
-def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=None, offset=0.0):
+def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=None, offset=0.0, si=None):
     """The calls the ``direct`` integrator makes for a delta emitter
     (``sample_emitter_direction``, a Mitsuba shadow ray, the BSDF's
     ``eval``; the MIS weight of a delta emitter is 1 and BSDF sampling cannot
@@ -320,9 +336,10 @@ def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=
     estimate (every lane's sample is uniform on its stratum), and replicates
     are independent, so the spread of their means is an honest variance.
     Glossy points split their strata between equiangular and lobe sampling
-    (``LOBE_MIN_N``)."""
+    (``LOBE_MIN_N``). ``si``: each lane's intersection of ``ray`` where the
+    caller has it (``render_truth`` gathers its pixel's), else traced here."""
     stratum = mi.Float(dr.arange(mi.UInt32, lanes) % per_batch)
-    si = mscene.ray_intersect(ray)
+    si = mscene.ray_intersect(ray) if si is None else si
     valid = si.is_valid()
     n_face = _shading_frame(mi, si, ray)
     u = (stratum + msampler.next_1d()) / per_batch

@@ -204,8 +204,8 @@ def test_path_traced_counts_its_mitsuba_rays(fig15):
     spp = 3
     r = run_method("path_traced", fig15, {"spp": spp})
     pixels = cam.width * cam.height
-    # one check ray per pixel, a primary ray per sample, two shadow rays per sample that hits a surface
-    assert r.work.rays == pixels + spp * pixels + 2 * spp * gb.count
+    # one primary ray per pixel (its samples share it), two shadow rays per sample that hits a surface
+    assert r.work.rays == pixels + 2 * spp * gb.count
     assert r.work.shading_evaluations is None  # Mitsuba's BSDF evaluations, not the shared shading
     assert (r.work.pair_tests, r.work.texels, r.work.crossings) == (0, 0, 0)
     independent = run_method("path_traced", fig15, {"spp": 2, "estimator": "independent"})

@@ -22,17 +22,17 @@ from ..shading import Shading, ShadingWork
 
 def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
     """The Mitsuba rays one ``render_truth`` casts, from the estimator's
-    code (``reference.truth``): one check ray per pixel before sampling,
-    then per sample (a lane) of the ``stratified`` estimator one primary ray
-    (``ray_intersect``) and, on the lanes that hit a surface (``hit``, per
-    pixel: a pixel's lanes share its centre's ray), two shadow rays
-    (``ray_test`` for the radiance and for the visibility). None for
+    code (``reference.truth``): with the ``stratified`` estimator one
+    primary ray per pixel (``ray_intersect``, its intersection shared by the
+    pixel's samples, since they all start on the pixel centre's ray), then
+    per sample (a lane) that hits a surface (``hit``, per pixel) two shadow
+    rays (``ray_test`` for the radiance and for the visibility). None for
     ``independent``: Mitsuba's ``direct`` integrator casts its rays (BSDF
     sampling's among them) where they cannot be counted."""
     if estimator != "stratified":
         return None
     pixels = int(hit.size)
-    return pixels + spp * pixels + 2 * spp * int(np.count_nonzero(hit))
+    return pixels + 2 * spp * int(np.count_nonzero(hit))
 
 
 @register
