@@ -91,6 +91,30 @@ def test_uniform_images_match_the_closed_form(reference, test):
     assert np.all(got >= want - 1e-6) and np.all(got <= want ** (1 - 1e-3) + 1e-6), (got.min(), got.max(), want)
 
 
+def test_flip_evaluator_scores_an_image_against_itself_zero_at_every_pixel(rng):
+    # flip_error_map skips the evaluation where test and reference agree on the valid pixels and returns
+    # zeros: that is what the evaluator itself gives, here checked on the tone-mapped images it would see
+    import flip_evaluator
+
+    from bench.tonemap import auto_exposure, tonemap
+
+    scene = _scene_like(rng)
+    valid = np.ones(scene.shape[:2], bool)
+    for image in (tonemap(scene, auto_exposure(scene, valid)).astype(np.float32),
+                  rng.random((40, 56, 3)).astype(np.float32), np.zeros((8, 8, 3), np.float32)):
+        error, _, _ = flip_evaluator.evaluate(image, image.copy(), "LDR", inputsRGB=True, applyMagma=False,
+                                              computeMeanError=False, parameters={"ppd": FLIP_PPD})
+        assert np.all(np.asarray(error) == 0)
+    # and where they differ only outside valid, the map is the same as for identical images: zero
+    partly = valid.copy()
+    partly[:, :5] = False
+    other = scene.copy()
+    other[:, :5] *= 3.0
+    assert np.all(flip_error_map(other, scene, partly) == 0)
+    other[10, 10] *= 1.5  # one valid pixel differs: evaluated, and the difference shows
+    assert flip_error_map(other, scene, partly)[10, 10] > 0
+
+
 def test_identical_images_score_zero_and_every_score_is_in_the_unit_interval(rng):
     ref = _scene_like(rng)
     valid = np.ones(ref.shape[:2], bool)
