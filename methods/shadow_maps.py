@@ -150,13 +150,15 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
     w = mean / np.linalg.norm(mean)
     e = np.cross(w, u)
     xs, ys = [], []
-    points_depth = (points - light.end0) @ w
+    points_depth = None
     for end in (light.end0, light.end1):
         q = points - end
         depth = q @ w
+        points_depth = depth if points_depth is None else points_depth  # end 0's: (points - end0) @ w
         ok = depth > MIN_DEPTH * light.length
-        x = (q[ok] @ u) / depth[ok]
-        y = (q[ok] @ e) / depth[ok]
+        q, depth = q[ok], depth[ok]  # one copy of the points ahead, not one per coordinate
+        x = (q @ u) / depth
+        y = (q @ e) / depth
         keep = (np.abs(x) <= MAX_TAN) & (np.abs(y) <= MAX_TAN)
         xs.append(x[keep])
         ys.append(y[keep])
