@@ -24,7 +24,7 @@ from reports.claims import VERDICTS, evaluate, store_inputs
 from reports.columns import ERROR_VIS, RESOLVE_FACTOR, SPEEDUP_BASE, UNRESOLVED, noise_rmse, scene_error
 from reports.extra_sections import EXTRA_SECTIONS
 from reports.html import esc, images_block, verdict_badge
-from reports.plots import convergence_plots, error_time_plots, method_colours, summary_figure
+from reports.plots import beside, error_and_convergence_plots, method_colours, summary_figure
 from reports.rates import rates_table
 from reports.scene_images import scene_images
 from reports.section import Figure, Section, anchor
@@ -259,10 +259,10 @@ def scenes(r: Report) -> list[Section]:
     scored against the truth first (the report's), then those against
     exact clipping only (the series); each with its images, plots and cells."""
     df = r.df
-    plots = error_time_plots(df, r.err, r.out, r.quality, method_colours(df["method"]))
-    conv = convergence_plots(df, r.err, r.out, r.quality)
+    plotting = beside(error_and_convergence_plots, df, r.err, r.out, r.quality, method_colours(df["method"]))
     sizes = section_sizes(df)
-    images = scene_images(df, r.results, r.err, r.out, sizes, r.say)
+    images = scene_images(df, r.results, r.err, r.out, sizes, r.say)  # while the plots draw
+    plots, conv = plotting()
 
     def truthless(scene: str) -> bool:
         g = df[df["scene"] == scene]
