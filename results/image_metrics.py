@@ -64,7 +64,7 @@ def flip_error_map(test_radiance, reference_radiance, valid) -> np.ndarray:
     if valid.shape != reference.shape[:2] or valid.dtype != bool:
         raise ValueError(f"valid: expected an [H, W] bool mask of shape {reference.shape[:2]}, got "
                          f"{valid.dtype} {valid.shape}")
-    if not valid.any() or np.array_equal(test[valid], reference[valid]):
+    if not valid.any() or not (np.any(test != reference, axis=-1) & valid).any():
         # identical images where it counts (outside ``valid`` the test takes the reference's values): FLIP of an
         # image against itself is 0 at every pixel (tests/test_image_metrics.py), so the evaluation is skipped
         # (exact's own cells, and a light buffer whose image is exact's, bit for bit)
