@@ -96,7 +96,7 @@ def test_flip_evaluator_scores_an_image_against_itself_zero_at_every_pixel(rng):
     # zeros: that is what the evaluator itself gives, here checked on the tone-mapped images it would see
     import flip_evaluator
 
-    from bench.tonemap import auto_exposure, tonemap
+    from results.tonemap import auto_exposure, tonemap
 
     scene = _scene_like(rng)
     valid = np.ones(scene.shape[:2], bool)

@@ -1,7 +1,7 @@
 """Record accessors: what the claims and the report read from a store's
 cells, one copy (``reports.build`` imports these).
 
-The table is ``bench.store``'s (one row per recorded cell); ``prepare``
+The table is ``results.store``'s (one row per recorded cell); ``prepare``
 makes the columns every claim reads uniform. The stage accessors read a
 cell's ``stages`` list (``bench.timing.stage_summaries``), the info
 accessors its ``info`` dict. ``store_inputs`` adds what the claims read
