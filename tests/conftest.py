@@ -90,3 +90,145 @@ def one_error_line(capsys, *words):
     for w in words:
         assert w in lines[0], (w, lines[0])
     return lines[0]
+
+
+# --- the small store ----------------------------------------------------------------------------------------
+# One matrix for the tests of the store, the runner, the metrics and the limits: fig15 at 16x16, exact and
+# point_sampling(points = 2, 4), three cells. It is run once per session and per truth setting (a truth-free
+# variant, ``spp = 0``, and one with a 64-spp truth for the truth metrics); each test gets a copy of the
+# finished store in its own tmp_path and never writes the one built. Copying three cells' files takes
+# milliseconds where a run takes a second and more on this machine.
+
+SMALL = """
+name = "small"
+[truth]
+spp = 0
+[timing]
+repeats = 1
+[[group]]
+scenes = ["fig15"]
+image_sizes = [16]
+[group.methods.exact]
+[group.methods.point_sampling]
+points = [2, 4]
+"""
+SMALL_CELLS = 3
+TRUTH_SPP = 64  # the truth of ``small_with_truth``: enough for its metrics to be defined, cheap at 16x16
+
+
+def small_matrix_text(truth_spp: int = 0) -> str:
+    """The small matrix, with a truth of ``truth_spp`` samples per pixel (0: none)."""
+    assert "\nspp = 0\n" in SMALL
+    return SMALL.replace("\nspp = 0\n", f"\nspp = {truth_spp}\n")
+
+
+@pytest.fixture(scope="session")
+def _built_small_stores(tmp_path_factory):
+    """truth_spp -> a folder holding small.toml, res/ (the finished store) and cache/ (its truth cache),
+    run the first time a test asks for it. Read only: tests get copies (``_copy_small``)."""
+    from bench.matrix import load_matrix
+    from bench.runner import run_matrix
+
+    built = {}
+
+    def get(truth_spp):
+        if truth_spp not in built:
+            root = tmp_path_factory.mktemp(f"small-store-spp{truth_spp}")
+            (root / "small.toml").write_text(small_matrix_text(truth_spp))
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setenv("PENUMBRA_CACHE", str(root / "cache"))
+                run_matrix(load_matrix(root / "small.toml"), root / "res")
+            built[truth_spp] = root
+        return built[truth_spp]
+
+    return get
+
+
+def _small_matrix(tmp_path, monkeypatch, truth_spp):
+    from bench.matrix import load_matrix
+
+    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "small.toml"
+    path.write_text(small_matrix_text(truth_spp))
+    return load_matrix(path)
+
+
+def _copy_small(built, tmp_path):
+    """The finished store as ``tmp_path/res`` and its truth cache as ``tmp_path/cache`` (the test's
+    PENUMBRA_CACHE), so a rerun finds the truth it was scored against."""
+    import shutil
+
+    shutil.copytree(built / "res", tmp_path / "res")
+    if (built / "cache").is_dir():
+        shutil.copytree(built / "cache", tmp_path / "cache", dirs_exist_ok=True)
+    return tmp_path / "res"
+
+
+@pytest.fixture
+def small(tmp_path, monkeypatch):
+    """The small matrix (no truth) as ``tmp_path/small.toml``, loaded; PENUMBRA_CACHE under tmp_path."""
+    return _small_matrix(tmp_path, monkeypatch, 0)
+
+
+@pytest.fixture
+def small_store(small, _built_small_stores, tmp_path):
+    """``tmp_path/res``: a copy of the small matrix's finished store (``small`` is its matrix)."""
+    return _copy_small(_built_small_stores(0), tmp_path)
+
+
+@pytest.fixture
+def small_with_truth(tmp_path, monkeypatch):
+    """The small matrix with a TRUTH_SPP truth, as ``tmp_path/small.toml``, loaded."""
+    return _small_matrix(tmp_path, monkeypatch, TRUTH_SPP)
+
+
+@pytest.fixture
+def small_with_truth_store(small_with_truth, _built_small_stores, tmp_path):
+    """``tmp_path/res``: a copy of the finished store of ``small_with_truth``, its truth cache beside it."""
+    return _copy_small(_built_small_stores(TRUTH_SPP), tmp_path)
+
+
+# --- the smoke store ----------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="session")
+def smoke_store(tmp_path_factory):
+    """The smoke matrix (every method, bench/matrices/smoke.toml) run once in-process, with a truth cache of
+    its own: the claims' smoke report and the Dask runs' reference scores read it. Read only (a report goes
+    to a folder of the test's own)."""
+    from bench.matrix import load_matrix
+    from bench.runner import run_matrix
+
+    root = tmp_path_factory.mktemp("smoke")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PENUMBRA_CACHE", str(root / "cache"))
+        run_matrix(load_matrix("smoke"), root / "store")
+    return root / "store"
+
+
+# --- reports without drawing --------------------------------------------------------------------------------
+@pytest.fixture
+def figures_not_drawn(monkeypatch):
+    """matplotlib's drawing skipped: ``Figure.savefig`` writes a 1 x 1 PNG under the name it was given and
+    ``Figure.tight_layout`` does nothing; every plot call before them still runs on the report's data. For
+    tests of what a report says (its text, tables, file names and error messages), not of its pictures:
+    drawing is most of a small report's time (a 3-cell store's report: 6.2 s drawn, 1.3 s not, on the
+    loaded 2-core machine). test_report.py, test_bench.py's stored-results report and test_claims.py's
+    smoke report draw every figure."""
+    import io
+
+    import matplotlib.figure
+    import matplotlib.image
+
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, np.zeros((1, 1, 4)), format="png")
+    png = buf.getvalue()
+
+    def savefig(self, fname, *args, **kwargs):
+        if hasattr(fname, "write"):
+            fname.write(png)
+        else:
+            with open(fname, "wb") as f:
+                f.write(png)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    monkeypatch.setattr(matplotlib.figure.Figure, "tight_layout", lambda self, *args, **kwargs: None)

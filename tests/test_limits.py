@@ -6,7 +6,6 @@ such a record."""
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tomllib
@@ -24,7 +23,6 @@ from methods.interface import MAX_CHUNK_PAIRS
 from methods.registry import available, get_method
 from methods.scene_file import load_scene, scene_from_dict
 from test_cli_errors import SCENE, replaced, scene_file, with_mesh
-from test_store import SMALL  # the two-setting matrix the store tests run
 
 DEEP_JSON = "[" * 100_000 + "]" * 100_000
 DEEP_TOML = {  # 5000 deep, each way TOML nests
@@ -56,20 +54,10 @@ def matrix(tmp_path, methods: str, sizes: str = "[16]", scene: str | None = None
 
 
 
-@pytest.fixture(scope="module")
-def built_store(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("store")
-    (tmp / "small.toml").write_text(SMALL)
-    runner.run_matrix(load_matrix(tmp / "small.toml"), tmp / "res")
-    return tmp
-
-
 @pytest.fixture
-def store(built_store, tmp_path):
-    """A copy of a finished store of three cells, and its matrix beside it."""
-    shutil.copy(built_store / "small.toml", tmp_path / "small.toml")
-    shutil.copytree(built_store / "res", tmp_path / "res")
-    return tmp_path / "res"
+def store(small_store):
+    """A copy of the small matrix's finished store of three cells (conftest), its matrix beside it."""
+    return small_store
 
 
 # --- image pixels -------------------------------------------------------------------------------------------
@@ -343,6 +331,7 @@ def test_memory_error_in_a_cell_fails_that_cell_only(store, capsys, monkeypatch)
 
 # --- hostile JSON in a store ------------------------------------------------------------------------------------
 
+@pytest.mark.usefixtures("figures_not_drawn")
 def test_a_deep_record_is_named_by_every_reader_and_recomputed(store, tmp_path, capsys):
     victim = next(r for r in read_store(store).records if r["method"] == "point_sampling")
     path = record_path(store, victim["identity"])
@@ -390,6 +379,7 @@ def test_a_deep_record_at_the_terminal(store):
     assert f"{record_path(store, victim['identity'])}: nested deeper than" in res.stderr
 
 
+@pytest.mark.usefixtures("figures_not_drawn")
 @pytest.mark.parametrize("name", ["metrics.json", "methods.json"])
 def test_a_deep_store_file_the_report_can_do_without_is_named(store, capsys, name):
     (store / name).write_text(DEEP_JSON)
