@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -15,21 +16,11 @@ from bench.matrix import MatrixError, load_matrix
 from bench.regression import check, make_baseline
 from bench.runner import run_matrix
 from results.store import read_store
-from conftest import REPO
+from conftest import REPO, TRUTH_SPP, small_matrix_text
 
-TINY = """
-name = "tiny"
-[truth]
-spp = 64
-[timing]
-repeats = 1
-[[group]]
-scenes = ["fig15"]
-image_sizes = [24]
-[group.methods.exact]
-[group.methods.point_sampling]
-points = [1, 4]
-[group.methods.polygonal_shadow_map]
+# the small matrix (conftest) with its truth, and a polygonal shadow map's render-parameter sweep (bias) that
+# shares one build
+TINY = small_matrix_text(TRUTH_SPP) + """[group.methods.polygonal_shadow_map]
 resolution = [32]
 bias = [1.0, 2.0]
 """
@@ -47,6 +38,25 @@ def tiny(tmp_path, monkeypatch):
     return load_matrix(path)
 
 
+@pytest.fixture(scope="module")
+def _tiny_built(tmp_path_factory):
+    """TINY run once for the tests that only read its store (they get copies: ``tiny_store``)."""
+    root = tmp_path_factory.mktemp("tiny")
+    (root / "tiny.toml").write_text(TINY)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PENUMBRA_CACHE", str(root / "cache"))
+        run_matrix(load_matrix(root / "tiny.toml"), root / "res")
+    return root / "res"
+
+
+@pytest.fixture
+def tiny_store(_tiny_built, tmp_path):
+    """``tmp_path/res``: a copy of TINY's finished store."""
+    import shutil
+
+    return Path(shutil.copytree(_tiny_built, tmp_path / "res"))
+
+
 def test_expansion(tiny):
     assert len(tiny.cells) == 1 + 2 + 2
     psm = [c for c in tiny.cells if c.method == "polygonal_shadow_map"]
@@ -58,9 +68,14 @@ def test_expansion(tiny):
     assert sizes == {100, 200, 300, 400, 500, 1000}
     res = sorted({c.params["resolution"] for c in paper.cells if c.group == "table1"})
     assert res == [100, 200, 300, 400, 500]
-    assert {c.method for c in load_matrix("smoke").cells} >= {"exact", "light_buffer", "point_sampling", "pcf",
-                                                               "point_shadow_maps", "view_interpolation",
-                                                               "polygonal_shadow_map"}
+
+
+def test_the_smoke_matrix_runs_every_registered_method():
+    """The smoke matrix is CI's run of the whole pipeline: it holds every method the registry has (a new
+    method is added to it when it is registered), and no name the registry lacks."""
+    from methods.registry import available
+
+    assert {c.method for c in load_matrix("smoke").cells} == set(available())
 
 
 @pytest.mark.parametrize("text, key", [
@@ -160,26 +175,24 @@ def test_metrics_by_hand():
     assert out["bias_corrected_mse_visibility_truth"] == pytest.approx(0.01 - 0.01, abs=1e-12)
 
 
-def test_check_fails_on_a_better_baseline(tiny, tmp_path):
-    out = tmp_path / "res"
-    run_matrix(tiny, out)
+def test_check_fails_on_a_better_baseline(tiny_store, tmp_path):
+    out = tiny_store
     base = tmp_path / "base.json"
     make_baseline(out, base)
     assert check(out, base)[0] == []
     data = json.loads(base.read_text())
     cid = next(k for k in data["cells"] if "point_sampling" in k)
     data["cells"][cid]["errors"]["rmse_visibility_exact"] *= 0.5
-    data["cells"]["fig15@24x24 warp {}"] = {"scene_hash": "x", "errors": {}, "times": {}}
+    data["cells"]["fig15@16x16 warp {}"] = {"scene_hash": "x", "errors": {}, "times": {}}
     base.write_text(json.dumps(data))
     failures, _ = check(out, base)
     assert any(cid in f and "rmse_visibility_exact rose" in f for f in failures)
-    assert any("missing from the run: fig15@24x24 warp" in f for f in failures)
+    assert any("missing from the run: fig15@16x16 warp" in f for f in failures)
     assert main(["check", str(out), "--baseline", str(base)]) == 1
 
 
-def test_report_reads_only_stored_results(tiny, tmp_path):
-    out = tmp_path / "res"
-    run_matrix(tiny, out)
+def test_report_reads_only_stored_results(tiny_store, tmp_path):
+    out = tiny_store
     # infra.atomic (writes), methods.work (the work counts' names and checks), infra.paths (the
     # repository root and safe_name, the rule for a name made a file name) and methods.limits (the depth-
     # and size-checked JSON reader): plain Python, no method code, are the only project modules outside
@@ -205,6 +218,7 @@ def test_report_reads_only_stored_results(tiny, tmp_path):
     assert t1[t1["method"] == "polygonal_shadow_map"]["shadow map 0 (s)"].notna().all()
 
 
+@pytest.mark.usefixtures("figures_not_drawn")
 def test_a_method_that_does_not_apply_is_recorded_with_its_reason(tmp_path, monkeypatch):
     from methods import registry
     from methods.interface import Method

@@ -10,33 +10,9 @@ import pytest
 from results import metrics
 from bench import runner
 from cli.main import main
-from bench.matrix import load_matrix
 from bench.regression import check, make_baseline
 from results.rescore import rescore_store
 from results.store import read_store, record_path, seal
-
-TINY = """
-name = "tiny"
-[truth]
-spp = 64
-[timing]
-repeats = 1
-[[group]]
-scenes = ["fig15"]
-image_sizes = [24]
-[group.methods.exact]
-[group.methods.point_sampling]
-points = [1, 4]
-"""
-
-
-@pytest.fixture
-def tiny(tmp_path, monkeypatch):
-    monkeypatch.setenv("PENUMBRA_CACHE", str(tmp_path / "cache"))
-    path = tmp_path / "tiny.toml"
-    path.write_text(TINY)
-    return load_matrix(path)
-
 
 def _closeness(t, r):
     """A score where higher is better: 1 - mean |t - r|."""
@@ -112,9 +88,9 @@ def test_the_reports_front_uses_the_registry():
 # --- baseline and check ----------------------------------------------------------------------------------
 
 
-def test_check_gates_what_the_registry_says_in_its_direction(tiny, tmp_path, higher_is_better):
+def test_check_gates_what_the_registry_says_in_its_direction(small_with_truth, tmp_path, higher_is_better):
     out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+    runner.run_matrix(small_with_truth, out)
     rec = next(r for r in read_store(out).records if r["method"] == "point_sampling")
     assert 0 < rec["closeness_visibility_exact"] <= 1  # the runner computed the registered metric
     base = tmp_path / "base.json"
@@ -124,7 +100,7 @@ def test_check_gates_what_the_registry_says_in_its_direction(tiny, tmp_path, hig
         assert set(cell["errors"]) <= set(metrics.gated_metrics())
         assert "mse_radiance_exact" not in cell["errors"]  # not gated: not in the baseline
     assert check(out, base)[0] == []
-    cid = next(k for k in data["cells"] if "point_sampling" in k and '"points": 1' in k)
+    cid = next(k for k in data["cells"] if "point_sampling" in k and '"points": 2' in k)
     edited = json.loads(base.read_text())
     old = edited["cells"][cid]["errors"]["closeness_visibility_exact"]
     # the baseline was *better* (higher): the run's value is a regression of a higher-is-better metric
@@ -138,9 +114,8 @@ def test_check_gates_what_the_registry_says_in_its_direction(tiny, tmp_path, hig
     assert check(out, base)[0] == []
 
 
-def test_a_baseline_metric_the_registry_lost_fails_clearly(tiny, tmp_path):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_a_baseline_metric_the_registry_lost_fails_clearly(small_with_truth_store, tmp_path):
+    out = small_with_truth_store
     base = tmp_path / "base.json"
     data = make_baseline(out, base)
     cid = next(iter(data["cells"]))
@@ -150,14 +125,13 @@ def test_a_baseline_metric_the_registry_lost_fails_clearly(tiny, tmp_path):
     assert any("gone_metric_radiance_exact is not a metric" in f for f in failures)
 
 
-def test_check_reads_the_registrys_gating_not_only_the_baseline(tiny, tmp_path, monkeypatch):
+def test_check_reads_the_registrys_gating_not_only_the_baseline(small_with_truth_store, tmp_path, monkeypatch):
     import bench.regression as regression
 
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+    out = small_with_truth_store
     base = tmp_path / "base.json"
     data = make_baseline(out, base)
-    cid = next(iter(data["cells"]))
+    cid = next(k for k in data["cells"] if "point_sampling" in k)  # exact's errors are 0 or within truth noise
     # an error (higher is worse) whose baseline value is made 0: the run's value is a regression
     name = next(m for m in sorted(data["cells"][cid]["errors"]) if metrics.direction(m) == "higher"
                 and data["cells"][cid]["errors"][m] > 0)
@@ -178,9 +152,8 @@ def test_check_reads_the_registrys_gating_not_only_the_baseline(tiny, tmp_path, 
 # --- penumbra metrics DIR --------------------------------------------------------------------------------
 
 
-def test_rescoring_with_the_same_code_changes_no_byte(tiny, tmp_path, capsys):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_rescoring_with_the_same_code_changes_no_byte(small_with_truth_store, tmp_path, capsys):
+    out = small_with_truth_store
     before = {p.name: p.read_bytes() for p in (out / "records").glob("*.json")}
     assert main(["metrics", str(out)]) == 0
     assert "3 record(s) re-scored" in capsys.readouterr().out
@@ -188,9 +161,9 @@ def test_rescoring_with_the_same_code_changes_no_byte(tiny, tmp_path, capsys):
     assert (out / "results.csv").is_file()
 
 
-def test_a_new_metric_is_added_without_rerunning_any_method(tiny, tmp_path, monkeypatch, capsys):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_a_new_metric_is_added_without_rerunning_any_method(small_with_truth, small_with_truth_store, tmp_path,
+                                                            monkeypatch, capsys):
+    out = small_with_truth_store
     before = _records(out)
     monkeypatch.setattr(metrics, "BASE_METRICS", dict(metrics.BASE_METRICS))
     metrics.register(metrics.Metric("closeness", "1 - mean absolute error", "lower", _closeness))
@@ -219,30 +192,29 @@ def test_a_new_metric_is_added_without_rerunning_any_method(tiny, tmp_path, monk
     monkeypatch.setattr(metrics, "BASE_METRICS", dict(metrics.BASE_METRICS))
     metrics.register(metrics.Metric("closeness", "1 - mean absolute error", "lower", _closeness))
     fresh = tmp_path / "fresh"
-    runner.run_matrix(tiny, fresh)
+    runner.run_matrix(small_with_truth, fresh)
     for ident, r in _records(fresh).items():
         assert _metric_fields(r) == _metric_fields(after[ident]), ident
 
 
-def test_run_rescores_records_whose_metric_code_changed_instead_of_rerunning(tiny, tmp_path, monkeypatch, capsys):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_run_rescores_records_whose_metric_code_changed_instead_of_rerunning(small_with_truth, small_with_truth_store,
+                                                                             tmp_path, capsys):
+    out = small_with_truth_store
     before = _records(out)
     for ident, r in before.items():  # records as an older metric code left them: no FLIP, another metrics_code
         old = {k: v for k, v in r.items() if not k.startswith("flip_")}
         old.update(metrics_code="older", metric_fields=[k for k in r["metric_fields"] if not k.startswith("flip_")])
         record_path(out, ident).write_text(json.dumps(seal(old)))
     capsys.readouterr()
-    summary = runner.run_matrix(tiny, out)
+    summary = runner.run_matrix(small_with_truth, out)
     assert summary["skipped"] == 3 and summary["failed"] == 0
     assert "re-scoring 3 record(s)" in capsys.readouterr().err
     for ident, r in _records(out).items():
         assert r == before[ident]  # same run_id and timings (not re-run), FLIP back, bit for bit
 
 
-def test_records_that_cannot_be_rescored_are_named_and_the_rest_are_done(tiny, tmp_path, capsys):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_records_that_cannot_be_rescored_are_named_and_the_rest_are_done(small_with_truth_store, tmp_path, capsys):
+    out = small_with_truth_store
     records = sorted((out / "records").glob("*.json"))
     records[0].write_text(records[0].read_text()[:100])  # an interrupted write
     partial = _records(out)
@@ -257,9 +229,8 @@ def test_records_that_cannot_be_rescored_are_named_and_the_rest_are_done(tiny, t
     assert "1 record(s) re-scored" in captured.out and "2 not valid or not re-scored" in captured.out
 
 
-def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(tiny, tmp_path):
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(small_with_truth_store, tmp_path):
+    out = small_with_truth_store
     rec = next(iter(_records(out).values()))
     ref_file = out / rec["reference_arrays"]["file"]
     with np.load(ref_file) as data:
@@ -277,12 +248,12 @@ def test_a_reference_file_without_the_truths_arrays_is_a_clear_problem(tiny, tmp
                for p in summary.problems)
 
 
-def test_run_and_metrics_name_a_record_that_cannot_be_rescored_alike(tiny, tmp_path, capsys):
+def test_run_and_metrics_name_a_record_that_cannot_be_rescored_alike(small_with_truth, small_with_truth_store,
+                                                                     capsys):
     """One re-score loop (``results.rescore.rescore``) serves ``run`` and
     ``metrics``: a record whose reference file lacks the truth's arrays is
     named by both, with its record file, and keeps its old metrics."""
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+    out = small_with_truth_store
     rec = next(iter(_records(out).values()))
     ref_file = out / rec["reference_arrays"]["file"]
     with np.load(ref_file) as data:
@@ -296,7 +267,7 @@ def test_run_and_metrics_name_a_record_that_cannot_be_rescored_alike(tiny, tmp_p
             r, metrics_code="older", reference_arrays={"file": r["reference_arrays"]["file"], "sha256": sha256(blob)}))))
     kept = _records(out)
     capsys.readouterr()
-    summary = runner.run_matrix(tiny, out)
+    summary = runner.run_matrix(small_with_truth, out)
     err = capsys.readouterr().err
     assert summary["skipped"] == 3 and summary["failed"] == 3
     for ident in kept:
@@ -317,11 +288,10 @@ def _hold_lock(path, ready, release):
         release.wait(30)
 
 
-def test_metrics_on_a_store_being_written_is_refused(tiny, tmp_path, capsys):
+def test_metrics_on_a_store_being_written_is_refused(small_with_truth_store, tmp_path, capsys):
     import multiprocessing
 
-    out = tmp_path / "res"
-    runner.run_matrix(tiny, out)
+    out = small_with_truth_store
     before = {p.name: p.read_bytes() for p in (out / "records").glob("*.json")}
     ctx = multiprocessing.get_context("fork")
     ready, release = ctx.Event(), ctx.Event()

@@ -98,11 +98,15 @@ def test_pair_by_points_measures_only_a_window_and_pairs_as_all_pairs_would(rng)
         assert np.array_equal(got[1], want[1]) and np.array_equal(got[2], want[2]), trial
 
 
-def test_pair_by_points_is_not_quadratic_in_a_rows_points():
+def test_pair_by_points_is_not_quadratic_in_a_rows_points(monkeypatch):
     """A comb of 20 000 silhouettes in one row (measured before: 4e8 pairs;
     a 300-post comb at resolution 2000 spent 45 s here against 24 s for
-    both maps)."""
-    import time
+    both maps). The pairs measured are counted where they are made (each
+    block's candidate (i, j) ranges, ``expand_ranges``): a window of the
+    tolerance holds at most 2 partners here (points 2 cells apart, a
+    tolerance of 2 cells), so at most 2n pairs, where every pair of the row
+    is n^2 / 2 = 2e8."""
+    import methods.algorithms.polygonal_shadow_map.critical_points as cp
     from methods.algorithms.polygonal_shadow_map.critical_points import pair_by_points
     n = 20000
     x = np.arange(n, dtype=np.float64) * 0.2  # cells of 0.1 at depth 1: 2 cells apart
@@ -110,10 +114,18 @@ def test_pair_by_points_is_not_quadratic_in_a_rows_points():
     cp0 = {"row": np.zeros(n, np.int64), "kind": np.zeros(n, np.int64), "col": x, "depth": np.ones(n),
            "tri": np.full(n, -1), "point": p0}
     cp1 = dict(cp0, point=p0 + [0.05, 0, 0])
-    start = time.perf_counter()
+    measured = []
+    real = cp.expand_ranges
+
+    def counted(starts, lengths):
+        i, j = real(starts, lengths)
+        measured.append(len(i))
+        return i, j
+
+    monkeypatch.setattr(cp, "expand_ranges", counted)
     lines, m0, m1 = pair_by_points(cp0, cp1, _frame(), 2.0)
-    assert time.perf_counter() - start < 5.0
     assert m0.all() and m1.all() and np.array_equal(lines["a0"], x)
+    assert measured and n <= sum(measured) <= 2 * n, sum(measured)  # each point's partner, and at most 2 each
 
 
 def test_crossed_line_pairs_counts_as_all_pairs_would(rng):
@@ -130,18 +142,48 @@ def test_crossed_line_pairs_counts_as_all_pairs_would(rng):
         assert crossed_line_pairs(lines, offsets) == want, trial
 
 
-def test_crossed_line_pairs_is_not_quadratic_in_a_rows_lines(rng):
+class _CountingNumpy:
+    """numpy as a module sees it, counting the elements of every array its
+    functions take and return: the work of code that is vectorized through
+    numpy (a pairwise form, blocked or not, passes every pair through one)."""
+
+    def __init__(self):
+        self.elements = 0
+
+    def __getattr__(self, name):
+        attr = getattr(np, name)
+        if not callable(attr) or isinstance(attr, type):
+            return attr  # types (np.int64 as a dtype), constants, submodules
+
+        def counted(*args, **kwargs):
+            out = attr(*args, **kwargs)
+            for a in (*args, *kwargs.values(), *(out if isinstance(out, tuple) else (out,))):
+                for x in (a if isinstance(a, (tuple, list)) else (a,)):
+                    if isinstance(x, np.ndarray):
+                        self.elements += x.size
+            return out
+
+        return counted
+
+
+def test_crossed_line_pairs_is_not_quadratic_in_a_rows_lines(monkeypatch):
     """60 000 lines in one row, all crossed (1.8e9 pairs measured one by one
     before, 35 s; a 500x500 grid with pairing=primitive, scan-line: 5.4 s of
-    diagnostics against 0.7 s of method)."""
-    import time
+    diagnostics against 0.7 s of method). The work is counted as the array
+    elements through numpy's functions in the module: the merge count's
+    16 levels (log2 m) take each line a few times, 5.9e6 = 6.2 m log2 m in
+    all, bounded here by 16 m log2 m = 1.5e7; measuring the pairs (the
+    block loop this replaced, 73a44aa^) puts every one of the 1.8e9 through
+    them (counted: 4.5e6 at m = 3000, 1.8e7 at m = 6000, ~m^2 / 2)."""
+    import methods.algorithms.polygonal_shadow_map.critical_points as cp
     from methods.algorithms.polygonal_shadow_map.critical_points import crossed_line_pairs
     m = 60000
     a0 = np.arange(m, dtype=np.float64)
     lines = {"row": np.zeros(m, np.int32), "a0": a0, "a1": -a0}
-    start = time.perf_counter()
+    counting = _CountingNumpy()
+    monkeypatch.setattr(cp, "np", counting)
     assert crossed_line_pairs(lines, np.array([0, m])) == m * (m - 1) // 2
-    assert time.perf_counter() - start < 5.0
+    assert m < counting.elements <= 16 * m * np.log2(m), counting.elements
 
 
 def test_scanline_rows_of_a_mesh_crossing_the_maps_plane(monkeypatch, base_scene_dict):
