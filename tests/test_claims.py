@@ -707,19 +707,10 @@ def test_the_markdown_section_is_one_table_with_every_claim():
 
 
 @pytest.fixture(scope="module")
-def smoke_report(tmp_path_factory):
-    from bench.matrix import load_matrix
-    from bench.runner import run_matrix
+def smoke_report(smoke_store, tmp_path_factory):
     from reports.build import build_report
 
-    root = tmp_path_factory.mktemp("smoke")
-    mp = pytest.MonkeyPatch()
-    try:
-        mp.setenv("PENUMBRA_CACHE", str(root / "cache"))
-        run_matrix(load_matrix("smoke"), root / "store")
-    finally:
-        mp.undo()
-    return build_report(root / "store", say=lambda m: None).parent
+    return build_report(smoke_store, tmp_path_factory.mktemp("smoke-report"), say=lambda m: None).parent
 
 
 def test_smoke_report_writes_claims_json(smoke_report):

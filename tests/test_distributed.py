@@ -23,6 +23,7 @@ from results.metrics import registry
 from bench.executors import DaskExecutor, ExecutorError
 from bench.matrix import load_matrix
 from results.store import read_store
+from conftest import SMALL
 
 DASK = Path(sys.executable).with_name("dask")
 
@@ -34,37 +35,63 @@ def _scores(out):
     return {r["identity"]: {k: v for k, v in r.items() if k in columns} for r in view.records}
 
 
-def _run(out, cache, monkeypatch, executor=None):
+def _run(out, cache, monkeypatch, executor=None, matrix="smoke"):
     monkeypatch.setenv("PENUMBRA_CACHE", str(cache))  # a cache of its own: the truth is rendered where the run is
     try:
-        return runner.run_matrix(load_matrix("smoke"), out, executor=executor)
+        return runner.run_matrix(load_matrix(matrix), out, executor=executor)
     finally:
         if executor is not None:
             executor.close()
 
 
 @pytest.fixture(scope="module")
-def in_process(tmp_path_factory):
-    out = tmp_path_factory.mktemp("inproc")
-    mp = pytest.MonkeyPatch()
-    try:
-        _run(out / "store", out / "cache", mp)
-    finally:
-        mp.undo()
-    return _scores(out / "store")
+def in_process(smoke_store):
+    """The scores of the smoke matrix run in-process (conftest's session store)."""
+    return _scores(smoke_store)
 
 
-def test_local_cluster_gives_the_same_cells_and_identical_errors(in_process, tmp_path, monkeypatch, capsys):
-    summary = _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(workers=2))
+def test_local_cluster_gives_the_same_cells_and_identical_errors_with_a_worker_killed(in_process, tmp_path,
+                                                                                   monkeypatch, capsys):
+    """One smoke run on a local cluster of two workers, one of them killed
+    (SIGKILL) once the first record is written: the run still ends with
+    every cell, the errors bit-identical to the in-process run, nothing
+    lost, no temp file left. (Two tests before, each running the smoke
+    matrix on a local cluster: the kill is one more thing the same run
+    survives, so one run checks both.)"""
+    executor = DaskExecutor(workers=2)
+    out = tmp_path / "store"
+    pids = executor.client.run(os.getpid)  # worker address -> pid (nannies restart killed workers)
+    result = {}
+
+    def go():
+        try:
+            result["summary"] = _run(out, tmp_path / "cache", monkeypatch, executor)
+        except BaseException as exc:  # reported below
+            result["error"] = exc
+
+    thread = threading.Thread(target=go)
+    thread.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "records").glob("*.json")) and thread.is_alive():
+        time.sleep(0.05)
+    alive_at_kill = thread.is_alive()
+    victim = sorted(pids.values())[0]
+    os.kill(victim, signal.SIGKILL)
+    thread.join(300)
+    assert not thread.is_alive() and "error" not in result, result
+    assert alive_at_kill, "the run ended before the kill (the matrix is too small to test this)"
+    summary = result["summary"]
     assert summary["executor"].startswith("dask")
-    assert _scores(tmp_path / "store") == in_process
+    assert _scores(out) == in_process  # complete, one record per cell, identical errors
     assert any("flip_radiance_truth" in v for v in in_process.values())
+    assert len(list((out / "records").glob("*.json"))) == len(in_process)
+    assert not list(out.rglob("*.tmp"))
     # progress counts the cells as the workers' results arrive, with elapsed time and ETA
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("run smoke")]
     n = summary["cells"]
     assert lines[-2].startswith(f"run smoke {n}/{n} cells, ") and "ETA 0s" in lines[-2]
     assert lines[-1].startswith(f"run smoke: finished {n}/{n} cells in ")
-    records = read_store(tmp_path / "store").records
+    records = read_store(out).records
     workers = {r["ran_on"]["worker"] for r in records}
     assert None not in workers and len(workers) >= 1
     # one cell a task, and one build per build group per worker: each worker that ran a group's cells built once
@@ -126,30 +153,21 @@ def _scheduler():
         _stop([proc])
 
 
-def test_external_scheduler_and_workers_give_identical_errors(in_process, tmp_path, monkeypatch):
+def test_external_scheduler_and_workers_give_identical_errors(small_with_truth_store, tmp_path, monkeypatch):
+    """The small matrix with its truth (conftest) on a scheduler and two
+    workers started here: the errors of the in-process run, bit for bit,
+    the truth rendered on a worker. (Every method on Dask: the local
+    cluster's smoke run above; this one checks the external path.)"""
     with _scheduler() as address:
         workers = [_start_worker(address) for _ in range(2)]
         try:
             _wait_for_workers(address, 2)
-            _run(tmp_path / "store", tmp_path / "cache", monkeypatch, DaskExecutor(scheduler=address))
-            assert _scores(tmp_path / "store") == in_process
+            _run(tmp_path / "dask", tmp_path / "dask-cache", monkeypatch, DaskExecutor(scheduler=address),
+                 tmp_path / "small.toml")
+            assert _scores(tmp_path / "dask") == _scores(small_with_truth_store)
+            assert (tmp_path / "dask-cache" / "manifest.json").is_file()
         finally:
             _stop(workers)
-
-
-TINY = """
-name = "tiny"
-[truth]
-spp = 0
-[timing]
-repeats = 1
-[[group]]
-scenes = ["fig15"]
-image_sizes = [16]
-[group.methods.exact]
-[group.methods.point_sampling]
-points = [2, 3]
-"""
 
 
 def test_a_worker_on_other_code_is_refused(tmp_path, monkeypatch, capsys):
@@ -167,7 +185,7 @@ def test_a_worker_on_other_code_is_refused(tmp_path, monkeypatch, capsys):
         shutil.copytree(REPO_ROOT / package, checkout / package, ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PYTHONPATH=str(checkout))
     matrix = tmp_path / "tiny.toml"
-    matrix.write_text(TINY)
+    matrix.write_text(SMALL)
     ours = runner.cell_code("point_sampling")[0]
 
     def point_sampling_records(out):
@@ -241,34 +259,6 @@ def test_own_code_is_cached_and_notices_edits(monkeypatch):
         tasks.own_code(spec)
     # in-process there is nothing to compare: the client's hash is this process's
     assert tasks.require_code(spec, "anything") == "anything"
-
-
-def test_a_worker_killed_mid_run_loses_nothing(in_process, tmp_path, monkeypatch):
-    executor = DaskExecutor(workers=2)
-    out = tmp_path / "store"
-    pids = executor.client.run(os.getpid)  # worker address -> pid (nannies restart killed workers)
-    result = {}
-
-    def go():
-        try:
-            result["summary"] = _run(out, tmp_path / "cache", monkeypatch, executor)
-        except BaseException as exc:  # reported below
-            result["error"] = exc
-
-    thread = threading.Thread(target=go)
-    thread.start()
-    deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "records").glob("*.json")) and thread.is_alive():
-        time.sleep(0.05)
-    alive_at_kill = thread.is_alive()
-    victim = sorted(pids.values())[0]
-    os.kill(victim, signal.SIGKILL)
-    thread.join(300)
-    assert not thread.is_alive() and "error" not in result, result
-    assert alive_at_kill, "the run ended before the kill (the matrix is too small to test this)"
-    assert _scores(out) == in_process  # complete, one record per cell, identical errors
-    assert len(list((out / "records").glob("*.json"))) == len(in_process)
-    assert not list(out.rglob("*.tmp"))
 
 
 def test_a_cluster_without_the_timing_resource_is_refused():
