@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import logging
 
+from infra.interrupt import interrupted
+
 TIMING_RESOURCE = "timing"
 
 
@@ -45,6 +47,10 @@ class _Lazy:
                 self._value = self.fn(*args)
             except MemoryError as exc:  # kept (without its frames' arrays) and raised to each caller
                 self._error = exc.with_traceback(None)
+            except RuntimeError as exc:
+                if interrupted(exc):  # Ctrl-C inside a Dr.Jit loop: an interruption, not a crash
+                    raise KeyboardInterrupt from exc
+                raise
             self._done, self.args = True, ()
         if self._error is not None:
             raise self._error

@@ -11,6 +11,8 @@ import json
 import shlex
 import sys
 
+from infra.interrupt import interrupted
+
 from .commands import modules
 from .common import CliError, MethodFailure
 
@@ -76,9 +78,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        kept = getattr(commands[args.command], "INTERRUPTED", "finished results are kept")  # run: every finished cell
-        print(f"penumbra: interrupted ({kept})", file=sys.stderr)
-        return 130
+        return _interrupted(commands[args.command])
+    except RuntimeError as exc:
+        if not interrupted(exc):
+            raise
+        return _interrupted(commands[args.command])  # Ctrl-C while Dr.Jit traced a loop
+
+
+def _interrupted(command) -> int:
+    kept = getattr(command, "INTERRUPTED", "finished results are kept")  # run: every finished cell
+    print(f"penumbra: interrupted ({kept})", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":
