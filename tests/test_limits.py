@@ -125,7 +125,8 @@ def test_every_map_method_estimates_its_maps():
         large = cls.estimated_bytes(scene, {**b, **r})
         assert large == 4 * small > 512 ** 2 * 4, name  # at least a float32 map, growing with its cells
         estimated.add(name)
-    assert estimated == {"pcf", "pcss", "point_shadow_maps", "view_interpolation", "polygonal_shadow_map"}
+    assert estimated == {"pcf", "pcss", "point_shadow_maps", "view_interpolation", "multilayer_view_interpolation",
+                         "polygonal_shadow_map"}
     # the maps the issue counts: 1024 x 8192^2 x 4 B kept (275 GB), twice while they are stacked
     psm = get_method("point_shadow_maps")
     b, r = psm.resolve_params({"points": 1024, "resolution": 8192})
@@ -459,7 +460,7 @@ def test_the_readme_states_each_limit():
                  f"2 × R² × {PSM_BYTES_PER_CELL} B"):
         assert text in section, text
     assert limits.MAX_SCENE_BYTES == limits.MAX_MATRIX_BYTES and MAX_CHUNK_PAIRS == 1 << 24
-    assert len(load_matrix("paper").cells) == 510
+    assert len(load_matrix("paper").cells) == 514
     from results.store import MAX_RECORD_BYTES
 
     assert f"a store's record {mib(MAX_RECORD_BYTES)}" in section

@@ -158,3 +158,16 @@ def test_bad_parameters_are_named(fig21, params, field):
     prepared, _, _ = fig21
     with pytest.raises(ParameterError, match=field):
         run_method(MLVI, prepared, params)
+
+
+def test_registered_and_in_every_matrix_beside_view_interpolation():
+    from bench.matrix import load_matrix
+    from methods.registry import available
+
+    assert {c.method for c in load_matrix("smoke").cells} >= set(available())  # smoke holds every method
+    for matrix in ("paper", "claims"):
+        cells = load_matrix(matrix).cells
+        ml = {(c.scene_path, c.image_size, c.params["views"]) for c in cells if c.method == MLVI}
+        vi = {(c.scene_path, c.image_size, c.params["views"]) for c in cells if c.method == "view_interpolation"}
+        assert ml and ml <= vi, matrix  # on fig21 at VI's image size and views
+        assert {p for p, _, _ in ml} == {"scenes/fig21.toml"}

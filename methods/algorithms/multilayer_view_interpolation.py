@@ -52,8 +52,9 @@ class MultilayerViewInterpolation(ViewInterpolation):
     @classmethod
     def estimated_bytes(cls, scene, params: dict) -> int:
         """K + 2 maps kept and the warps of one position, with every one of
-        ``max_layers`` layers of both ends warped (an upper bound: a cell
-        has as many layers as its ray has hits)."""
+        ``max_layers`` layers of both ends warped: view interpolation's
+        measured warp bytes per cell times the layers (not measured for
+        this method; an upper bound where the scene has fewer layers)."""
         maps = params["views"] + 2
         return params["resolution"] ** 2 * (params["max_layers"] * WARP_BYTES_PER_CELL
                                             + maps * map_cell_bytes(params["self_test"]))

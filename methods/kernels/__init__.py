@@ -18,6 +18,8 @@ kernel:
   pair test and union);
 - ``view_interpolation``: view interpolation's morph (end maps warped to
   every position, z-buffered);
+- ``multilayer_view_interpolation``: every layer of both end maps warped
+  (``view_interpolation``'s warp) and the nearest kept;
 - ``psm``: the polygonal shadow map's multi-level maps and its Steps 2-4;
 - ``depth_maps``: the light-aligned depth maps (first-hit casts through
   ``scene.ray_intersect_preliminary``) and their lookups: the depth test,
