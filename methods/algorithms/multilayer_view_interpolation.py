@@ -25,10 +25,7 @@ texels' own cells only (see the kernel's module)."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from ..interface import Context
-from ..interface import Param
+from ..interface import Context, Param
 from ..kernels import multilayer_view_interpolation as ml_kernels
 from ..registry import register
 from ..shadow_maps import fit_frame, map_cell_bytes, receiver_texel
