@@ -19,6 +19,7 @@ import numpy as np
 
 from . import jit
 from .gbuffer import GBuffer
+from .kernels import segment_shading
 from .raycast import RayCaster
 from .scene import Scene
 from .shading import Shading
@@ -85,6 +86,21 @@ class Param:
         if self.maximum is not None and value > self.maximum:
             raise ParameterError(f"{where}: must be <= {self.maximum}, got {value!r}")
         return value
+
+
+# The shading parameters every method that shades visible segments (``Method.segment_shading``) accepts,
+# defined once here: the rule of the Phong lobe's integral (``methods.shading.specular_rule``). They enter
+# a method's resolved render parameters only when given, so that nothing recorded changes with the default;
+# ``methods.run.render_method`` sets the rule around the render and the method never sees them.
+SHADING_PARAMS = (
+    Param("specular", "gauss_legendre", "render", "the Phong lobe's integral over a visible segment: "
+          "'gauss_legendre' (graded panels) or 'chebyshev' (Poulin & Amanatides: one Chebyshev interpolant "
+          "integrated exactly)", str, choices=segment_shading.SPECULAR_RULES),
+    Param("chebyshev_degree", 16, "render", "the degree of the Chebyshev interpolant (with specular = "
+          "'chebyshev' only; degree + 1 integrand evaluations a segment)", int,
+          minimum=segment_shading.CHEBYSHEV_DEGREES[0], maximum=segment_shading.CHEBYSHEV_DEGREES[1]),
+)
+SHADING_PARAM_NAMES = tuple(p.name for p in SHADING_PARAMS)
 
 
 @dataclass
@@ -157,6 +173,9 @@ class Method(ABC):
     # order on error-against-time plots and sweep it on convergence plots; it must name one of ``params``
     # (checked at registration) and be numeric.
     quality_param: ClassVar[str | None] = None
+    # Whether the render shades visible segments by ``methods.shading.shade_segments``: then the method also
+    # accepts ``SHADING_PARAMS`` (a method that shades point samples only sets it False and rejects them)
+    segment_shading: ClassVar[bool] = True
 
     def __init__(self, **build_params):
         self.build_params = build_params
@@ -199,11 +218,19 @@ class Method(ABC):
         """Defaults filled in and validated; split into (build, render)."""
         given = dict(given or {})
         known = cls.param_map()
-        unknown = sorted(set(given) - set(known))
+        shared = {p.name: p for p in SHADING_PARAMS} if cls.segment_shading else {}
+        unknown = sorted(set(given) - set(known) - set(shared))
         if unknown:
             raise ParameterError(f"method {cls.name!r}: unknown parameter(s) {unknown} "
-                                 f"(known: {sorted(known) or 'none'})")
+                                 f"(known: {sorted(known | shared) or 'none'})")
         build, render = {}, {}
+        for name, p in shared.items():  # only when given: the default records nothing
+            if name in given:
+                render[name] = p.coerce(given.pop(name), cls.name)
+        rule = render.get("specular", "gauss_legendre")
+        if "chebyshev_degree" in render and rule != "chebyshev":
+            raise ParameterError(f"method {cls.name!r}, parameter 'chebyshev_degree': applies only with "
+                                 f"specular = 'chebyshev' (got specular = {rule!r})")
         for p in cls.params:
             value = p.coerce(given[p.name], cls.name) if p.name in given else p.default
             (build if p.kind == "build" else render)[p.name] = value

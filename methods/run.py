@@ -8,13 +8,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .gbuffer import GBuffer, compute_gbuffer
-from .interface import Context, StageRecord, StageRecorder
+from .interface import SHADING_PARAM_NAMES, Context, StageRecord, StageRecorder
 from .raycast import RayCaster
 from .registry import get_method
 from .scene import Scene
 from .occluders import any_possible_occluder
 from .segments import Segments
-from .shading import Shading, ShadingWork, shade_segments
+from .shading import Shading, ShadingWork, shade_segments, specular_rule
 from .work import Work, counting
 
 
@@ -122,9 +122,11 @@ def render_method(method, prepared: Prepared, render_params: dict) -> tuple[Shad
     recorder = StageRecorder()
     ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
     method.render_params_used = dict(render_params)
+    own = {k: v for k, v in render_params.items() if k not in SHADING_PARAM_NAMES}
+    rule = specular_rule(render_params.get("specular", "gauss_legendre"), render_params.get("chebyshev_degree", 16))
     work = Work()
-    with counting(work):  # everything the render does, the shared shading included (methods.work)
-        shading = method.render(ctx, **render_params)
+    with counting(work), rule:  # everything the render does, the shared shading included (methods.work)
+        shading = method.render(ctx, **own)
     method.render_work = work
     return shading, recorder.records
 

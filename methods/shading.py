@@ -17,7 +17,8 @@ light point is F + s u. With theta = atan2(s, h) the light direction is
 (r the viewer's mirror direction). The diffuse integral is done in closed
 form, written so that no difference of nearly equal terms appears near the
 light's line or its extension; the specular one by Gauss-Legendre panels
-graded around the lobe's peak. Both run as the Dr.Jit kernel
+graded around the lobe's peak, or (``specular_rule("chebyshev", degree)``)
+by Poulin & Amanatides' Chebyshev approximation. Both run as the Dr.Jit kernel
 ``methods.kernels.segment_shading`` (``shade_segments``; its module doc has
 the formulas and the lane layout), float64 throughout; the point-sample
 shading as ``methods.kernels.point_shading``.
@@ -25,6 +26,8 @@ shading as ``methods.kernels.point_shading``.
 
 from __future__ import annotations
 
+import contextvars
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +94,34 @@ class Shading:
         return self
 
 
+@dataclass(frozen=True)
+class SpecularRule:
+    """The rule of the Phong lobe's integral in ``shade_segments``:
+    ``"gauss_legendre"`` (the graded panels) or ``"chebyshev"`` (one
+    Chebyshev interpolant of degree ``degree`` integrated exactly;
+    ``methods.kernels.segment_shading``)."""
+
+    specular: str = "gauss_legendre"
+    degree: int = 16
+
+
+_SPECULAR_RULE = contextvars.ContextVar("specular_rule", default=SpecularRule())
+
+
+@contextmanager
+def specular_rule(specular: str = "gauss_legendre", degree: int = 16):
+    """``shade_segments`` inside this block integrates the lobe by ``specular``
+    (the methods' shared parameters ``specular`` and ``chebyshev_degree``,
+    ``methods.interface.SHADING_PARAMS``, set it around a render). A bad
+    rule or degree raises ``ValueError`` naming it, before the block runs."""
+    segment_shading._check_rule(specular, degree)
+    token = _SPECULAR_RULE.set(SpecularRule(specular, int(degree)))
+    try:
+        yield
+    finally:
+        _SPECULAR_RULE.reset(token)
+
+
 def horizon_interval(scene: Scene, x: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``[lo, hi]`` of the light parameters above the tangent plane of each point.
 
@@ -109,15 +140,17 @@ def shade_segments(scene: Scene, gb: GBuffer, visible: Segments) -> Shading:
     visible light segments, each clipped to the point's horizon first: the
     diffuse integral in closed form for every segment left (irradiance is an
     output of its own, so ``kd = 0`` only drops it from the radiance), the
-    Phong lobe by graded Gauss-Legendre panels for the segments of points
-    whose ``ks`` is not 0 (no specular work elsewhere). Runs as the Dr.Jit
-    kernel ``methods.kernels.segment_shading``."""
+    Phong lobe by graded Gauss-Legendre panels (or the rule that
+    ``specular_rule`` set) for the segments of points whose ``ks`` is not 0
+    (no specular work elsewhere). Runs as the Dr.Jit kernel
+    ``methods.kernels.segment_shading``."""
     kd, ks, n_exp = scene.material_arrays()
     light = scene.light
     h_floor = 1e-15 * max(light.length, scene.magnitude)
+    rule = _SPECULAR_RULE.get()
     irradiance, radiance, visibility, (diffuse, shiny, evaluations) = segment_shading.shade_segments(
         gb.position, gb.normal, gb.view, gb.material, kd, ks, n_exp, light.end0, light.end1, light.intensity,
-        h_floor, visible.point, visible.t0, visible.t1)
+        h_floor, visible.point, visible.t0, visible.t1, rule.specular, rule.degree)
     work = ShadingWork(diffuse_segments=diffuse, specular_segments=shiny, specular_evaluations=evaluations)
     count(shading_evaluations=work.evaluations)
     return Shading(irradiance, radiance, visibility, work)

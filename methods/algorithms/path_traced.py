@@ -39,6 +39,7 @@ def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
 class PathTraced(Method):
     name = "path_traced"
     quality_param = "spp"
+    segment_shading = False  # shades point samples: no specular rule (methods.interface.SHADING_PARAMS)
     title = "Mitsuba path tracing (the truth's estimator at low spp)"
     citation = "Mitsuba 3 (Jakob et al. 2022); not in the report"
     params = (

@@ -15,6 +15,7 @@ from ..visibility import shadow_ray_mask
 class PointSampling(Method):
     name = "point_sampling"
     quality_param = "points"
+    segment_shading = False  # shades point samples: no specular rule (methods.interface.SHADING_PARAMS)
     render_stages = ("rendering", "shading")
     title = "point sampling (shadow rays)"
     citation = "Verbeck & Greenberg 1984; report §2.1, §4.1"

@@ -23,6 +23,7 @@ from ..visibility import map_visibility
 class PointShadowMaps(Method):
     name = "point_shadow_maps"
     quality_param = "points"
+    segment_shading = False  # shades point samples: no specular rule (methods.interface.SHADING_PARAMS)
     title = "point sampling (one shadow map per point)"
     citation = "accumulated shadow maps (Haeberli & Akeley 1990; Heckbert & Herf 1997); report §4.1"
     params = (

@@ -42,6 +42,18 @@ meets it, empty panels included, although the kernel evaluates only the
 nodes of the non-empty ones (16% of them on fig18b at 256^2: README
 "Kernels").
 
+``specular="chebyshev"`` replaces the panels by Poulin & Amanatides'
+approximation (seed §2.1): the integrand over the lobe's window within the
+segment is interpolated by the Chebyshev polynomial of degree N
+(``degree``) at the N + 1 Chebyshev nodes (the zeros of ``T_{N+1}``) and
+that polynomial is integrated exactly. That is a quadrature with the nodes'
+weights of Fejer's first rule (``chebyshev_rule``; exact for polynomials of
+degree <= N), so the kernel is the same symbolic loop, one node a step, and
+``specular_evaluations`` counts ``N + 1`` per segment whose window meets it.
+One global polynomial over the window, not panels graded at the peak: the
+degree it needs grows like ``sqrt(n)`` (NUMERICS.md), the study
+``specular-rules`` measures how.
+
 Lanes come in blocks of at most ``LANES`` segments (memory). Every
 scene-dependent number enters as an opaque value, so each kernel compiles
 once. Measured layouts: README "Kernels".
@@ -69,6 +81,34 @@ EVALUATIONS_PER_SEGMENT = PANELS * GAUSS_NODES  # the specular_evaluations of on
 
 _gl16_x, _gl16_w = (tuple(float(a) for a in arr) for arr in np.polynomial.legendre.leggauss(GAUSS_NODES))
 _gl5_x, _gl5_w = (tuple(float(a) for a in arr) for arr in np.polynomial.legendre.leggauss(5))
+
+SPECULAR_RULES = ("gauss_legendre", "chebyshev")
+CHEBYSHEV_DEGREES = (2, 1024)  # the degrees the Chebyshev rule accepts, inclusive
+
+
+def chebyshev_rule(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(nodes, weights)`` on ``[-1, 1]``: integrating the degree-``degree``
+    Chebyshev interpolant at the ``degree + 1`` zeros ``x_k = cos(theta_k)``,
+    ``theta_k = (2k + 1) pi / (2 m)`` of ``T_m``, ``m = degree + 1``, is the
+    sum ``w_k f(x_k)`` with Fejer's first-rule weights ``w_k = (2/m) (1 - 2
+    sum_{j=1}^{m//2} cos(2 j theta_k) / (4 j^2 - 1))`` (the integrals
+    ``\\int T_{2j} = -2 / (4 j^2 - 1)`` of the interpolant's coefficients)."""
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
+            or not CHEBYSHEV_DEGREES[0] <= degree <= CHEBYSHEV_DEGREES[1]:
+        raise ValueError(f"chebyshev degree: expected an integer in [{CHEBYSHEV_DEGREES[0]}, "
+                         f"{CHEBYSHEV_DEGREES[1]}], got {degree!r}")
+    m = int(degree) + 1
+    theta = (2.0 * np.arange(m) + 1.0) * np.pi / (2.0 * m)
+    j = np.arange(1, m // 2 + 1)
+    weights = 2.0 / m * (1.0 - 2.0 * (np.cos(2.0 * np.outer(theta, j)) / (4.0 * j * j - 1.0)).sum(axis=1))
+    return np.cos(theta), weights
+
+
+def _check_rule(specular: str, degree: int) -> None:
+    if specular not in SPECULAR_RULES:
+        raise ValueError(f"specular: {specular!r} is not one of {list(SPECULAR_RULES)}")
+    if specular == "chebyshev":
+        chebyshev_rule(degree)
 
 
 def _dot(a, b):
@@ -180,6 +220,33 @@ class _Lobe:
         return cos_t * n_dot * lobe
 
 
+def _specular_chebyshev(mi, dr, lobe: _Lobe, h, live, degree: int):
+    """The same integral as ``_specular`` by one Chebyshev interpolant of
+    degree ``degree`` over the window within the segment, integrated exactly
+    (``chebyshev_rule``): one symbolic loop over its ``degree + 1`` nodes,
+    gathered; the node count is an opaque value (one kernel for every degree)."""
+    x, w = chebyshev_rule(degree)
+    nodes, weights = mi.Float64(x), mi.Float64(w)
+    count = opaque(len(x), "u32")
+    half = 0.5 * (lobe.hi - lobe.lo)
+    mid = 0.5 * (lobe.lo + lobe.hi) - lobe.peak
+
+    def body(k, acc):
+        du = mid + half * dr.gather(mi.Float64, nodes, k)
+        return k + 1, acc + (dr.gather(mi.Float64, weights, k) * half) * lobe.integrand(dr, du)
+
+    first = dr.select(live, mi.UInt32(0), count)
+    _, acc = dr.while_loop((first, dr.zeros(mi.Float64, dr.width(h))), lambda k, acc: k < count, body)
+    return acc / h
+
+
+def _lobe_integral(mi, dr, lobe: _Lobe, h, live, specular: str, degree: int):
+    """The lobe's integral by the chosen rule and the evaluations it counts per live segment."""
+    if specular == "chebyshev":
+        return _specular_chebyshev(mi, dr, lobe, h, live, degree), degree + 1
+    return _specular(mi, dr, lobe, h, live), EVALUATIONS_PER_SEGMENT
+
+
 def _specular(mi, dr, lobe: _Lobe, h, live):
     """``(1/h) \\int cos th (c cos th + b sin th)_+ (e cos th + f sin th)_+^n dth``
     over the lobe's window within ``[theta_a, theta_b]``: ``PANELS`` panels
@@ -249,7 +316,8 @@ class _Inputs:
 
 def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, material: np.ndarray,
                    kd: np.ndarray, ks: np.ndarray, n_exp: np.ndarray, end0: np.ndarray, end1: np.ndarray,
-                   intensity: np.ndarray, h_floor: float, point: np.ndarray, t0: np.ndarray, t1: np.ndarray):
+                   intensity: np.ndarray, h_floor: float, point: np.ndarray, t0: np.ndarray, t1: np.ndarray,
+                   specular: str = "gauss_legendre", degree: int = 16):
     """``(irradiance [P, 3], radiance [P, 3], visibility [P], work)`` of P
     points (``position``, ``normal``, ``view`` ``[P, 3]``, ``material [P]``
     indexing the tables ``kd``, ``ks`` ``[M, 3]`` and ``n_exp [M]``) lit by
@@ -257,8 +325,11 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
     its point's horizon here. ``work`` is ``(diffuse_segments,
     specular_segments, specular_evaluations)``: the segments left after the
     clip, those of them with ``ks > 0``, and ``EVALUATIONS_PER_SEGMENT`` for
-    each of those whose lobe window meets the segment. ``h_floor`` keeps the
-    distance to the line positive for a point on it."""
+    each of those whose lobe window meets the segment (``degree + 1`` with
+    ``specular="chebyshev"``). ``h_floor`` keeps the distance to the line
+    positive for a point on it. ``specular`` picks the lobe's rule (one of
+    ``SPECULAR_RULES``), ``degree`` the Chebyshev rule's degree."""
+    _check_rule(specular, degree)
     mi, dr = backend()
     points, segments = len(position), len(point)
     if points == 0 or segments == 0:
@@ -271,6 +342,7 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
     vis = dr.zeros(mi.Float64, points)
     dr.eval(point_dr, t0_dr, t1_dr, irr, spec, vis)
     diffuse_count = shiny_count = lobe_count = 0
+    per_segment = EVALUATIONS_PER_SEGMENT if specular == "gauss_legendre" else degree + 1
     for s0 in range(0, segments, LANES):
         lanes = min(LANES, segments - s0)
         i = dr.arange(mi.UInt32, lanes) + opaque(s0, "u32")
@@ -294,7 +366,8 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
                                                      dr.gather(mi.Float64, t1_dr, idx))
         lobe = inp.lobe(mi, dr, p, h, c, b, sa, sb, v, nrm)
         live = lobe.hi > lobe.lo  # the lobe's window meets the segment
-        dr.scatter_reduce(dr.ReduceOp.Add, spec, _specular(mi, dr, lobe, h, live), p, live)
+        dr.scatter_reduce(dr.ReduceOp.Add, spec, _lobe_integral(mi, dr, lobe, h, live, specular, degree)[0], p,
+                          live)
         dr.eval(spec, live)
         lobe_count += int(dr.count(live)[0])
     # the outputs' assembly, one lane an RGB entry of a point (lane = 3 p + channel):
@@ -310,7 +383,7 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
                 * dr.gather(mi.Float64, upload(intensity), channel))
     dr.eval(irradiance, radiance, vis)
     return (download(irradiance).reshape(points, 3), download(radiance).reshape(points, 3), download(vis),
-            (diffuse_count, shiny_count, EVALUATIONS_PER_SEGMENT * lobe_count))
+            (diffuse_count, shiny_count, per_segment * lobe_count))
 
 
 def horizon_interval(end0: np.ndarray, end1: np.ndarray, position: np.ndarray, normal: np.ndarray):
@@ -335,14 +408,19 @@ def diffuse_integral(h, c, b, sa, sb) -> np.ndarray:
     return download(out)
 
 
-def specular_integral(h, c, b, e, f, n, theta_a, theta_b) -> tuple[np.ndarray, int]:
-    """The lobe kernel's integral on arrays (for tests): ``(1/h) \\int cos th
-    (c cos th + b sin th)_+ (e cos th + f sin th)_+^n dth`` over
-    ``[theta_a, theta_b]`` and the evaluations it counts."""
+def specular_integral(h, c, b, e, f, n, theta_a, theta_b, specular: str = "gauss_legendre",
+                      degree: int = 16) -> tuple[np.ndarray, int]:
+    """The lobe kernel's integral on arrays (for tests and the study
+    ``specular-rules``): ``(1/h) \\int cos th (c cos th + b sin th)_+ (e cos th
+    + f sin th)_+^n dth`` over ``[theta_a, theta_b]`` by the rule
+    ``specular`` (``degree`` for the Chebyshev one), and the evaluations it
+    counts."""
+    _check_rule(specular, degree)
     mi, dr = backend()
     args = [upload(np.asarray(a, np.float64)) for a in (h, c, b, e, f, n, theta_a, theta_b)]
     lobe = _Lobe(dr, *args)
     live = lobe.hi > lobe.lo
-    out = dr.select(live, _specular(mi, dr, lobe, args[0], live), 0.0)
+    value, per_segment = _lobe_integral(mi, dr, lobe, args[0], live, specular, degree)
+    out = dr.select(live, value, 0.0)
     dr.eval(out, live)
-    return download(out), EVALUATIONS_PER_SEGMENT * int(dr.count(live)[0])
+    return download(out), per_segment * int(dr.count(live)[0])
