@@ -97,6 +97,19 @@ def check_store_parity(t, tables, store):
     assert (t["work counts"] == "equal").all()
 
 
+def check_specular_rules(t, tables, store):
+    assert sorted(set(t["n"])) == [1, 1000]
+    cheb = t[t["rule"] != "gauss_legendre"]
+    assert (cheb["evaluations a segment"] == cheb["degree"] + 1).all()  # N + 1 nodes, by definition
+    series = t[t["rule"] == "gauss_legendre"].set_index("n")["max relative error"]
+    # n = 1: a trigonometric polynomial of frequency 3, which 16-point panels integrate to rounding; the
+    # reference is mpmath's at 30 digits, computed apart from the kernel
+    assert series[1] < 1e-13
+    for (n, rule), g in cheb.groupby(["n", "rule"]):
+        err = g.set_index("degree")["max relative error"]
+        assert err[8] < err[2], (n, rule)  # the fit converges with its degree
+
+
 def check_truth_estimators(t, tables, store):
     assert len(t) == 4 and (t["pixels"] == _shaded_points("fig15", 16)).all()
     # each estimator's error against exact clipping is the noise it claims (624 pixel-channels: chi^2 spread ~6%)
@@ -124,7 +137,8 @@ def check_work_counts(t, tables, store):
 
 
 CHECKS = {"methods-table": check_methods_table, "multijitter-bias": check_multijitter_bias,
-          "pcss-against-pcf": check_pcss_against_pcf, "rates": check_rates, "store-parity": check_store_parity,
+          "pcss-against-pcf": check_pcss_against_pcf, "rates": check_rates, "specular-rules": check_specular_rules,
+          "store-parity": check_store_parity,
           "truth-estimators": check_truth_estimators, "vi-quadrature": check_vi_quadrature,
           "work-counts": check_work_counts}
 
@@ -192,6 +206,8 @@ def test_store_parity_names_a_changed_cell_and_fails(tiny_store, tmp_path, capsy
     (["multijitter-bias", "--spp", "320"], ["--spp 320", "cube"]),
     (["work-counts", "--csv", "no/such/folder/t.csv"], ["--csv no/such/folder/t.csv", "no such folder"]),
     (["store-parity", "nowhere", "nowhere"], ["BEFORE nowhere", "not a result folder"]),
+    (["specular-rules", "--degrees", "1", "8"], ["--degrees [1, 8]", "[2, 1024]"]),
+    (["specular-rules", "--exponents", "0.5"], ["--exponents [0.5]", ">= 1"]),
 ])
 def test_bad_study_input_is_one_clear_error(argv, words, capsys):
     assert cli.main(["study", *argv]) == 2
