@@ -165,3 +165,13 @@ def test_the_kernel_and_the_context_refuse_a_bad_rule(specular, degree, words):
     with pytest.raises(ValueError):
         with specular_rule(specular, degree):
             pass
+
+
+def test_the_methods_listing_names_the_shared_shading_parameters(capsys):
+    import cli.main as cli
+
+    assert cli.main(["methods"]) == 0
+    out = capsys.readouterr().out
+    shared = out[out.index("shared shading parameters"):]
+    assert "--set specular=<str>" in shared and "--set chebyshev_degree=<int>" in shared
+    assert "exact" in shared.splitlines()[0] and "point_sampling" not in shared.splitlines()[0]

@@ -11,6 +11,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from methods.interface import SHADING_PARAMS
     from methods.registry import available
 
     for name, cls in available().items():
@@ -19,4 +20,8 @@ def run(args) -> int:
               f"{cls.quality_param or 'none'}")
         for p in cls.params:
             print(f"  --set {p.name}=<{p.type.__name__}> ({p.kind}, default {p.default!r}): {p.doc}")
+    shading = [name for name, cls in available().items() if cls.segment_shading]
+    print(f"shared shading parameters of the methods that shade visible segments ({', '.join(shading)}):")
+    for p in SHADING_PARAMS:
+        print(f"  --set {p.name}=<{p.type.__name__}> ({p.kind}, default {p.default!r}): {p.doc}")
     return 0
