@@ -68,21 +68,76 @@ def opaque3(vector: np.ndarray):
     return mi.Vector3d(*(dr.opaque(mi.Float64, float(c)) for c in np.asarray(vector, dtype=np.float64)))
 
 
+def reduction_size(n: int) -> int:
+    """The length to give an array of ``n`` sums that a kernel
+    ``dr.scatter_reduce`` adds into: on the LLVM back end Dr.Jit reduces into
+    a target of at most ``dr.expand_threshold()`` entries by expanding it to
+    one copy per thread (``ReduceMode.Expand``) and bakes the target's length
+    into the kernel as a literal (``thread_id * length + index``), so a
+    target of exactly ``n`` compiles the kernel anew for every point count.
+    Rounded up to a power of two (capped at the threshold, past which Dr.Jit
+    does not expand and nothing is baked), one compiled kernel serves every
+    ``n`` up to it; the extra entries stay 0 and are never read. The same
+    reduction, so the same sums to the bit (README "Kernels")."""
+    _, dr = backend()
+    threshold = int(dr.expand_threshold())
+    if n > threshold:
+        return n
+    return min(1 << max(0, int(n) - 1).bit_length(), threshold)
+
+
+# Dr.Jit's LLVM back end maps a numpy array's memory without a copy and compiles
+# a kernel's loads from it as aligned or not by where that memory starts
+# (``align 64`` vs ``align 1`` in the kernel's IR), so the same kernel compiled
+# again whenever an input landed elsewhere (numpy aligns to 16 bytes). Every
+# upload starts on an ALIGN-byte boundary (more than any vector width's loads
+# need), so one kernel serves every call.
+ALIGN = 256
+
+_KINDS = {"f64": ("Float64", np.float64), "f32": ("Float32", np.float32), "u32": ("UInt32", np.uint32),
+          "i32": ("Int32", np.int32), "bool": ("Bool", bool)}
+
+
+def aligned(array, dtype) -> np.ndarray:
+    """``array`` flattened in C order as ``dtype``, starting on an
+    ``ALIGN``-byte boundary: the array itself where it already is one, else
+    a copy (the values are the same: ``np.asarray``'s cast)."""
+    a = np.asarray(array, dtype=dtype).reshape(-1)
+    if a.flags.c_contiguous and a.ctypes.data % ALIGN == 0:
+        return a
+    buf = np.empty(a.nbytes + ALIGN, dtype=np.uint8)
+    start = -buf.ctypes.data % ALIGN
+    out = buf[start:start + a.nbytes].view(a.dtype)
+    out[...] = a
+    return out
+
+
 def upload(array: np.ndarray, kind: str = "f64"):
-    """A numpy array into Dr.Jit: ``[n, 3]`` float64 as ``Vector3d``, ``[n]``
-    (or any shape, flattened in C order) as ``Float64``, ``UInt32`` or ``Bool``."""
+    """A numpy array into Dr.Jit: ``[n, 3]`` float64 as ``Vector3d``
+    (``v3``), ``[n]`` (or any shape, flattened in C order) as ``Float64``
+    (``f64``), ``Float32`` (``f32``), ``UInt32`` (``u32``), ``Int32``
+    (``i32``) or ``Bool`` (``bool``); the memory ``aligned``."""
     mi, _ = backend()
     a = np.asarray(array)
     if kind == "v3":
-        return mi.Vector3d(np.ascontiguousarray(a.reshape(-1, 3).T, dtype=np.float64))
-    cls, dtype = {"f64": (mi.Float64, np.float64), "u32": (mi.UInt32, np.uint32), "bool": (mi.Bool, bool)}[kind]
-    return cls(np.ascontiguousarray(a.reshape(-1), dtype=dtype))
+        # one array a component: a Vector3d built from a [3, n] array would be three
+        # unevaluated gathers from one buffer at offsets 0, n and 2n, literals that make
+        # every kernel reading it one of its own for each n
+        a = a.reshape(-1, 3)
+        return mi.Vector3d(*(mi.Float64(aligned(a[:, k], np.float64)) for k in range(3)))
+    cls, dtype = _KINDS[kind]
+    return getattr(mi, cls)(aligned(a, dtype))
 
 
 def download(value) -> np.ndarray:
-    """A Dr.Jit array as numpy (a 3-vector as ``[n, 3]``)."""
-    a = np.asarray(value)
-    return a.T.copy() if a.ndim == 2 else a
+    """A Dr.Jit array as numpy (a 3-vector as ``[n, 3]``). A vector comes
+    out a component at a time: ``np.asarray`` of the vector itself packs the
+    components in a kernel of its own with ``n`` and ``2 n`` baked in as
+    literals (compiled again for every ``n``)."""
+    _, dr = backend()
+    if dr.depth_v(value) > 1:
+        return np.stack([np.asarray(value[k]) for k in range(len(value))], axis=1)
+    return np.asarray(value)
 
 
 def block_samples(points: int, samples: int, lanes: int = LANES) -> int:

@@ -125,8 +125,8 @@ class Maps:
         depth = np.asarray(depth)
         self.resolution = depth.shape[-1]
         self.cells = self.resolution * self.resolution
-        self.depth = mi.Float32(np.ascontiguousarray(depth.reshape(-1), dtype=np.float32))
-        self.ids = None if ids is None else mi.UInt32(np.ascontiguousarray(np.asarray(ids, np.int32).reshape(-1)).view(np.uint32))
+        self.depth = upload(depth, "f32")
+        self.ids = None if ids is None else upload(np.asarray(ids, np.int32).reshape(-1).view(np.uint32), "u32")
         dr.eval(self.depth, self.ids)
 
     def lookup(self, index, valid, own):
@@ -169,7 +169,7 @@ def tap_test(fr: Frame, maps: Maps, base, p, n, s, col, row, depth, inside, marg
 def _points(position, normal, own, with_ids: bool):
     mi, dr = backend()
     x, nrm = upload(position, "v3"), upload(normal, "v3")
-    own_dr = mi.UInt32(np.ascontiguousarray(np.asarray(own, np.int64).astype(np.int32)).view(np.uint32)) if with_ids else None
+    own_dr = upload(np.asarray(own, np.int64).astype(np.int32).view(np.uint32), "u32") if with_ids else None
     dr.eval(x, nrm, own_dr)
     return x, nrm, own_dr
 
@@ -391,7 +391,7 @@ def pcss_fraction(frame: MapFrame, depth_map: np.ndarray, row_nearest: np.ndarra
     res = frame.resolution
     fr, dev = Frame(frame), Maps(depth_map, ids)
     x, nrm, own_dr = _points(position, normal, own, ids is not None)
-    near_dr = mi.Float32(np.ascontiguousarray(row_nearest, dtype=np.float32))
+    near_dr = upload(row_nearest, "f32")
     ts, tf = upload(np.asarray(search_t, np.float64)), upload(np.asarray(filter_t, np.float64))
     dr.eval(near_dr, ts, tf)
     s_dr, bias_dr = opaque(0.5), opaque(bias)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..work import count
-from . import LANES, backend, download, opaque, opaque3
+from . import LANES, backend, download, opaque, opaque3, upload
 
 MISS = 0xFFFFFFFF
 
@@ -151,9 +151,9 @@ class DeviceMap:
 
     def __init__(self, mlm):
         mi, dr = backend()
-        self.offsets = mi.UInt32(np.ascontiguousarray(mlm.offsets, dtype=np.uint32))
-        self.depth = mi.Float64(np.ascontiguousarray(mlm.depth, dtype=np.float64))
-        self.triangle = None if mlm.triangle is None else mi.Int32(np.ascontiguousarray(mlm.triangle, np.int32))
+        self.offsets = upload(mlm.offsets, "u32")
+        self.depth = upload(mlm.depth)
+        self.triangle = None if mlm.triangle is None else upload(mlm.triangle, "i32")
         dr.eval(self.offsets, self.depth, self.triangle)
 
 
@@ -163,11 +163,11 @@ class DeviceLines:
 
     def __init__(self, lines: dict, row_offsets: np.ndarray, enter_kind: int):
         mi, dr = backend()
-        self.a0, self.a1, self.depth = (mi.Float64(np.ascontiguousarray(lines[k], dtype=np.float64))
+        self.a0, self.a1, self.depth = (upload(lines[k])
                                         for k in ("a0", "a1", "depth"))
-        self.tri = mi.Int32(np.ascontiguousarray(lines["tri"], dtype=np.int32))
-        self.enter = mi.Bool(np.ascontiguousarray(lines["kind"] == enter_kind))
-        self.row_offsets = mi.UInt32(np.ascontiguousarray(row_offsets, dtype=np.uint32))
+        self.tri = upload(lines["tri"], "i32")
+        self.enter = upload(lines["kind"] == enter_kind, "bool")
+        self.row_offsets = upload(row_offsets, "u32")
         dr.eval(self.a0, self.a1, self.depth, self.tri, self.enter, self.row_offsets)
 
 
@@ -181,8 +181,8 @@ def step2_counts(dmap: DeviceMap, cell: np.ndarray, limit: np.ndarray, own: np.n
     out = np.zeros(n, dtype=np.int64)
     if n == 0:
         return out
-    cell_dr, limit_dr = mi.UInt32(np.ascontiguousarray(cell, np.uint32)), mi.Float64(np.ascontiguousarray(limit))
-    own_dr = None if own is None else mi.Int32(np.ascontiguousarray(own, np.int32))
+    cell_dr, limit_dr = upload(cell, "u32"), upload(limit)
+    own_dr = None if own is None else upload(own, "i32")
     dr.eval(cell_dr, limit_dr, own_dr)
     for q0 in range(0, n, lanes):
         m = min(lanes, n - q0)
@@ -234,10 +234,10 @@ def row_segments(dl: DeviceLines, row: np.ndarray, p0: np.ndarray, p1: np.ndarra
     n = len(row)
     ro = download(dl.row_offsets).astype(np.int64)
     n_lines_np = ro[row + 1] - ro[row] if n else np.zeros(0, np.int64)
-    row_dr = mi.UInt32(np.ascontiguousarray(row, np.uint32))
-    p0_dr, p1_dr, lim_dr = (mi.Float64(np.ascontiguousarray(a, np.float64)) for a in (p0, p1, limit))
-    own_dr = None if own is None else mi.Int32(np.ascontiguousarray(own, np.int32))
-    count0_dr = mi.Int32(np.ascontiguousarray(count0, np.int32))
+    row_dr = upload(row, "u32")
+    p0_dr, p1_dr, lim_dr = (upload(a) for a in (p0, p1, limit))
+    own_dr = None if own is None else upload(own, "i32")
+    count0_dr = upload(count0, "i32")
     dr.eval(row_dr, p0_dr, p1_dr, lim_dr, own_dr, count0_dr)
     final = np.asarray(count0, dtype=np.int64).copy()
     has_events = np.zeros(n, dtype=bool)
@@ -255,7 +255,7 @@ def row_segments(dl: DeviceLines, row: np.ndarray, p0: np.ndarray, p1: np.ndarra
         m = stop - start
         base_np = np.zeros(m, dtype=np.int64)
         np.cumsum(n_lines_np[start:stop - 1], out=base_np[1:])
-        base = mi.UInt32(base_np.astype(np.uint32))
+        base = upload(base_np, "u32")
         local = dr.arange(mi.UInt32, m)
         q = local + opaque(start, "u32")
         rw = dr.gather(mi.UInt32, row_dr, q)

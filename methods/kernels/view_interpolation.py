@@ -66,8 +66,7 @@ def quotient(a, b):
 
 def upload_ids(ids: np.ndarray):
     """Triangle ids (any shape, flattened in C order) as a Dr.Jit ``Int32``."""
-    mi, _ = backend()
-    return mi.Int32(np.ascontiguousarray(np.asarray(ids).reshape(-1), dtype=np.int32))
+    return upload(ids, "i32")
 
 
 def views_per_block(views: int, ends: int, resolution: int) -> int:
@@ -100,9 +99,9 @@ def warp(ends: np.ndarray, s_src: np.ndarray, positions: np.ndarray, length: flo
     coeff = np.array([-(float(s) - float(s0)) * length for s in positions for s0 in s_src], dtype=np.float64)
     coeff_dr = upload(coeff)
     # (initialised from numpy, not dr.full: see the module's note on the evaluations)
-    depth = mi.Float64(np.full(total, INF))
-    covered = mi.Bool(np.zeros(total, dtype=bool))
-    out_ids = None if ids is None else mi.Int32(np.full(total, -1, dtype=np.int32))
+    depth = upload(np.full(total, INF))
+    covered = upload(np.zeros(total, dtype=bool), "bool")
+    out_ids = None if ids is None else upload(np.full(total, -1, dtype=np.int32), "i32")
     dr.eval(z_dr, coeff_dr, depth, covered, ids_dr, out_ids)
     # Dr.Jit's local pre-reduction of a SIMD packet's scatter_reduce (on by
     # default) costs more than it saves here, where a packet's lanes mostly
@@ -186,7 +185,7 @@ def _warp_blocks(mi, dr, n_views, n_ends, r, z_dr, coeff_dr, depth, covered, ids
         # numpy code's order; keys compare within one map: its spans first,
         # in row-major order, then its own texels
         key_base = opaque(v0 * n_ends * cells, "u32")
-        winner = mi.UInt32(np.full(lanes, 0xFFFFFFFF, dtype=np.uint32))
+        winner = upload(np.full(lanes, 0xFFFFFFFF, dtype=np.uint32), "u32")
         dr.eval(winner)
         span_key = row * (r_u - 1) + k
         own_key = opaque(r * (r - 1), "u32") + row * r_u + k
@@ -243,11 +242,11 @@ def fill(depth, covered, ids, rows: int, r: int):
     mi, dr = backend()
     r_u = opaque(r, "u32")
     base = dr.arange(mi.UInt32, rows) * r_u
-    left_d = mi.Float64(np.full(rows * r, -INF))
-    right_d = mi.Float64(np.full(rows * r, -INF))
+    left_d = upload(np.full(rows * r, -INF))
+    right_d = upload(np.full(rows * r, -INF))
     with_ids = ids is not None
-    left_i = mi.Int32(np.full(rows * r, -1, dtype=np.int32)) if with_ids else None
-    right_i = mi.Int32(np.full(rows * r, -1, dtype=np.int32)) if with_ids else None
+    left_i = upload(np.full(rows * r, -1, dtype=np.int32), "i32") if with_ids else None
+    right_i = upload(np.full(rows * r, -1, dtype=np.int32), "i32") if with_ids else None
     dr.eval(left_d, right_d, left_i, right_i)
 
     def scan(step_left: bool):
