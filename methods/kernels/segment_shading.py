@@ -20,7 +20,8 @@ Per lane (one visible segment ``[t0, t1]`` of point p), in one kernel:
   extension), a 5-point Gauss rule on segments shorter than
   ``SHORT_SEGMENT`` of their distance;
 - the per-point sums (irradiance, visible length) by ``dr.scatter_reduce``
-  (add) into arrays of P; the lanes of points with ``ks > 0`` are
+  (add) into arrays of P rounded up to a power of two
+  (``kernels.reduction_size``: one kernel for every P); the lanes of points with ``ks > 0`` are
   compressed (``dr.compress``) into the lane list of the second kernel.
 
 The Phong lobe is a second kernel whose lanes are those segments alone
@@ -63,7 +64,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import LANES, backend, download, opaque, opaque3, upload
+from . import LANES, backend, download, opaque, opaque3, reduction_size, upload
 
 # Relative length below which a segment is integrated by 5-point Gauss rule
 # instead of the closed form (whose differences lose ~eps/delta there).
@@ -338,8 +339,9 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
         raise ValueError(f"{segments} segments exceed Dr.Jit's 32-bit lane index")
     inp = _Inputs(mi, dr, position, normal, view, material, kd, ks, n_exp, end0, end1, h_floor)
     point_dr, t0_dr, t1_dr = upload(point, "u32"), upload(t0), upload(t1)
-    irr, spec = dr.zeros(mi.Float64, points), dr.zeros(mi.Float64, points)
-    vis = dr.zeros(mi.Float64, points)
+    sums = reduction_size(points)  # one kernel for every point count (its docstring)
+    irr, spec = dr.zeros(mi.Float64, sums), dr.zeros(mi.Float64, sums)
+    vis = dr.zeros(mi.Float64, sums)
     dr.eval(point_dr, t0_dr, t1_dr, irr, spec, vis)
     diffuse_count = shiny_count = lobe_count = 0
     per_segment = EVALUATIONS_PER_SEGMENT if specular == "gauss_legendre" else degree + 1
@@ -381,6 +383,7 @@ def shade_segments(position: np.ndarray, normal: np.ndarray, view: np.ndarray, m
     radiance = (dr.gather(mi.Float64, upload(kd), entry) / np.pi * irradiance
                 + dr.gather(mi.Float64, upload(ks), entry) * (phong * dr.gather(mi.Float64, spec, p))
                 * dr.gather(mi.Float64, upload(intensity), channel))
+    vis = dr.gather(mi.Float64, vis, dr.arange(mi.UInt32, points))
     dr.eval(irradiance, radiance, vis)
     return (download(irradiance).reshape(points, 3), download(radiance).reshape(points, 3), download(vis),
             (diffuse_count, shiny_count, per_segment * lobe_count))
