@@ -31,9 +31,11 @@ same rounding the numpy code had; the shading runs in float64 throughout
 (``../shared/NUMERICS.md``: the Phong power ``cos^n`` as ``exp(n log cos)``).
 
 Scene-dependent constants enter the kernels as opaque values
-(``opaque``), not literals, so one compiled kernel serves every scene and
-image size; Dr.Jit keeps compiled kernels in its kernel cache
-(``~/.drjit``, README "Kernels").
+(``opaque``), not literals; inputs go in aligned and vectors a component at
+a time (``upload``, ``download``), and scatter-reduced sums into arrays of
+a power-of-two length (``reduction_size``): so one compiled kernel serves
+every scene and image size (``tests/test_kernel_reuse.py``); Dr.Jit keeps
+compiled kernels in its kernel cache (``~/.drjit``, README "Kernels").
 """
 
 from __future__ import annotations
