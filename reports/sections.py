@@ -21,6 +21,7 @@ import pandas as pd
 from results.store import StoreView
 from infra.atomic import write_bytes, write_json
 from reports.claims import VERDICTS, evaluate, store_inputs
+from reports.claims.markdown import numbers_text
 from reports.columns import ERROR_VIS, RESOLVE_FACTOR, SPEEDUP_BASE, UNRESOLVED, noise_rmse, scene_error
 from reports.extra_sections import EXTRA_SECTIONS
 from reports.html import esc, images_block, verdict_badge
@@ -58,25 +59,6 @@ def _csv(path: Path, rows: pd.DataFrame) -> None:
 def failed_cells(r: Report) -> Section | None:
     failures = failed_table(r.cells)
     return Section("failed", "Failed cells (not scored)", tables=[("", failures)]) if failures else None
-
-
-TEXT_ITEMS = 6  # groups of a claim's numbers shown in index.md's cell; claims.json has them all
-
-
-def numbers_text(value) -> str:
-    """A claim's numbers as compact cell text: a group's name in italics,
-    floats to 3 digits, lists of groups cut after ``TEXT_ITEMS``."""
-    if isinstance(value, dict):
-        head = f"*{value['group']}*: " if "group" in value else ""
-        return head + ", ".join(f"{k} {numbers_text(v)}" for k, v in value.items() if k not in ("group", "because"))
-    if isinstance(value, list):
-        if all(not isinstance(v, (dict, list)) for v in value):
-            return "[" + ", ".join(numbers_text(v) for v in value) + "]"
-        shown = "; ".join(numbers_text(v) for v in value[:TEXT_ITEMS])
-        return shown + (f"; ... ({len(value) - TEXT_ITEMS} more in claims.json)" if len(value) > TEXT_ITEMS else "")
-    if isinstance(value, float):
-        return f"{value:.3g}"
-    return "n/a" if value is None else str(value)
 
 
 def claims(r: Report) -> Section:

@@ -10,34 +10,14 @@ import pandas as pd
 import pytest
 
 import cli.main as cli
-from bench import runner
-from bench.matrix import load_matrix
 from bench.studies import STUDIES, StudyError, parse_method, scene_path, studies
 from bench.studies.command import csv_paths
 
-MATRIX = """
-name = "studies"
-[truth]
-spp = 0
-[timing]
-repeats = 1
-[[group]]
-scenes = ["fig15"]
-image_sizes = [16]
-[group.methods.exact]
-[group.methods.point_sampling]
-points = [4]
-"""
-
-
-@pytest.fixture(scope="module")
-def tiny_store(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("studies")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("PENUMBRA_CACHE", str(tmp / "cache"))
-        (tmp / "m.toml").write_text(MATRIX)
-        runner.run_matrix(load_matrix(tmp / "m.toml"), tmp / "res")
-    return tmp / "res"
+@pytest.fixture
+def tiny_store(_built_small_stores):
+    """conftest's small matrix's finished store (fig15 at 16², exact and point_sampling), read only:
+    the tests that change it copy it first."""
+    return _built_small_stores(0) / "res"
 
 
 def _shaded_points(scene: str, size: int) -> int:

@@ -9,16 +9,17 @@ from .verdicts import VERDICTS
 TEXT_ITEMS = 6  # groups shown per claim in the markdown table; claims.json has them all
 
 
-def _text(value) -> str:
-    """Numbers as compact markdown-cell text."""
+def numbers_text(value) -> str:
+    """A claim's numbers as compact cell text: a group's name in italics,
+    floats to 3 digits, lists of groups cut after ``TEXT_ITEMS``."""
     if isinstance(value, dict):
         head = f"*{value['group']}*: " if "group" in value else ""
-        body = ", ".join(f"{k} {_text(v)}" for k, v in value.items() if k not in ("group", "because"))
+        body = ", ".join(f"{k} {numbers_text(v)}" for k, v in value.items() if k not in ("group", "because"))
         return head + body
     if isinstance(value, list):
         if all(not isinstance(v, (dict, list)) for v in value):
-            return "[" + ", ".join(_text(v) for v in value) + "]"
-        shown = "; ".join(_text(v) for v in value[:TEXT_ITEMS])
+            return "[" + ", ".join(numbers_text(v) for v in value) + "]"
+        shown = "; ".join(numbers_text(v) for v in value[:TEXT_ITEMS])
         return shown + (f"; ... ({len(value) - TEXT_ITEMS} more in claims.json)" if len(value) > TEXT_ITEMS else "")
     if isinstance(value, float):
         return f"{value:.3g}"
@@ -38,7 +39,7 @@ def claims_markdown(entries: list[dict]) -> str:
     for e in entries:
         rows.append("| " + " | ".join(_cell(x) for x in (
             str(e["id"]), f"\"{e['claim']}\" ({e['source']})" + (f" Read as: {e['reading']}" if e.get("reading") else ""),
-            _text(e["numbers"]) or "none", e["rule"], f"**{e['verdict']}**: {e['why']}")) + " |")
+            numbers_text(e["numbers"]) or "none", e["rule"], f"**{e['verdict']}**: {e['why']}")) + " |")
     return ("## The report's claims in our numbers\n\nEach claim of the report, measured in this store and judged "
             f"by the rule beside it ({counts}); the same in [claims.json](claims.json). Errors are "
             f"`{RMSE_VISIBILITY_EXACT}` (noise-free); times are medians of calibrated samples with bootstrap 95% "
