@@ -197,6 +197,36 @@ class Hits:
         self.found, self.per_point, self.lanes = found, per_point, lanes
 
 
+class HitBuffer:
+    """Where a block's pair tests append their occluding intervals: one
+    atomic counter and four arrays of ``capacity`` records (point, triangle,
+    lo, hi). A lane past the capacity still counts, so the caller sees how
+    many there were and runs the block again with room for them all."""
+
+    def __init__(self, mi, dr, capacity: int, p):
+        self.dr, self.p = dr, p
+        self.counter = dr.zeros(mi.UInt32, 1)
+        self.point, self.tri = dr.zeros(mi.UInt32, capacity), dr.zeros(mi.UInt32, capacity)
+        self.lo, self.hi = dr.zeros(mi.Float64, capacity), dr.zeros(mi.Float64, capacity)
+        self.capacity = opaque(capacity, "u32")
+        self.mi = mi
+
+    def emit(self, tri, lo_t, hi_t, emit):
+        dr = self.dr
+        slot = dr.scatter_inc(self.counter, self.mi.UInt32(0), emit)
+        keep = emit & (slot < self.capacity)
+        dr.scatter(self.point, self.p, slot, keep)
+        dr.scatter(self.tri, tri, slot, keep)
+        dr.scatter(self.lo, lo_t, slot, keep)
+        dr.scatter(self.hi, hi_t, slot, keep)
+
+    def arrays(self) -> tuple:
+        return self.counter, self.point, self.tri, self.lo, self.hi
+
+    def hits(self, found: int, per_point, lanes: int) -> Hits:
+        return Hits(self.point, self.tri, self.lo, self.hi, found, per_point, lanes)
+
+
 def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: int, lists=None,
                sphere_cull: bool = True, test_pairs: bool = True, capacity: int | None = None,
                longest: int | None = None):
@@ -226,10 +256,8 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
             first, n = dr.gather(mi.UInt32, lists[0], pg), dr.gather(mi.UInt32, lists[1], pg)
         else:
             first, n = mi.UInt32(0), opaque(tris.count, "u32")
-        counter = dr.zeros(mi.UInt32, 1)
-        buf_p, buf_t = dr.zeros(mi.UInt32, capacity), dr.zeros(mi.UInt32, capacity)
-        buf_lo, buf_hi = dr.zeros(mi.Float64, capacity), dr.zeros(mi.Float64, capacity)
-        cap = opaque(capacity, "u32")
+        buffer = HitBuffer(mi, dr, capacity, p)
+        emit_hit = buffer.emit
 
         def body(k, pairs, hits):
             tri = dr.gather(mi.UInt32, lists[2], first + k) if lists is not None else k
@@ -238,14 +266,6 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
                 c = dr.gather(mi.Vector3d, tris.centre, tri)
                 r = dr.gather(mi.Float64, tris.radius, tri) + pad
                 test &= _cull(dr, c, r, v, m, h, mx, vx)
-            def emit_hit(tri, lo_t, hi_t, emit):
-                slot = dr.scatter_inc(counter, mi.UInt32(0), emit)
-                keep = emit & (slot < cap)
-                dr.scatter(buf_p, p, slot, keep)
-                dr.scatter(buf_t, tri, slot, keep)
-                dr.scatter(buf_lo, lo_t, slot, keep)
-                dr.scatter(buf_hi, hi_t, slot, keep)
-
             if test_pairs:
                 def pair_test(tri, xp, v, m, h, near, t_foot):
                     d0, d1, d2 = (w - xp for w in tris.vertices(tri))
@@ -268,14 +288,14 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
 
         state = (mi.UInt32(0), dr.zeros(mi.UInt32, lanes), dr.zeros(mi.UInt32, lanes))
         _, pairs, per_point = dr.while_loop(state, lambda k, *_: k < n, body)
-        dr.eval(counter, buf_p, buf_t, buf_lo, buf_hi, pairs, per_point)
-        found = int(download(counter)[0])
+        dr.eval(*buffer.arrays(), pairs, per_point)
+        found = int(download(buffer.counter)[0])
         if found <= capacity:
             break
         capacity = found + 1024  # more than the buffer holds: this block again, with room for them all
     _hint["hits_per_point"] = max(4.0, 1.25 * found / max(1, lanes))
     pairs_total = int(download(pairs).sum(dtype=np.int64))
-    return Hits(buf_p, buf_t, buf_lo, buf_hi, found, per_point, lanes), pairs_total
+    return buffer.hits(found, per_point, lanes), pairs_total
 
 
 def union_complement(hits: Hits):

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import backend, download, opaque, opaque3, upload
-from .clipping import Hits, LightFrame, _dot, _hint, occluded_interval
+from .clipping import HitBuffer, LightFrame, _dot, _hint, occluded_interval
 
 TESTS = ("half_plane", "radius", "slab", "flap0", "flap1")
 
@@ -126,19 +126,9 @@ def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lane
         first = dr.gather(mi.UInt32, pc.offsets, cell)
         n = dr.gather(mi.UInt32, pc.offsets, cell + 1) - first
         apply = ~near if bounding_tests else mi.Bool(False)
-        counter = dr.zeros(mi.UInt32, 1)
-        buf_p, buf_t = dr.zeros(mi.UInt32, capacity), dr.zeros(mi.UInt32, capacity)
-        buf_lo, buf_hi = dr.zeros(mi.Float64, capacity), dr.zeros(mi.Float64, capacity)
-        cap = opaque(capacity, "u32")
+        buffer = HitBuffer(mi, dr, capacity, p)
+        emit_hit = buffer.emit
         b = pc.bounds
-
-        def emit_hit(tri, lo_t, hi_t, emit):
-            slot = dr.scatter_inc(counter, mi.UInt32(0), emit)
-            keep = emit & (slot < cap)
-            dr.scatter(buf_p, p, slot, keep)
-            dr.scatter(buf_t, tri, slot, keep)
-            dr.scatter(buf_lo, lo_t, slot, keep)
-            dr.scatter(buf_hi, hi_t, slot, keep)
 
         def body(k, r1, r2, r3, r4, r5, pairs, hits):
             piece = dr.gather(mi.UInt32, pc.ids, first + k)
@@ -184,8 +174,8 @@ def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lane
 
         z = [dr.zeros(mi.UInt32, lanes) for _ in range(7)]
         _, r1, r2, r3, r4, r5, pairs, per_point = dr.while_loop((mi.UInt32(0), *z), lambda k, *_: k < n, body)
-        dr.eval(counter, buf_p, buf_t, buf_lo, buf_hi, r1, r2, r3, r4, r5, pairs, per_point, n)
-        found = int(download(counter)[0])
+        dr.eval(*buffer.arrays(), r1, r2, r3, r4, r5, pairs, per_point, n)
+        found = int(download(buffer.counter)[0])
         if found <= capacity:
             break
         capacity = found + 1024  # the buffer overflowed: this block again, with room for every hit
@@ -193,4 +183,4 @@ def clip_block(lf: LightFrame, ax: Axis, pc: Pieces, x_dr, own_dr, p0: int, lane
     counts = {"listed": int(download(n).sum(dtype=np.int64)), "pairs": int(download(pairs).sum(dtype=np.int64))}
     for name, r in zip(TESTS, (r1, r2, r3, r4, r5)):
         counts[name] = int(download(r).sum(dtype=np.int64))
-    return Hits(buf_p, buf_t, buf_lo, buf_hi, found, per_point, lanes), counts
+    return buffer.hits(found, per_point, lanes), counts
