@@ -45,13 +45,10 @@ def angles(light, points: np.ndarray) -> np.ndarray:
     return np.mod(np.arctan2(rel @ e2, rel @ e1), 2 * np.pi)
 
 
-def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR candidate lists: ``offsets [S+1]``, ``triangle ids``. The
-    buffer's cells are its sectors: ``S`` texels written (``methods.work``)."""
-    count_work(texels=sectors)
-    _, e1, e2 = axis_frame(light)
-    rel = triangles - light.end0  # [T, 3, 3]
-    px, py = rel @ e1, rel @ e2  # projection along the axis, [T, 3]
+def sector_spans(px: np.ndarray, py: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each triangle's span of sectors, from its vertices projected along
+    the light's axis (``px, py``: ``[T, 3]``): the first sector (unwrapped)
+    and the count, every sector where the projection holds the axis."""
     phi = np.arctan2(py, px)
     # does the projected triangle contain the axis (the 2-D origin)?
     cross = [px[:, i] * py[:, (i + 1) % 3] - py[:, i] * px[:, (i + 1) % 3] for i in range(3)]
@@ -64,7 +61,16 @@ def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray
     first = np.floor(start / width).astype(np.int64)
     last = np.floor((start + span) / width).astype(np.int64)
     count = np.where(contains, sectors, np.minimum(last - first + 1, sectors))
-    first = np.where(contains, 0, first)
+    return np.where(contains, 0, first), count
+
+
+def sector_lists(light, triangles: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR candidate lists: ``offsets [S+1]``, ``triangle ids``. The
+    buffer's cells are its sectors: ``S`` texels written (``methods.work``)."""
+    count_work(texels=sectors)
+    _, e1, e2 = axis_frame(light)
+    rel = triangles - light.end0  # [T, 3, 3]
+    first, count = sector_spans(rel @ e1, rel @ e2, sectors)  # the projection along the axis, [T, 3]
     tri, sector = expand_ranges(first, count)
     sector = np.mod(sector, sectors)
     order = np.lexsort((tri, sector))

@@ -98,11 +98,10 @@ from ..registry import register
 from ..segments import Segments, blocks, expand_ranges
 from ..shading import Shading, shade_segments
 from ..work import count as count_work
-from .light_buffer import axis_frame
+from .light_buffer import ANGLE_SLACK, axis_frame, sector_spans
 
 # Outward widening of every bound: angles in radians, lengths relative to the scene's extent. Bounds are
 # formed in float64 from the same inputs as the kernel's point coordinates; 1e-9 is ~1e7 ulps.
-ANGLE_SLACK = 1e-9
 SLACK = 1e-9
 MAX_VERTICES = 5  # a triangle clipped to a wedge of two half-planes
 
@@ -156,24 +155,6 @@ def _rho_min(p1: np.ndarray, p2: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.where(holds, 0.0, dist)
 
 
-def _spans(p1: np.ndarray, p2: np.ndarray, sectors: int):
-    """The light buffer's sector span of each triangle (``[T, 3]`` across
-    coordinates): first sector and count (every sector when the triangle's
-    projection along the axis holds the axis)."""
-    phi = np.arctan2(p2, p1)
-    cross = [p1[:, i] * p2[:, (i + 1) % 3] - p2[:, i] * p1[:, (i + 1) % 3] for i in range(3)]
-    contains = ((cross[0] >= 0) & (cross[1] >= 0) & (cross[2] >= 0)) | \
-               ((cross[0] <= 0) & (cross[1] <= 0) & (cross[2] <= 0))
-    rel = np.mod(phi - phi[:, :1] + np.pi, 2 * np.pi) - np.pi
-    start = np.mod(phi[:, 0] + rel.min(axis=1) - ANGLE_SLACK, 2 * np.pi)
-    span = rel.max(axis=1) - rel.min(axis=1) + 2 * ANGLE_SLACK
-    width = 2 * np.pi / sectors
-    first = np.floor(start / width).astype(np.int64)
-    last = np.floor((start + span) / width).astype(np.int64)
-    count = np.where(contains, sectors, np.minimum(last - first + 1, sectors))
-    return np.where(contains, 0, first), count
-
-
 def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: float):
     """The cylindrical buffer: ``(offsets [S*B + 1], ids, bounds)``, the
     section lists (section ``s * B + b``) of piece ids and, per piece, its
@@ -181,7 +162,7 @@ def build_buffer(light, triangles: np.ndarray, sectors: int, bands: int, scale: 
     ``polygons [N, 5, 3]`` its vertices in ``(t, p1, p2)`` (``vertices`` of
     them; the rest repeat the first)."""
     t, p1, p2 = cylindrical(light, triangles)  # [T, 3] each
-    first, count = _spans(p1, p2, sectors)
+    first, count = sector_spans(p1, p2, sectors)
     parent, sector = expand_ranges(first, count)
     sector = np.mod(sector, sectors)
     poly = np.zeros((len(parent), MAX_VERTICES, 3))
@@ -275,7 +256,7 @@ class TanakaTakahashiBuffer(Method):
         if len(scene.triangles) == 0:
             return 0
         _, p1, p2 = cylindrical(scene.light, scene.triangles)
-        pieces = int(_spans(p1, p2, params["sectors"])[1].sum())
+        pieces = int(sector_spans(p1, p2, params["sectors"])[1].sum())
         return pieces * (PIECE_BYTES + ENTRY_BYTES * params["bands"])
 
     def build(self, ctx: Context) -> None:
