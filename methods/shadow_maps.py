@@ -30,7 +30,6 @@ import numpy as np
 
 from .interface import Param
 from .raycast import RayCaster
-from .work import count
 
 # Half-angle cap of the maps' field of view (tan 84.3 deg); farther points
 # are out of range.

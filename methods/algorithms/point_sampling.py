@@ -3,8 +3,6 @@ each seen or not through one Mitsuba shadow ray per point."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..interface import Context, Method, Param
 from ..light_samples import PLACEMENTS, light_samples
 from ..registry import register

@@ -11,7 +11,7 @@ over points x maps (``visibility.map_visibility``)."""
 from __future__ import annotations
 
 from ..interface import Context, Method, Param
-from ..light_samples import PLACEMENTS, light_samples
+from ..light_samples import light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
 from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, SELF_TEST, map_cell_bytes, fit_frame, receiver_texel

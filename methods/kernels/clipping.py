@@ -239,7 +239,6 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
     list, bounds the hit buffer. Returns ``(Hits, pairs)``
     with ``pairs`` the number of pairs that survived the cull (tested)."""
     mi, dr = backend()
-    inf = float("inf")
     if longest is None:  # the longest candidate list
         longest = tris.count if lists is None else int(download(dr.max(lists[1]))[0]) if lanes else 0
     # the buffer: hits <= lanes x longest; sized by the hits per point seen last (a hint, no effect on the result)
