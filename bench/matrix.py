@@ -82,6 +82,9 @@ class Matrix:
     estimator: str = "stratified"  # the truth's (reference.truth.ESTIMATORS)
     pairs: tuple = ()  # [timing] pairs: (method A, method B) timed interleaved after the run (bench.claim_inputs)
     min_sample_seconds: float | None = None  # [timing] min_sample_seconds (bench.timing.min_sample_seconds)
+    # (method, scene path, light kind) of the pairs a group names but that do not fit: the method does not
+    # shade the scene's kind of light (``Method.light_kinds``); left out as the cells a scene does not need
+    left_out: list = field(default_factory=list)
 
 
 def _is_int(value) -> bool:
@@ -198,7 +201,9 @@ def load_matrix(path: str | Path) -> Matrix:
     m = Matrix(str(data.get("name", path.stem)), src, spp, seed, repeats, description=str(data.get("description", "")),
                estimator=estimator, pairs=tuple(tuple(p) for p in pairs),
                min_sample_seconds=None if min_sample is None else float(min_sample))
-    seen = set()
+    from methods.scene_file import light_kind_of
+
+    seen, light_kinds = set(), {}
     planned = 0  # cells asked for so far, duplicates included (each is checked before it runs)
     for gi, g in enumerate(groups):
         gk = f"group[{gi}]"
@@ -256,6 +261,11 @@ def load_matrix(path: str | Path) -> Matrix:
                     raise MatrixError(src, mk, str(exc)) from None
                 for s in scenes:
                     scene_path = resolve_scene(s, src, f"{gk}.scenes")
+                    kind = light_kinds.setdefault(scene_path, light_kind_of(REPO_ROOT / scene_path))
+                    if kind not in cls.light_kinds:
+                        if (mname, scene_path, kind) not in m.left_out:
+                            m.left_out.append((mname, scene_path, kind))
+                        continue
                     for size in sizes:
                         cell = Cell(str(g.get("name", gk)), scene_path, size, mname, tuple(sorted(b.items())),
                                     tuple(sorted(r.items())), g_spp, tuple(sorted(given.items())))

@@ -29,7 +29,7 @@ from infra.code_hash import code_hash
 from infra.paths import REPO_ROOT
 from infra.progress import Progress
 from methods import limits
-from methods.registry import describe as method_registry, get_method
+from methods.registry import describe as method_registry, get_method, reference_method
 from methods.scene_file import load_scene
 from results import metrics as metric_registry
 from results import store
@@ -151,6 +151,10 @@ def run_matrix(matrix: Matrix, out: Path, force: bool = False, executor=None) ->
         dropped = store.plan(out, matrix.name, matrix.source, [cell_identity(c, matrix) for c in matrix.cells])
         if dropped:
             _say(f"{out}: removed {dropped} record(s) of cells matrix {matrix.name} no longer has")
+        if matrix.left_out:
+            kinds = sorted({kind for _, _, kind in matrix.left_out})
+            _say(f"{matrix.name}: left out {len(matrix.left_out)} method-scene pair(s) whose method does not shade "
+                 f"the scene's light ({', '.join(kinds)} light scenes)")
         start = time.perf_counter()
         try:
             summary = _run_cells(matrix, out, force, run_id, executor)
@@ -202,7 +206,11 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator) if spp else None
         truth_key = make_truth_key(scene, settings) if spp else None
         # the truth and exact images of this scene, shared by its cells (for the report's image grids)
-        ref_key = hashlib.sha256(json.dumps([scene.content_hash(), truth_key, codes["exact"][0]]).encode()) \
+        reference = reference_method(scene.light_kind)  # the analytic reference: exact clipping for a line light
+        if reference not in codes:
+            codes[reference] = cell_code(reference)
+            tasks.require_loaded(codes[reference][1])
+        ref_key = hashlib.sha256(json.dumps([scene.content_hash(), truth_key, codes[reference][0]]).encode()) \
             .hexdigest()[:24]
         keys, todo, kept = {}, [], []
         for c in scene_cells:
@@ -244,7 +252,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             plan.truth_value = cached
             plan.truth = executor.share(cached) if cached is not None else executor.submit(tasks.truth, scene, settings,
                                                                                            variant, truth_source)
-        plan.exact = executor.submit(tasks.exact, scene, variant, codes["exact"][0])
+        plan.exact = executor.submit(tasks.exact, scene, variant, codes[reference][0])
         plans.append(plan)
         # one task per cell; a build group's cells in a chain (each takes the previous as ``after``), so that
         # they run one after another, where the group's build is (``tasks.cell``), and each is written when done

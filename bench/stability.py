@@ -234,7 +234,7 @@ def run_case(case: Case, methods: list[str], cache: dict) -> list[dict]:
 
 
 def run_stability(methods: list[str] | None = None, out: Path | None = None) -> list[dict]:
-    methods = methods or list(available())
+    methods = methods or list(available("line"))
     for m in methods:
         get_method(m)
     rows, cache = [], {}

@@ -199,17 +199,21 @@ def truth(scene, settings: dict, variant: str | None = None, code: str | None = 
 
 
 def exact(scene, variant: str | None = None, code: str | None = None) -> dict:
+    """The analytic reference's images of ``scene``: exact clipping for a line light, the reference method its
+    light kind names otherwise (``methods.registry.reference_method``)."""
+    from methods.registry import reference_method
     from methods.run import run_method
 
     from results.store import StoreError
 
-    require_code(("cell", "exact"), code)
+    reference = reference_method(scene.light_kind)
+    require_code(("cell", reference), code)
     _use_variant(variant)
     prepared = prepared_scene(scene)
     if not prepared.gbuffer.count:
         raise StoreError(f"{scene.source}: camera: sees no surface at {scene.camera.width}x{scene.camera.height} "
                          "(every pixel misses the scene): nothing to score")
-    images = run_method("exact", prepared).images
+    images = run_method(reference, prepared).images
     return {k: images[k] for k in ("radiance", "visibility", "valid")}
 
 

@@ -176,6 +176,12 @@ class Method(ABC):
     # Whether the render shades visible segments by ``methods.shading.shade_segments``: then the method also
     # accepts ``SHADING_PARAMS`` (a method that shades point samples only sets it False and rejects them)
     segment_shading: ClassVar[bool] = True
+    # The kinds of light the method shades (``methods.scene.LIGHT_KINDS``): a matrix leaves out the pairs of
+    # a method and a scene whose light it does not shade, and a direct run refuses them
+    light_kinds: ClassVar[tuple[str, ...]] = ("line",)
+    # The light kinds for which this method is the analytic reference every error is also taken against
+    # (``methods.registry.reference_method``): exact clipping for line lights
+    reference_for: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **build_params):
         self.build_params = build_params

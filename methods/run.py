@@ -10,7 +10,8 @@ import numpy as np
 from .gbuffer import GBuffer, compute_gbuffer
 from .interface import SHADING_PARAM_NAMES, Context, StageRecord, StageRecorder
 from .raycast import RayCaster
-from .registry import get_method
+from .interface import ParameterError
+from .registry import get_method, light_problem
 from .scene import Scene
 from .occluders import any_possible_occluder
 from .segments import Segments
@@ -35,10 +36,12 @@ def prepare(scene: Scene) -> Prepared:
     t1 = time.perf_counter()
     gbuffer = compute_gbuffer(scene, caster)
     t2 = time.perf_counter()
+    seconds = {"ray caster": t1 - t0, "g-buffer": t2 - t1}
+    if scene.light_kind != "line":  # polygon lights are shaded unshadowed (§2.2): no shadow work to skip
+        return Prepared(scene, caster, gbuffer, seconds, True)
     occluder = any_possible_occluder(scene, gbuffer)
-    t3 = time.perf_counter()
-    return Prepared(scene, caster, gbuffer, {"ray caster": t1 - t0, "g-buffer": t2 - t1, "occluder bound": t3 - t2},
-                    occluder)
+    seconds["occluder bound"] = time.perf_counter() - t2
+    return Prepared(scene, caster, gbuffer, seconds, occluder)
 
 
 @dataclass
@@ -82,6 +85,9 @@ def build_method(name: str, prepared: Prepared, params: dict | None = None):
     apply (then ``reason`` says why)."""
     cls = get_method(name)
     build_params, render_params = cls.resolve_params(params)
+    wrong_light = light_problem(cls, prepared.scene)
+    if wrong_light:
+        raise ParameterError(wrong_light)
     reason = cls.not_applicable(prepared.scene, {**build_params, **render_params})
     if reason:
         return None, render_params, [], reason

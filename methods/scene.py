@@ -1,4 +1,4 @@
-"""The common scene: camera, linear light, materials and triangles.
+"""The common scene: camera, light (a segment or a polygon), materials and triangles.
 
 Every method and the ground truth see the same float64 triangles; curved
 objects are tessellated once when the scene file is read.
@@ -9,8 +9,11 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
+from typing import ClassVar, Union
 
 import numpy as np
+
+from .polygon_light import PolygonLight
 
 
 class SceneError(ValueError):
@@ -65,6 +68,20 @@ class Light:
     end0: np.ndarray
     end1: np.ndarray
     intensity: np.ndarray
+    kind: ClassVar[str] = "line"
+
+    @property
+    def points(self) -> np.ndarray:
+        """The points that bound the light (for scene extents)."""
+        return np.stack([self.end0, self.end1])
+
+    def meta(self) -> list:
+        """What changes an image, for the scene's content hash (the form hashes had before polygon lights)."""
+        return [self.end0.tolist(), self.end1.tolist(), self.intensity.tolist()]
+
+    def mapped(self, f) -> "Light":
+        """The light under a point map ``f``."""
+        return Light(f(self.end0), f(self.end1), self.intensity.copy())
 
     @property
     def length(self) -> float:
@@ -77,6 +94,11 @@ class Light:
     def point(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
         return self.end0 + t[..., None] * (self.end1 - self.end0)
+
+
+# The light kinds a scene may have (``Method.light_kinds`` names these).
+LIGHT_KINDS = ("line", "polygon")
+AnyLight = Union[Light, PolygonLight]
 
 
 @dataclass(frozen=True)
@@ -104,7 +126,7 @@ class Scene:
     name: str
     source: str
     camera: Camera
-    light: Light
+    light: AnyLight
     materials: tuple[Material, ...]
     triangles: np.ndarray  # float64 [T, 3, 3]
     material_index: np.ndarray  # int32 [T]
@@ -117,6 +139,10 @@ class Scene:
         return int(self.triangles.shape[0])
 
     @property
+    def light_kind(self) -> str:
+        return self.light.kind
+
+    @property
     def has_curved_surfaces(self) -> bool:
         return any(o.curved for o in self.objects)
 
@@ -124,13 +150,13 @@ class Scene:
     def scale(self) -> float:
         """A length for relative tolerances: the bounding-box diagonal of
         the triangles and the light."""
-        pts = np.concatenate([self.triangles.reshape(-1, 3), self.light.end0[None], self.light.end1[None]])
+        pts = np.concatenate([self.triangles.reshape(-1, 3), self.light.points])
         return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
 
     @property
     def magnitude(self) -> float:
         """Largest absolute coordinate, for float32 ray-offset estimates."""
-        pts = np.concatenate([self.triangles.reshape(-1, 3), self.light.end0[None], self.light.end1[None]])
+        pts = np.concatenate([self.triangles.reshape(-1, 3), self.light.points])
         return float(np.abs(pts).max())
 
     def content_hash(self) -> str:
@@ -142,7 +168,7 @@ class Scene:
             cam = self.camera
             meta = {
                 "camera": [cam.eye.tolist(), cam.target.tolist(), cam.up.tolist(), cam.fov, cam.width, cam.height],
-                "light": [self.light.end0.tolist(), self.light.end1.tolist(), self.light.intensity.tolist()],
+                "light": self.light.meta(),
                 "materials": [[m.kd.tolist(), m.ks.tolist(), m.n] for m in self.materials],
             }
             h.update(json.dumps(meta, sort_keys=True).encode())
@@ -164,7 +190,7 @@ class Scene:
         return Scene(self.name, self.source, camera, self.light, self.materials, self.triangles,
                      self.material_index, self.objects, self.description)
 
-    def with_light(self, light: "Light") -> "Scene":
+    def with_light(self, light: AnyLight) -> "Scene":
         return Scene(self.name, self.source, self.camera, light, self.materials, self.triangles,
                      self.material_index, self.objects, self.description)
 
@@ -177,6 +203,6 @@ class Scene:
 
         cam = self.camera
         camera = Camera(f(cam.eye), f(cam.target), cam.up.copy(), cam.fov, cam.width, cam.height)
-        light = Light(f(self.light.end0), f(self.light.end1), self.light.intensity.copy())
+        light = self.light.mapped(f)
         return Scene(self.name, self.source, camera, light, self.materials, f(self.triangles),
                      self.material_index.copy(), self.objects, self.description)

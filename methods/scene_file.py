@@ -18,7 +18,8 @@ from infra.paths import safe_name  # noqa: F401  (one rule for every name made a
 from . import limits
 from .geometry import (MeshFormatError, box_triangles, icosphere_chord_error, load_mesh, quad_grid_triangles,
                        quad_triangles, rotation_matrix, sphere_triangles)
-from .scene import Camera, Light, Material, Scene, SceneError, SceneObject
+from .polygon_light import SIDES, PolygonLight, polygon_problem
+from .scene import LIGHT_KINDS, Camera, Light, Material, Scene, SceneError, SceneObject
 
 MAX_RESOLUTION = 16384
 MAX_SPHERE_SUBDIVISIONS = 7
@@ -64,6 +65,8 @@ _SIZE_WHY = "the float32 ray-casting bound on coordinates"
 _TOP_KEYS = {"name", "description", "camera", "light", "materials", "objects"}
 _CAMERA_KEYS = {"eye", "target", "up", "fov", "resolution"}
 _LIGHT_KEYS = {"end0", "end1", "intensity"}
+_POLYGON_LIGHT_KEYS = {"vertices", "radiance", "sides"}
+MAX_POLYGON_VERTICES = 1024  # the self-intersection check is O(K^2), the triangulation O(K^3) at worst
 _MATERIAL_KEYS = {"kd", "ks", "n"}
 _OBJECT_KEYS = {
     "triangle": {"points"},
@@ -290,14 +293,16 @@ def _camera(r: _Reader, data) -> Camera:
     return Camera(eye, target, up, fov, width, height)
 
 
-def _light(r: _Reader, data) -> Light:
-    r.table(data, "light", _LIGHT_KEYS, _LIGHT_KEYS)
+def _light(r: _Reader, data):
+    kind = data.get("kind", "line") if isinstance(data, dict) else "line"
+    if kind not in LIGHT_KINDS:
+        r.fail("light.kind", f"unknown light kind {kind!r} (known: {', '.join(LIGHT_KINDS)})")
+    if kind == "polygon":
+        return _polygon_light(r, data)
+    r.table(data, "light", _LIGHT_KEYS | {"kind"}, _LIGHT_KEYS)
     end0 = r.position(data["end0"], "light.end0")
     end1 = r.position(data["end1"], "light.end1")
-    intensity = r.vector(data["intensity"], "light.intensity", lo=0.0)
-    for i, x in enumerate(intensity):
-        if x > MAX_INTENSITY:
-            r.fail(f"light.intensity[{i}]", f"must be <= {MAX_INTENSITY:g} (float32 radiance would overflow), got {x:g}")
+    intensity = _emission(r, data["intensity"], "light.intensity")
     length = np.linalg.norm(end1 - end0)
     if np.array_equal(end0, end1):
         r.fail("light.end1", "zero-length light: end1 equals end0")
@@ -305,9 +310,51 @@ def _light(r: _Reader, data) -> Light:
     if length < bound:
         r.fail("light.end1", f"light too short to resolve in float32 ray casting: length {length:.3g} < {bound:.3g} "
                              f"(2^-21 x max(1, largest |coordinate| of the ends))")
-    if not intensity.any():
-        r.fail("light.intensity", "all components are zero: the scene would be black")
     return Light(end0, end1, intensity)
+
+
+def _emission(r: _Reader, value, field: str) -> np.ndarray:
+    """An RGB intensity or radiance: non-negative, not all zero, within float32 range."""
+    rgb = r.vector(value, field, lo=0.0)
+    for i, x in enumerate(rgb):
+        if x > MAX_INTENSITY:
+            r.fail(f"{field}[{i}]", f"must be <= {MAX_INTENSITY:g} (float32 radiance would overflow), got {x:g}")
+    if not rgb.any():
+        r.fail(field, "all components are zero: the scene would be black")
+    return rgb
+
+
+def _polygon_light(r: _Reader, data) -> PolygonLight:
+    """``[light] kind = "polygon"``: ``vertices`` (planar, simple), ``radiance`` (RGB, W m^-2 sr^-1) and the
+    emitting ``sides`` (``front``: along the right-hand normal of the vertex order; ``back``; ``both``)."""
+    r.table(data, "light", _POLYGON_LIGHT_KEYS | {"kind"}, {"vertices", "radiance"})
+    raw = data["vertices"]
+    if not isinstance(raw, list):
+        r.fail("light.vertices", f"expected an array of [x, y, z] points, got {type(raw).__name__}")
+    if len(raw) > MAX_POLYGON_VERTICES:
+        r.fail("light.vertices", f"{len(raw)} vertices, more than the limit of {MAX_POLYGON_VERTICES}")
+    vertices = np.array([r.position(v, f"light.vertices[{i}]") for i, v in enumerate(raw)],
+                        dtype=np.float64).reshape(-1, 3)
+    problem = polygon_problem(vertices)
+    if problem:
+        r.fail(f"light.{problem[0]}", problem[1])
+    radiance = _emission(r, data["radiance"], "light.radiance")
+    sides = data.get("sides", "front")
+    if sides not in SIDES:
+        r.fail("light.sides", f"expected one of {', '.join(SIDES)}, got {sides!r}")
+    return PolygonLight(vertices, radiance, sides)
+
+
+def light_kind_of(path: str | Path) -> str:
+    """The light kind a scene file declares (``line`` unless ``[light] kind`` says otherwise), read without
+    building the scene: the matrix pairs methods with scenes by it. The file's full check comes when it loads."""
+    try:
+        with open(path, "rb") as f:
+            light = tomllib.load(f).get("light", {})
+    except (OSError, tomllib.TOMLDecodeError):
+        return "line"  # the scene's own load reports what is wrong with the file
+    kind = light.get("kind", "line") if isinstance(light, dict) else "line"
+    return kind if kind in LIGHT_KINDS else "line"
 
 
 def _materials(r: _Reader, data) -> tuple[tuple[Material, ...], dict[str, int]]:

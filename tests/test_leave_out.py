@@ -12,7 +12,7 @@ from methods.shading import horizon_interval
 from conftest import add_decoy
 
 
-@pytest.mark.parametrize("method", sorted(available()))
+@pytest.mark.parametrize("method", sorted(available("line")))
 def test_no_shadow_work_without_possible_occluders(base_scene_dict, method):
     prepared = prepare(scene_from_dict(base_scene_dict))  # an open plane: nothing above it
     assert not prepared.any_occluder

@@ -16,7 +16,7 @@ def rows(tmp_path_factory):
 
 def test_every_case_and_method_has_a_row(rows):
     rows, out = rows
-    assert len(rows) == len(CASES) * len(available())
+    assert len(rows) == len(CASES) * len(available("line"))
     assert {r["status"] for r in rows} <= {"passed", "failed", "not applicable"}
     assert (out / "stability.md").is_file() and (out / "stability.json").is_file()
     numbers = {c.number for c in CASES}

@@ -108,7 +108,7 @@ def check_vi_quadrature(t, tables, store):
 def check_work_counts(t, tables, store):
     from methods.registry import available
 
-    assert sorted(t["method"]) == sorted(available())
+    assert sorted(t["method"]) == sorted(available("line"))
     w = t.set_index("method")
     assert w.loc["exact", "rays"] == 0
     assert w.loc["pcf", "texels"] == _default("pcf", "resolution") ** 2  # one map of R^2 cells

@@ -222,7 +222,7 @@ def test_an_unoccluded_scene_does_only_the_shading(base_scene_dict):
         assert w.shading_evaluations == prepared.gbuffer.count  # one full segment per point above the horizon
 
 
-@pytest.mark.parametrize("method", sorted(available()))
+@pytest.mark.parametrize("method", sorted(available("line")))
 def test_every_method_counts_inside_its_stages_and_repeats_its_counts(far_floor, method):
     first = run_method(method, far_floor)
     if first.work is None:

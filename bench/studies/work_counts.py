@@ -32,7 +32,7 @@ def work_counts(args) -> StudyOutput:
     scene = load_scene(scene_path(args.scene, "--scene")).with_resolution(args.size, args.size)
     prepared = prepare(scene)
     rows = []
-    for name in args.method or sorted(available()):
+    for name in args.method or sorted(available(scene.light_kind)):
         result = run_method(name, prepared)
         work = result.work.as_dict() if result.work is not None else {}
         rows.append({"method": name, **{c: work.get(c) for c in COUNTS},

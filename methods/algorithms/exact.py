@@ -16,6 +16,7 @@ class ExactClipping(Method):
     title = "exact light clipping"
     citation = "report §3.2 (perfect solution); Nishita, Okamura & Nakamae 1985"
     analytic = True
+    reference_for = ("line",)
     render_stages = ("rendering", "shading")
     params = (
         Param("chunk_pairs", 1 << 20, "render", "point x triangle pairs clipped per vectorized block "
