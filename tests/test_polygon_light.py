@@ -158,3 +158,17 @@ def _toml(d: dict) -> str:
         out.append("[[objects]]")
         out += [f"{k} = {json.dumps(v)}" for k, v in obj.items()]
     return "\n".join(out) + "\n"
+
+
+POLYGON_SCENES = ["fig02a", "fig02b", "fig03", "fig04", "fig05a", "fig05b"]
+
+
+@pytest.mark.parametrize("name", POLYGON_SCENES)
+def test_section_2_2_scenes_load_with_a_downward_light(name):
+    from conftest import SCENES
+    from methods.scene_file import load_scene
+
+    scene = load_scene(SCENES / "polygon" / f"{name}.toml")
+    assert scene.name == name and scene.light_kind == "polygon" and scene.light.sides == "front"
+    assert np.allclose(scene.light.normal, [0.0, 0.0, -1.0])  # a ceiling light, emitting down onto the scene
+    assert light_kind_of(SCENES / "polygon" / f"{name}.toml") == "polygon"
