@@ -19,9 +19,18 @@
   Stored beside the scene's reference file, ``arrays/reference-<k>.holes.npz``
   (the reference's key covers scene, truth and exact clipping's code).
 
-Both are inputs of ``reports.claims`` (claims 5 and 11); the report reads
-them from the store (``read_paired``, ``read_holes``) and runs nothing: at
-import this module loads no method code."""
+- **Highlight geometry** (``highlight_geometries``): for a scene with a
+  polygon light, per pixel the scene object seen (``object_id``, -1 for
+  none), its surface point (``position``) and whether the pixel's mirror ray
+  (the viewer's direction reflected about the normal) hits the light from
+  its emitting side (``mirror``: the light's mirror image, what a perfect
+  mirror would show), with each object's name and Phong exponent. Stored as
+  ``arrays/reference-<k>.highlight.npz``.
+
+All are inputs of ``reports.claims`` (claims 5, 11, 15 and 16); the report
+reads them from the store (``read_paired``, ``read_holes``,
+``read_highlight_geometry``) and runs nothing: at import this module loads
+no method code."""
 
 from __future__ import annotations
 
@@ -238,11 +247,83 @@ def read_holes(out: Path, reference_file: str) -> np.ndarray | None:
         return None
 
 
+def highlight_path(out: Path, reference_file: str) -> Path:
+    p = Path(reference_file)
+    return Path(out) / p.with_name(p.stem + ".highlight.npz")
+
+
+def _mirror_hits(light, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Whether the rays ``x + t r`` (t > 0) meet the light polygon from its emitting side: a crossing-number
+    test in the polygon's plane (even-odd: a simple polygon needs no more)."""
+    from methods.polygon_light import plane_frame
+
+    origin, u, w = plane_frame(light.vertices)
+    normal = np.cross(u, w)
+    along = r @ normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((origin - x) @ normal) / along
+    hit = np.isfinite(t) & (t > 0)
+    q = x + np.where(hit, t, 0.0)[:, None] * r
+    qu, qw = (q - origin) @ u, (q - origin) @ w
+    poly = np.stack([(light.vertices - origin) @ u, (light.vertices - origin) @ w], axis=1)
+    inside = np.zeros(len(x), dtype=bool)
+    for (au, aw), (bu, bw) in zip(poly, np.roll(poly, -1, axis=0)):
+        crosses = (aw > qw) != (bw > qw)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = au + (qw - aw) * (bu - au) / (bw - aw)
+        inside ^= crosses & (qu < at)
+    return hit & inside & light.emits(x - q)
+
+
+def highlight_geometry(scene_path: str, size) -> dict:
+    """What claims 15 and 16 compare a polygon-lit image with (see the module)."""
+    from methods.run import prepare
+
+    scene = _load(scene_path, size)
+    gb = prepare(scene).gbuffer
+    first = np.array([o.first_triangle for o in scene.objects])
+    obj = np.searchsorted(first, gb.triangle, side="right") - 1
+    r = 2.0 * np.einsum("ij,ij->i", gb.normal, gb.view)[:, None] * gb.normal - gb.view
+    exponents = [float(scene.materials[int(scene.material_index[o.first_triangle])].n) for o in scene.objects]
+    return {"object_id": gb.image(obj.astype(np.int32), fill=-1), "position": gb.image(gb.position.astype(np.float32)),
+            "mirror": gb.image(_mirror_hits(scene.light, gb.position, r)),
+            "object_names": np.array([o.name for o in scene.objects]), "object_exponents": np.array(exponents)}
+
+
+def highlight_geometries(out: Path, force: bool = False) -> int:
+    """Write the highlight geometry of every recorded polygon-light scene beside its reference file."""
+    from methods.scene_file import light_kind_of
+
+    done, written = set(), 0
+    for r in _records(out):
+        ref = (r.get("reference_arrays") or {}).get("file")
+        if not ref or ref in done or light_kind_of(_scene_path(r["scene_path"])) != "polygon":
+            continue
+        done.add(ref)
+        path = highlight_path(out, ref)
+        if path.is_file() and not force:
+            continue
+        write_bytes(path, npz_bytes(highlight_geometry(r["scene_path"], r["image_size"])))
+        written += 1
+    return written
+
+
+def read_highlight_geometry(out: Path, reference_file: str) -> dict | None:
+    try:
+        with np.load(highlight_path(out, reference_file)) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def after_run(matrix, out: Path, force: bool = False) -> None:
-    """Both passes, named on stderr when they did something."""
+    """Every pass, named on stderr when it did something."""
     n = hole_masks(out, force)
     if n:
         _say(f"{out}: {n} hole mask(s) (exact visibility with and without the {HIDDEN_OBJECT!r})")
+    n = highlight_geometries(out, force)
+    if n:
+        _say(f"{out}: {n} highlight geometry file(s) (objects and the light's mirror image per pixel)")
     t0 = time.perf_counter()
     n = paired_timings(matrix, out, force)
     if n:

@@ -292,20 +292,38 @@ HOLE_COLUMN = "hole_rmse_visibility_exact"  # claim 11: visibility RMSE on the p
 
 
 def store_inputs(results, df: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
-    """``df`` with ``HOLE_COLUMN`` and ``hole_pixels`` (claim 11: each
+    """``df`` with ``highlights`` (claims 15-16: per object of a polygon-lit
+    scene, its highlight against the light's mirror image, ``reports.claims.
+    highlights``; None elsewhere), ``HOLE_COLUMN`` and ``hole_pixels`` (claim 11: each
     cell's visibility RMSE against exact clipping on the store's hole mask of
     its scene, ``bench.claim_inputs``; NaN where there is none) and the
     store's current interleaved timings (claim 5). Reads the stored arrays;
     runs nothing."""
     from pathlib import Path
 
-    from bench.claim_inputs import read_holes, read_paired
+    from bench.claim_inputs import read_highlight_geometry, read_holes, read_paired
+
+    from .highlights import HIGHLIGHTS, highlight_stats
 
     results = Path(results)
-    errors, counts, masks = [], [], {}
+    errors, counts, masks, geometries, highlights = [], [], {}, {}, []
     for _, r in df.iterrows():
         ref = (r.get("reference_arrays") or {}) if isinstance(r.get("reference_arrays"), dict) else {}
         arrays = r.get("arrays") if isinstance(r.get("arrays"), dict) else {}
+        h = None
+        if ref.get("file") and arrays.get("file"):
+            if ref["file"] not in geometries:
+                geometries[ref["file"]] = read_highlight_geometry(results, ref["file"])
+            geometry = geometries[ref["file"]]
+            if geometry is not None:
+                try:
+                    with np.load(results / arrays["file"]) as z:
+                        radiance = np.asarray(z["radiance"], float)
+                    if radiance.shape[:2] == geometry["object_id"].shape:
+                        h = highlight_stats(radiance, geometry)
+                except (OSError, ValueError, KeyError):
+                    pass
+        highlights.append(h)
         e = n = np.nan
         if ref.get("file") and arrays.get("file"):
             if ref["file"] not in masks:
@@ -321,7 +339,7 @@ def store_inputs(results, df: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
                     pass
         errors.append(e)
         counts.append(n)
-    out = df.assign(**{HOLE_COLUMN: errors, "hole_pixels": counts})
+    out = df.assign(**{HOLE_COLUMN: errors, "hole_pixels": counts, HIGHLIGHTS: highlights})
     try:
         paired = read_paired(results)
     except Exception:  # noqa: BLE001 - a store the claims cannot read pairs from has none

@@ -50,6 +50,10 @@ class ClaimSetup:
     crossed_control: str = "fig19c_control"  # claim 10: the same blockers, no crossed critical lines
     holes_scene: str = "fig21"  # claim 11: Figure 21
     point_shadow_maps: str = "point_shadow_maps"  # claim 11: computed maps at view interpolation's positions
+    polygon_reference: str = "polygon_exact"  # claims 15-16: the polygon light's analytic reference (Arvo)
+    polygon_method: str = "tanaka_takahashi"  # claims 14-16: the seed's own polygon-light shading (§2.2)
+    shape_scenes: tuple[str, ...] = ("fig03", "fig04")  # claim 15: pentagonal and star lights over rising exponents
+    motion_scenes: tuple[str, str] = ("fig02a", "fig02b")  # claim 16: one office from two viewpoints
 
 
 SETUP = ClaimSetup()
