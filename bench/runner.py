@@ -370,6 +370,7 @@ def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, nois
             "scene": scene.name, "scene_path": c.scene_path, "scene_hash": scene.content_hash(),
             "image_size": [scene.camera.width, scene.camera.height], "pixels_total": scene.camera.width *
             scene.camera.height, "triangles": scene.triangle_count, "curved": scene.has_curved_surfaces,
+            "light_kind": scene.light_kind,
             "method": c.method, "params": c.params, "given_params": dict(c.given), "build_params": dict(c.build_params),
             "render_params": dict(c.render_params), "label": c.label(), "method_source": code[0],
             "code_files": code[1], "truth_key": truth_key, "truth_spp": spp, "truth_noise_floor": noise_floor,

@@ -20,6 +20,7 @@ import pandas as pd
 
 from results.store import StoreView
 from infra.atomic import write_bytes, write_json
+from reports.polygon_section import polygon_lights
 from reports.claims import VERDICTS, evaluate, store_inputs
 from reports.claims.markdown import numbers_text
 from reports.columns import ERROR_VIS, RESOLVE_FACTOR, SPEEDUP_BASE, UNRESOLVED, noise_rmse, scene_error
@@ -295,4 +296,4 @@ def _store_section(builder):
 
 SECTIONS: list[Callable[[Report], Section | list[Section] | None]] = [
     failed_cells, claims, table1, table2, resolution, speedup, rates, matching, cold_start, summary,
-    *(_store_section(b) for b in EXTRA_SECTIONS), files, scenes]
+    *(_store_section(b) for b in EXTRA_SECTIONS), _store_section(polygon_lights), files, scenes]
