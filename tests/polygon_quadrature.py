@@ -1,0 +1,95 @@
+"""An independent reference for integrals over a polygon light seen from a point: mpmath 2-D
+quadrature over the polygon's plane (tests only).
+
+    \\int_{P'} f(w) dw = \\int_{P'} f(unit(p - x)) |N.(p - x)| / |p - x|^3 dA(p)
+
+over P' = P clipped to half-spaces m.(p - x) >= 0 (the integrand's kinks, max(0, .), sit on the clip
+lines, so every piece is smooth). P is ear-clipped into triangles (``methods.polygon_light``), each
+triangle clipped by the half-planes (Sutherland-Hodgman, exact for a convex piece), each convex piece
+fanned into triangles from ``peak`` when it holds that point (the Phong lobe's maximum: the peak
+then sits at a corner, where the Duffy map below resolves it) or else from its first vertex. A
+triangle (A, B, C) is the unit square under p = A + s((B - A) + t (C - B)) (Jacobian s |det|),
+integrated by mpmath's tanh-sinh (``mpmath.quad``) at ``dps`` digits, the radial coordinate s split
+at ``splits`` (geometric, for a sharp peak at s = 0).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+
+from methods.polygon_light import ear_clip, plane_frame
+
+
+def _clip(poly: list, a: float, b: float, c: float) -> list:
+    """A convex 2-D polygon clipped to a s + b t + c >= 0."""
+    out = []
+    for i in range(len(poly)):
+        p, q = poly[i], poly[(i + 1) % len(poly)]
+        hp, hq = a * p[0] + b * p[1] + c, a * q[0] + b * q[1] + c
+        if hp >= 0:
+            out.append(p)
+        if (hp >= 0) != (hq >= 0):
+            f = hp / (hp - hq)
+            out.append((p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])))
+    return out
+
+
+def pieces(vertices, x, clip_normals, peak=None):
+    """The triangles ``[(A, B, C)]`` (2-D plane coordinates) tiling P' and the frame ``(o, u, w)``."""
+    o, u, w = plane_frame(vertices)
+    v2 = [((p - o) @ u, (p - o) @ w) for p in np.asarray(vertices, float)]
+    peak2 = None if peak is None else ((peak - o) @ u, (peak - o) @ w)
+    out = []
+    for tri in ear_clip(vertices):
+        poly = [v2[i] for i in tri]
+        for m in clip_normals:
+            poly = _clip(poly, m @ u, m @ w, m @ (o - x))
+            if len(poly) < 3:
+                break
+        if len(poly) < 3:
+            continue
+        fan = poly
+        if peak2 is not None and len(_clip_inside(poly, peak2)) == len(poly):
+            fan = [peak2] + poly + [poly[0]]
+            out.extend((fan[0], fan[i], fan[i + 1]) for i in range(1, len(fan) - 1))
+            continue
+        out.extend((fan[0], fan[i], fan[i + 1]) for i in range(1, len(fan) - 1))
+    return out, (o, u, w)
+
+
+def _clip_inside(poly, q):
+    """The edges of convex ``poly`` that have ``q`` on their inner side (all of them when q is inside)."""
+    sign = np.sign(sum(p[0] * r[1] - r[0] * p[1] for p, r in zip(poly, poly[1:] + poly[:1])))
+    return [i for i in range(len(poly))
+            if sign * ((poly[(i + 1) % len(poly)][0] - poly[i][0]) * (q[1] - poly[i][1])
+                       - (poly[(i + 1) % len(poly)][1] - poly[i][1]) * (q[0] - poly[i][0])) >= 0]
+
+
+def solid_angle_integral(vertices, x, f, clip_normals=(), peak=None, dps=20, splits=(), method="tanh-sinh"):
+    """\\int_{P'} f(w) dw by mpmath, ``f`` taking the unit direction ``w`` as three mpf and returning an
+    mpf; P' is P clipped to the half-spaces ``m.(p - x) >= 0`` for ``m`` in ``clip_normals``."""
+    tris, (o, u, w) = pieces(np.asarray(vertices, float), np.asarray(x, float),
+                             [np.asarray(m, float) for m in clip_normals], peak)
+    with mpmath.workdps(dps):
+        mp = mpmath.mpf
+        O, U, W, X = ([mp(float(c)) for c in vec] for vec in (o, u, w, x))
+        N = [U[1] * W[2] - U[2] * W[1], U[2] * W[0] - U[0] * W[2], U[0] * W[1] - U[1] * W[0]]
+        total = mp(0)
+        for A, B, C in tris:
+            A, B, C = [mp(float(c)) for c in A], [mp(float(c)) for c in B], [mp(float(c)) for c in C]
+            e1 = (B[0] - A[0], B[1] - A[1])
+            e2 = (C[0] - B[0], C[1] - B[1])
+            det = abs(e1[0] * e2[1] - e1[1] * e2[0])
+
+            def g(s, t):
+                ps = A[0] + s * (e1[0] + t * e2[0])
+                pt = A[1] + s * (e1[1] + t * e2[1])
+                d = [O[k] + ps * U[k] + pt * W[k] - X[k] for k in range(3)]
+                r2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
+                r = mpmath.sqrt(r2)
+                cosl = abs(N[0] * d[0] + N[1] * d[1] + N[2] * d[2]) / r
+                return f(d[0] / r, d[1] / r, d[2] / r) * cosl / r2 * s * det
+
+            total += mpmath.quad(g, [0, *splits, 1], [0, 1], method=method)
+        return total
