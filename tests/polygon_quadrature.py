@@ -66,17 +66,34 @@ def _clip_inside(poly, q):
                        - (poly[(i + 1) % len(poly)][1] - poly[i][1]) * (q[0] - poly[i][0])) >= 0]
 
 
-def solid_angle_integral(vertices, x, f, clip_normals=(), peak=None, dps=20, splits=(), method="tanh-sinh"):
+def solid_angle_integral(vertices, x, f, clip_normals=(), peak=None, dps=20, splits=(), method="tanh-sinh",
+                         bound=None):
     """\\int_{P'} f(w) dw by mpmath, ``f`` taking the unit direction ``w`` as three mpf and returning an
-    mpf; P' is P clipped to the half-spaces ``m.(p - x) >= 0`` for ``m`` in ``clip_normals``."""
+    mpf; P' is P clipped to the half-spaces ``m.(p - x) >= 0`` for ``m`` in ``clip_normals``.
+    ``bound(directions [M, 3]) -> float``, when given, bounds |f| on a triangle from unit directions
+    along its edges: triangles are then taken largest bound first and one whose bound times its solid
+    angle is below 1e-17 of the sum so far is left out (the Phong lobe's far pieces at e = 1000)."""
     tris, (o, u, w) = pieces(np.asarray(vertices, float), np.asarray(x, float),
                              [np.asarray(m, float) for m in clip_normals], peak)
+    x = np.asarray(x, float)
+    budget = [np.inf] * len(tris)
+    if bound is not None:
+        budget = []
+        for tri in tris:
+            p3 = np.array([o + a * u + b * w for a, b in tri])
+            s = np.linspace(0, 1, 401)[:, None]
+            edge = np.concatenate([p3[i] + s * (p3[(i + 1) % 3] - p3[i]) for i in range(3)]) - x
+            budget.append(bound(edge / np.linalg.norm(edge, axis=1, keepdims=True)) * _solid_angle(p3 - x))
+        order = np.argsort(budget)[::-1]
+        tris, budget = [tris[i] for i in order], [budget[i] for i in order]
     with mpmath.workdps(dps):
         mp = mpmath.mpf
         O, U, W, X = ([mp(float(c)) for c in vec] for vec in (o, u, w, x))
         N = [U[1] * W[2] - U[2] * W[1], U[2] * W[0] - U[0] * W[2], U[0] * W[1] - U[1] * W[0]]
         total = mp(0)
-        for A, B, C in tris:
+        for (A, B, C), most in zip(tris, budget):
+            if most < 1e-17 * abs(total):
+                continue
             A, B, C = [mp(float(c)) for c in A], [mp(float(c)) for c in B], [mp(float(c)) for c in C]
             e1 = (B[0] - A[0], B[1] - A[1])
             e2 = (C[0] - B[0], C[1] - B[1])
@@ -93,3 +110,27 @@ def solid_angle_integral(vertices, x, f, clip_normals=(), peak=None, dps=20, spl
 
             total += mpmath.quad(g, [0, *splits, 1], [0, 1], method=method)
         return total
+
+
+def _solid_angle(t):
+    """The solid angle of the triangle with corners ``t [3, 3]`` seen from the origin (Van Oosterom & Strackee)."""
+    a, b, c = t
+    la, lb, lc = (np.linalg.norm(q) for q in t)
+    den = la * lb * lc + (a @ b) * lc + (a @ c) * lb + (b @ c) * la
+    return abs(2 * np.arctan2(a @ np.cross(b, c), den))
+
+
+def phong_integral(vertices, x, n, r, e, dps=20, method="gauss-legendre"):
+    """S = \\int_P max(0, n.w) max(0, r.w)^e dw by ``solid_angle_integral``: the polygon clipped to both
+    half-spaces (the kinks), fanned from the lobe's peak (where x + t r meets the plane, t > 0), the
+    radial coordinate split geometrically for a sharp lobe, far pieces left out by their bound."""
+    n, r, x, v = (np.asarray(q, float) for q in (n, r, x, vertices))
+    o, u, w = plane_frame(v)
+    normal = np.cross(u, w)
+    t = (normal @ (o - x)) / (normal @ r) if normal @ r != 0 else -1.0
+    peak = x + t * r if t > 0 else None
+    splits = tuple(10.0 ** -np.arange(1, 1 + int(np.log10(max(e, 1))) + 1)[::-1] * 3) if e >= 30 else ()
+    return solid_angle_integral(
+        v, x, lambda a, b, c: (n[0] * a + n[1] * b + n[2] * c) * (r[0] * a + r[1] * b + r[2] * c) ** e,
+        [n, r], peak=peak, dps=dps, splits=splits, method=method,
+        bound=lambda d: float(np.max(np.clip(d @ r, 0, 1)) ** e) if e > 0 else 1.0)
