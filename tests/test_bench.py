@@ -71,11 +71,18 @@ def test_expansion(tiny):
 
 
 def test_the_smoke_matrix_runs_every_registered_method():
-    """The smoke matrix is CI's run of the whole pipeline: it holds every method the registry has (a new
-    method is added to it when it is registered), and no name the registry lacks."""
+    """The smoke matrix is CI's run of the whole pipeline: for each light kind among its scenes it holds
+    every method the registry has for that kind (a new method is added to it when it is registered),
+    and no name the registry lacks. (Per kind: a polygon-light method joins it with a polygon scene.)"""
     from methods.registry import available
+    from methods.scene_file import light_kind_of
 
-    assert {c.method for c in load_matrix("smoke").cells} == set(available())
+    cells = load_matrix("smoke").cells
+    kinds = {light_kind_of(c.scene_path) for c in cells}
+    assert "line" in kinds
+    for kind in kinds:
+        got = {c.method for c in cells if light_kind_of(c.scene_path) == kind}
+        assert got == set(available(kind)), kind
 
 
 @pytest.mark.parametrize("text, key", [

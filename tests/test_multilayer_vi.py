@@ -164,7 +164,7 @@ def test_registered_and_in_every_matrix_beside_view_interpolation():
     from bench.matrix import load_matrix
     from methods.registry import available
 
-    assert {c.method for c in load_matrix("smoke").cells} >= set(available())  # smoke holds every method
+    assert {c.method for c in load_matrix("smoke").cells} >= set(available("line"))  # every line-light method
     for matrix in ("paper", "claims"):
         cells = load_matrix(matrix).cells
         ml = {(c.scene_path, c.image_size, c.params["views"]) for c in cells if c.method == MLVI}
