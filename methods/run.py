@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -128,8 +129,13 @@ def render_method(method, prepared: Prepared, render_params: dict) -> tuple[Shad
     recorder = StageRecorder()
     ctx = Context(prepared.scene, prepared.gbuffer, prepared.caster, recorder)
     method.render_params_used = dict(render_params)
-    own = {k: v for k, v in render_params.items() if k not in SHADING_PARAM_NAMES}
-    rule = specular_rule(render_params.get("specular", "gauss_legendre"), render_params.get("chebyshev_degree", 16))
+    # the shared shading parameters set the segment rule and never reach the method; a method that does not
+    # shade segments (segment_shading = False) may name a parameter of its own alike (tanaka_takahashi's degree)
+    segments = getattr(method, "segment_shading", True)  # Unoccluded stands in for a method and shades segments
+    shared = SHADING_PARAM_NAMES if segments else ()
+    own = {k: v for k, v in render_params.items() if k not in shared}
+    rule = specular_rule(render_params.get("specular", "gauss_legendre"), render_params.get("chebyshev_degree", 16)) \
+        if segments else nullcontext()
     work = Work()
     with counting(work), rule:  # everything the render does, the shared shading included (methods.work)
         shading = method.render(ctx, **own)

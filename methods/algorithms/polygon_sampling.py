@@ -1,0 +1,98 @@
+"""Polygon sampling: N points on the polygon light, stratified over its
+area, each shaded as a Lambertian point light of intensity L (A/N)
+cos(theta) (the point-light analogue of Verbeck & Greenberg 1984 for
+polygon lights, seed §2.1-2.2). Unshadowed, as every polygon-light method
+(README "The model"); the full integrand, diffuse and specular, both clips
+of the shared model in its max(0, .) (``methods.kernels.polygon_points``).
+
+The pattern (``polygon_samples``): N equal-area strata of the unit square
+(``rows = round(sqrt N)`` rows of heights n_i/N holding n_i = floor or ceil of
+N/rows cells of width 1/n_i, so any N has near-square cells of area exactly
+1/N), mapped area-preservingly onto the polygon: the first coordinate picks
+a triangle of the ear-clipping triangulation by the triangles' area
+distribution and is rescaled within its share, then Shirley's square-to-
+triangle map (barycentrics 1 - sqrt(s), t sqrt(s)). Every stratum is an
+area A/N of the light, and every light point stands for A/N. ``uniform``
+puts each point at its cell's centre (deterministic: the error of a smooth
+integrand falls like 1/N, the midpoint rule's); ``stratified`` at one random
+position per cell (``seed``), the same pattern for every pixel.
+
+Work (``shading_evaluations``): one per (point, light point) pair."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..interface import Context, Method, Param
+from ..kernels import polygon_points
+from ..registry import register
+from ..shading import Shading, ShadingWork
+from ..work import count
+
+PLACEMENTS = ("uniform", "stratified")
+
+
+def strata(points: int, placement: str, seed: int) -> np.ndarray:
+    """``[N, 2]`` positions in the unit square, one in each of N equal-area cells (module doc)."""
+    if placement not in PLACEMENTS:
+        raise ValueError(f"unknown placement {placement!r} (known: {', '.join(PLACEMENTS)})")
+    rows = max(1, int(round(np.sqrt(points))))
+    per_row = np.full(rows, points // rows)
+    per_row[: points % rows] += 1
+    jitter = np.random.default_rng(seed).random((points, 2)) if placement == "stratified" else np.full((points, 2), 0.5)
+    out, k, v0 = np.empty((points, 2)), 0, 0.0
+    for n_i in per_row:
+        height = n_i / points
+        j = np.arange(n_i)
+        out[k:k + n_i, 0] = (j + jitter[k:k + n_i, 0]) / n_i
+        out[k:k + n_i, 1] = v0 + height * jitter[k:k + n_i, 1]
+        k, v0 = k + n_i, v0 + height
+    return np.clip(out, 0.0, 1.0)
+
+
+def polygon_samples(light, points: int, placement: str = "uniform", seed: int = 0) -> np.ndarray:
+    """``[N, 3]`` light points on the polygon ``light``, one per equal-area stratum (module doc)."""
+    uv = strata(points, placement, seed)
+    tris = light.triangles()
+    areas = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+    cdf = np.concatenate([[0.0], np.cumsum(areas) / areas.sum()])
+    cdf[-1] = 1.0
+    t = np.clip(np.searchsorted(cdf, uv[:, 0], side="right") - 1, 0, len(tris) - 1)
+    s = np.clip((uv[:, 0] - cdf[t]) / (cdf[t + 1] - cdf[t]), 0.0, 1.0)
+    root = np.sqrt(s)
+    b0, b1 = 1.0 - root, uv[:, 1] * root
+    a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+    return b0[:, None] * a + b1[:, None] * b + (1.0 - b0 - b1)[:, None] * c
+
+
+@register
+class PolygonSampling(Method):
+    name = "polygon_sampling"
+    title = "polygon sampling (N stratified point lights on the polygon)"
+    citation = "Verbeck & Greenberg 1984 (their point lights on an area light); report §2.1-2.2"
+    light_kinds = ("polygon",)
+    segment_shading = False  # shades point samples: no specular rule (methods.interface.SHADING_PARAMS)
+    quality_param = "points"
+    params = (
+        Param("points", 64, "render", "number of point lights N on the polygon, one per equal-area stratum",
+              int, minimum=1, maximum=65536),
+        Param("placement", "uniform", "render", "uniform (each stratum's centre) | stratified (one random "
+              "position per stratum, the same pattern for every pixel)", str, choices=PLACEMENTS),
+        Param("seed", 0, "render", "random seed of the stratified placement", int, minimum=0),
+    )
+
+    def render(self, ctx: Context, points: int, placement: str, seed: int) -> Shading:
+        scene, gb = ctx.scene, ctx.gbuffer
+        with ctx.stage(self.render_stage) as stage:
+            light = scene.light
+            samples = polygon_samples(light, points, placement, seed)
+            stage.bytes = samples.nbytes
+            kd_all, ks_all, n_all = scene.material_arrays()
+            kd, ks, n_exp = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
+            D, S, visibility = polygon_points.shade(light, samples, gb.position, gb.normal, gb.view, n_exp)
+            L = np.asarray(light.radiance, np.float64)
+            irradiance = D[:, None] * L[None, :]
+            radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi) * S)[:, None] * L[None, :]
+            work = ShadingWork(diffuse_segments=gb.count * points, specular_evaluations=0)
+            count(shading_evaluations=work.evaluations)
+            return Shading(irradiance, radiance, visibility, work)
