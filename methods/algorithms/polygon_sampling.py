@@ -1,21 +1,23 @@
 """Polygon sampling: N points on the polygon light, stratified over its
 area, each shaded as a Lambertian point light of intensity L (A/N)
-cos(theta) (the point-light analogue of Verbeck & Greenberg 1984 for
+cos(theta) (its stratum's area in place of A/N: below) (the point-light analogue of Verbeck & Greenberg 1984 for
 polygon lights, seed §2.1-2.2). Unshadowed, as every polygon-light method
 (README "The model"); the full integrand, diffuse and specular, both clips
 of the shared model in its max(0, .) (``methods.kernels.polygon_points``).
 
-The pattern (``polygon_samples``): N equal-area strata of the unit square
-(``rows = round(sqrt N)`` rows of heights n_i/N holding n_i = floor or ceil of
-N/rows cells of width 1/n_i, so any N has near-square cells of area exactly
-1/N), mapped area-preservingly onto the polygon: the first coordinate picks
-a triangle of the ear-clipping triangulation by the triangles' area
-distribution and is rescaled within its share, then Shirley's square-to-
-triangle map (barycentrics 1 - sqrt(s), t sqrt(s)). Every stratum is an
-area A/N of the light, and every light point stands for A/N. ``uniform``
-puts each point at its cell's centre (deterministic: the error of a smooth
-integrand falls like 1/N, the midpoint rule's); ``stratified`` at one random
-position per cell (``seed``), the same pattern for every pixel.
+The pattern (``polygon_samples``): the ear-clipping triangles share the N
+points, one each (when N is at least their number) and the rest in
+proportion to their areas (largest remainders; with fewer points than
+triangles, the smallest get none and their light is missed). A triangle's
+N_t points fill N_t equal-area strata of the unit square (``rows =
+round(sqrt N_t)`` rows of heights n_i/N_t holding n_i = floor or ceil of
+N_t/rows cells of width 1/n_i: near-square cells of area exactly 1/N_t for any
+N_t) mapped area-preservingly onto the triangle by Shirley's square-to-
+triangle map (barycentrics 1 - sqrt(s), t sqrt(s)); each light point stands
+for its stratum's area a_t/N_t (A/N up to the rounding of the allocation).
+``uniform`` puts each point at its cell's centre (deterministic: a midpoint
+rule, whose error for a smooth integrand falls like 1/N); ``stratified`` at one
+random position per cell (``seed``), the same pattern for every pixel.
 
 Work (``shading_evaluations``): one per (point, light point) pair."""
 
@@ -50,19 +52,36 @@ def strata(points: int, placement: str, seed: int) -> np.ndarray:
     return np.clip(out, 0.0, 1.0)
 
 
-def polygon_samples(light, points: int, placement: str = "uniform", seed: int = 0) -> np.ndarray:
-    """``[N, 3]`` light points on the polygon ``light``, one per equal-area stratum (module doc)."""
-    uv = strata(points, placement, seed)
+def allocation(areas: np.ndarray, points: int) -> np.ndarray:
+    """Points per triangle: one each (when there are at least as many points as triangles), the rest in
+    proportion to the areas by largest remainders."""
+    areas = np.asarray(areas, np.float64)
+    base = np.ones(len(areas), dtype=np.int64) if points >= len(areas) else np.zeros(len(areas), dtype=np.int64)
+    rest = points - int(base.sum())
+    quota = rest * areas / areas.sum()
+    extra = np.floor(quota).astype(np.int64)
+    order = np.argsort(-(quota - extra), kind="stable")
+    extra[order[: rest - int(extra.sum())]] += 1
+    return base + extra
+
+
+def polygon_samples(light, points: int, placement: str = "uniform", seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``(q [N, 3], weight [N])``: light points on the polygon ``light``, one per equal-area stratum of its
+    triangle, and the area each stands for (module doc; the weights sum to the light's area)."""
     tris = light.triangles()
     areas = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
-    cdf = np.concatenate([[0.0], np.cumsum(areas) / areas.sum()])
-    cdf[-1] = 1.0
-    t = np.clip(np.searchsorted(cdf, uv[:, 0], side="right") - 1, 0, len(tris) - 1)
-    s = np.clip((uv[:, 0] - cdf[t]) / (cdf[t + 1] - cdf[t]), 0.0, 1.0)
-    root = np.sqrt(s)
-    b0, b1 = 1.0 - root, uv[:, 1] * root
-    a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
-    return b0[:, None] * a + b1[:, None] * b + (1.0 - b0 - b1)[:, None] * c
+    counts = allocation(areas, points)
+    rng_seeds = np.random.SeedSequence(seed).spawn(len(tris))
+    q, w = [], []
+    for tri, area, n_t, ss in zip(tris, areas, counts, rng_seeds):
+        if n_t == 0:
+            continue
+        uv = strata(int(n_t), placement, int(ss.generate_state(1)[0]))
+        root = np.sqrt(uv[:, 0])
+        b0, b1 = 1.0 - root, uv[:, 1] * root
+        q.append(b0[:, None] * tri[0] + b1[:, None] * tri[1] + (1.0 - b0 - b1)[:, None] * tri[2])
+        w.append(np.full(n_t, area / n_t))
+    return np.concatenate(q), np.concatenate(w)
 
 
 @register
@@ -85,11 +104,11 @@ class PolygonSampling(Method):
         scene, gb = ctx.scene, ctx.gbuffer
         with ctx.stage(self.render_stage) as stage:
             light = scene.light
-            samples = polygon_samples(light, points, placement, seed)
-            stage.bytes = samples.nbytes
+            samples, weights = polygon_samples(light, points, placement, seed)
+            stage.bytes = samples.nbytes + weights.nbytes
             kd_all, ks_all, n_all = scene.material_arrays()
             kd, ks, n_exp = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
-            D, S, visibility = polygon_points.shade(light, samples, gb.position, gb.normal, gb.view, n_exp)
+            D, S, visibility = polygon_points.shade(light, samples, weights, gb.position, gb.normal, gb.view, n_exp)
             L = np.asarray(light.radiance, np.float64)
             irradiance = D[:, None] * L[None, :]
             radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi) * S)[:, None] * L[None, :]

@@ -213,8 +213,12 @@ def specular_lanes(const, x, n, v, e, jfull, nodes, weights, count):
     lit, s = side_of(const, rel_w)
     nv = dot(n, v)
     r = 2.0 * nv * n - v
+    r = r / dr.sqrt(dot(r, r))
     nz = dot(n, r)
     perp = n - nz * r
+    # once more against r: where n is near r, perp is tiny and the rounding of n.r (~1e-16) would leave
+    # it a component along r as large as itself (the frame would not be orthonormal)
+    perp = perp - dot(perp, r) * r
     rho_w = dr.sqrt(dot(perp, perp))
     # a fixed perpendicular of r where n is (nearly) r (Duff et al.'s branchless basis)
     sign = dr.select(r.z >= 0.0, 1.0, -1.0)
