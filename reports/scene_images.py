@@ -104,8 +104,10 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
         radiance = {"exact": arrays["exact_radiance"]}
         if against == "truth":
             radiance["truth"] = reference
-        titles = {"truth": ("truth", "Mitsuba path-traced truth"), "exact": ("exact", "exact light clipping "
-                                                                              "(the noise-free reference)")}
+        polygon = "light_kind" in g and (g["light_kind"] == "polygon").any()
+        titles = {"truth": ("truth", "Mitsuba path-traced truth"),
+                  "exact": ("exact", "the analytic reference, polygon_exact (Arvo's irradiance tensors)" if polygon
+                            else "exact light clipping (the noise-free reference)")}
         best = g.loc[g.groupby("method")[e].idxmin()]
         same_as_exact = []
         for _, r in best.sort_values("method").iterrows():
