@@ -90,6 +90,16 @@ def check_specular_rules(t, tables, store):
         assert err[8] < err[2], (n, rule)  # the fit converges with its degree
 
 
+def check_chebyshev_minimax(t, tables, store):
+    assert list(t["degree"]) == [2, 6] and (t["pieces"] > 0).all()
+    ratios = [c for c in t.columns if c.endswith("ratio")]
+    assert len(ratios) == 6
+    # the minimax polynomial is the best on the grid: no fit beats it (up to Remez's 1e-6 stopping rule)
+    assert (t[ratios] >= 1 - 1e-6).all().all()
+    pieces = tables["chebyshev_minimax_pieces"]
+    assert (pieces["remez levelled error"] <= pieces["minimax error"] * (1 + 1e-12)).all()
+
+
 def check_truth_estimators(t, tables, store):
     assert len(t) == 4 and (t["pixels"] == _shaded_points("fig15", 16)).all()
     # each estimator's error against exact clipping is the noise it claims (624 pixel-channels: chi^2 spread ~6%)
@@ -116,7 +126,7 @@ def check_work_counts(t, tables, store):
     assert pd.isna(w.loc["path_traced", "shading_evaluations"])  # shaded inside Mitsuba: not counted
 
 
-CHECKS = {"methods-table": check_methods_table, "multijitter-bias": check_multijitter_bias,
+CHECKS = {"chebyshev-minimax": check_chebyshev_minimax, "methods-table": check_methods_table, "multijitter-bias": check_multijitter_bias,
           "pcss-against-pcf": check_pcss_against_pcf, "rates": check_rates, "specular-rules": check_specular_rules,
           "store-parity": check_store_parity,
           "truth-estimators": check_truth_estimators, "vi-quadrature": check_vi_quadrature,
@@ -188,6 +198,7 @@ def test_store_parity_names_a_changed_cell_and_fails(tiny_store, tmp_path, capsy
     (["store-parity", "nowhere", "nowhere"], ["BEFORE nowhere", "not a result folder"]),
     (["specular-rules", "--degrees", "1", "8"], ["--degrees [1, 8]", "[2, 1024]"]),
     (["specular-rules", "--exponents", "0.5"], ["--exponents [0.5]", ">= 1"]),
+    (["chebyshev-minimax", "--degrees", "0"], ["--degrees [0]", "[1, 64]"]),
 ])
 def test_bad_study_input_is_one_clear_error(argv, words, capsys):
     assert cli.main(["study", *argv]) == 2
@@ -199,7 +210,7 @@ def test_bad_study_input_is_one_clear_error(argv, words, capsys):
 @pytest.mark.parametrize("name, option", [("methods-table", "--resolution"), ("multijitter-bias", "--size"),
                                           ("pcss-against-pcf", "--size"), ("truth-estimators", "--sizes"),
                                           ("vi-quadrature", "--size"), ("work-counts", "--size"),
-                                          ("rates", "--size")])
+                                          ("rates", "--size"), ("chebyshev-minimax", "--size")])
 def test_a_study_size_beyond_the_pixel_limit_is_a_usage_error(name, option, capsys):
     from methods import limits
 
