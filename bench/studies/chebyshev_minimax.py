@@ -12,8 +12,9 @@ S is largest (the highlight), and all of their pieces
 pieces that sweep a non-zero azimuth range). A piece's azimuth integrand
 F(phi) (the inner polar integral, by the kernel's own ``inner``) is mapped to
 [-1, 1]; pieces whose F varies by less than 1e-9 of its size (a flat piece,
-fitted to rounding by any degree) are left out, and so are degrees whose
-minimax error is below 1e-13 of F's size (converged to rounding).
+fitted to rounding by any degree) are left out, and so are degrees at which
+some fit's error is below 1e-11 of F's size (within 1e4 of F's own rounding,
+~1e-15, where a ratio would measure noise).
 
 Per piece and degree d (``--degrees``, default 2 ... 32), the maximum error
 over a grid of 4097 Chebyshev-distributed points of
@@ -26,9 +27,10 @@ over a grid of 4097 Chebyshev-distributed points of
   through 8 (d + 1) equispaced samples (another reading of "a Chebyshev
   approximation from regular samples");
 - ``minimax``: the best uniform approximation of degree d on the same grid, by
-  the Remez exchange algorithm (``remez``; converged until its levelled error
-  and the grid maximum agree to 1e-6, so the minimax error is known to that
-  factor: de la Vallee Poussin's bound brackets it).
+  the Remez exchange algorithm (``remez``: its levelled error and the grid
+  maximum bracket the minimax error, de la Vallee Poussin's bound; a row
+  counts where the bracket is within 1e-3, the rest are counted as ``remez
+  not converged`` and left out of the ratios).
 
 The ratio fit / minimax is >= 1 by definition; 1 means the fit is the
 min-max polynomial. The rule: the claim holds for a fit where the median
@@ -51,47 +53,51 @@ from . import StudyError, StudyOutput, study
 
 GRID = 4097
 FLAT = 1e-9  # a piece whose F varies by less than this times its size is flat
-ROUNDING = 1e-13  # a minimax error below this times F's size is rounding
-REMEZ_TOL = 1e-6
+ROUNDING = 1e-11  # a fit error below this times F's size is within 1e4 of F's own rounding
+REMEZ_TOL = 1e-6  # the Remez target: bracket within 1e-6
+BRACKET = 1e-3  # a degree whose bracket stays wider than this (relative) is counted as not converged
 CONFIRM, REFUTE = 1.1, 2.0
 
 
 def remez(f: np.ndarray, x: np.ndarray, degree: int, iterations: int = 60):
     """The degree-``degree`` polynomial of best uniform approximation to samples ``f`` on the grid ``x``
     (sorted, in [-1, 1]) by the Remez exchange algorithm in the Chebyshev basis: ``(coefficients, max
-    error, levelled error, iterations)``. Start: the d + 2 Chebyshev extrema; each step solves
-    p(x_i) + (-1)^i E = f(x_i) on the reference, then takes as the new reference one extremum of the error
-    per run of constant sign (the largest d + 2 consecutive runs by their smallest extremum), until the
-    grid maximum and |E| agree to ``REMEZ_TOL``."""
+    error, levelled error, iterations)`` of the best iterate (the smallest max error). Start: the d + 2
+    Chebyshev extrema; each step solves p(x_i) + (-1)^i E = f(x_i) on the reference, then takes as the new
+    reference one extremum of the error per run of constant sign (the d + 2 consecutive runs holding the
+    largest error, with the largest smallest extremum), until the grid maximum and |E| agree to
+    ``REMEZ_TOL``. |E| <= minimax <= max error (de la Vallee Poussin), so the two bracket the minimax."""
     m = degree + 2
     ref = np.searchsorted(x, np.cos(np.pi * np.arange(m)[::-1] / (m - 1)))
     ref = np.unique(np.clip(ref, 0, len(x) - 1))
     if len(ref) < m:
         ref = np.linspace(0, len(x) - 1, m).astype(int)
-    coef, level = None, 0.0
+    best = (None, np.inf, 0.0, 0)
     for it in range(1, iterations + 1):
         a = np.polynomial.chebyshev.chebvander(x[ref], degree)
         system = np.c_[a, (-1.0) ** np.arange(m)]
         sol = np.linalg.solve(system, f[ref])
         coef, level = sol[:-1], abs(sol[-1])
         err = f - np.polynomial.chebyshev.chebval(x, coef)
-        worst = np.abs(err).max()
+        worst = float(np.abs(err).max())
+        if worst < best[1]:
+            best = (coef, worst, level, it)
+        else:
+            best = (best[0], best[1], max(best[2], level), it)
         if worst - level <= REMEZ_TOL * worst:
-            return coef, worst, level, it
+            break
         # one extremum per run of constant sign
         sign = np.sign(err)
         sign[sign == 0] = 1
-        cuts = np.flatnonzero(np.diff(sign)) + 1
-        runs = np.split(np.arange(len(x)), cuts)
+        runs = np.split(np.arange(len(x)), np.flatnonzero(np.diff(sign)) + 1)
         peaks = np.array([r[np.argmax(np.abs(err[r]))] for r in runs])
-        if len(peaks) < m:  # cannot happen for a best approximation's error; keep the old reference
-            return coef, worst, level, it
-        # the window of m consecutive runs holding the global maximum, with the largest smallest peak
+        if len(peaks) < m:  # no alternation left to exchange (an error at rounding): stop
+            break
         top = int(np.argmax(np.abs(err[peaks])))
         starts = range(max(0, top - m + 1), min(top, len(peaks) - m) + 1)
-        best = max(starts, key=lambda s: np.abs(err[peaks[s:s + m]]).min())
-        ref = peaks[best:best + m]
-    return coef, worst, level, iterations
+        first = max(starts, key=lambda s: np.abs(err[peaks[s:s + m]]).min())
+        ref = peaks[first:first + m]
+    return best
 
 
 def _fits(f_of, degree: int, grid: np.ndarray, values: np.ndarray) -> dict:
@@ -235,13 +241,13 @@ def chebyshev_minimax(args) -> StudyOutput:
                     continue
                 count += 1
                 for d in args.degrees:
-                    _, best, level, iterations = remez(values, grid, d)
-                    if best <= ROUNDING * size:
-                        continue
                     fits = _fits(f_of, d, grid, values)
+                    if min(fits.values()) <= ROUNDING * size:
+                        continue
+                    _, best, level, iterations = remez(values, grid, d)
                     rows.append({"exponent": e, "pixel": int(gb.pixel[p]), "piece": kind, "degree": d,
                                  "minimax error": best / size, "remez levelled error": level / size,
-                                 "remez iterations": iterations,
+                                 "remez iterations": iterations, "converged": bool(best - level <= BRACKET * best),
                                  **{f"{k} / minimax": v / best for k, v in fits.items()}})
         used[e] = count
     if not rows:
@@ -249,8 +255,10 @@ def chebyshev_minimax(args) -> StudyOutput:
     detail = pd.DataFrame(rows)
     ratio_cols = [c for c in detail.columns if c.endswith("/ minimax")]
     table = []
-    for d, g in detail.groupby("degree"):
-        row = {"degree": d, "pieces": len(g), "median minimax error (rel.)": float(g["minimax error"].median())}
+    for d, g_all in detail.groupby("degree"):
+        g = g_all[g_all["converged"]]
+        row = {"degree": d, "pieces": len(g), "remez not converged": int(len(g_all) - len(g)),
+               "median minimax error (rel.)": float(g["minimax error"].median())}
         for c in ratio_cols:
             name = c.replace(" / minimax", "")
             row[f"{name}: median ratio"] = float(g[c].median())
