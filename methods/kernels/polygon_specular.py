@@ -90,6 +90,7 @@ polygon with K vertices, every degree and both placements.
 from __future__ import annotations
 
 from fractions import Fraction
+from functools import lru_cache
 
 import numpy as np
 
@@ -106,24 +107,31 @@ CF_EPS = 1e-16
 def regular_rule(degree: int) -> tuple[np.ndarray, np.ndarray]:
     """``(nodes, weights)`` on ``[-1, 1]``: the degree-``degree`` interpolant at
     ``degree + 1`` equispaced points (ends included) integrated exactly, i.e. the
-    closed Newton-Cotes rule, its weights computed in exact rationals."""
-    m = int(degree)
-    nodes = [Fraction(2 * k, m) - 1 for k in range(m + 1)]
+    closed Newton-Cotes rule. The weights in exact rationals: with s = 0 ... m
+    the nodes' index, w_k = (2/m) \\int_0^m prod_{j != k} (s - j) ds /
+    ((-1)^{m-k} k! (m-k)!), the polynomial prod_{j != k} (s - j) by synthetic
+    division of prod_j (s - j) (integer coefficients) by (s - k)."""
+    nodes, weights = _regular_rule(int(degree))
+    return np.array(nodes), np.array(weights)
+
+
+@lru_cache(maxsize=None)
+def _regular_rule(m: int) -> tuple[tuple, tuple]:
+    from math import factorial
+
+    full = [1]  # prod_{j=0}^{m} (s - j), coefficients ascending
+    for j in range(m + 1):
+        full = [(-j * full[0])] + [full[i - 1] - j * full[i] for i in range(1, len(full))] + [full[-1]]
     weights = []
     for k in range(m + 1):
-        # the Lagrange basis polynomial l_k as coefficients (ascending), then its integral over [-1, 1]
-        poly = [Fraction(1)]
-        for j in range(m + 1):
-            if j == k:
-                continue
-            den = nodes[k] - nodes[j]
-            new = [Fraction(0)] * (len(poly) + 1)
-            for i, c in enumerate(poly):
-                new[i] -= c * nodes[j] / den
-                new[i + 1] += c / den
-            poly = new
-        weights.append(sum(c * Fraction(2, i + 1) for i, c in enumerate(poly) if i % 2 == 0))
-    return np.array([float(x) for x in nodes]), np.array([float(w) for w in weights])
+        # full / (s - k): descending synthetic division (the remainder is 0)
+        quotient, carry = [0] * (m + 1), 0
+        for i in range(m + 1, 0, -1):
+            carry = full[i] + carry * k
+            quotient[i - 1] = carry
+        integral = sum(Fraction(c * m ** (i + 1), i + 1) for i, c in enumerate(quotient))
+        weights.append(Fraction(2, m) * integral / ((-1) ** (m - k) * factorial(k) * factorial(m - k)))
+    return tuple(2 * k / m - 1 for k in range(m + 1)), tuple(float(w) for w in weights)
 
 
 def rule(degree: int, placement: str) -> tuple[np.ndarray, np.ndarray]:
