@@ -272,3 +272,23 @@ def test_polygon_methods_refuse_line_scenes(base_scene_dict):
     for name in ("tanaka_takahashi", "polygon_sampling"):
         with pytest.raises(ParameterError, match="shades polygon lights"):
             run_method(name, prepared)
+
+
+def test_second_polygon_scene_compiles_no_new_kernel(base_scene_dict):
+    """One compiled kernel per polygon vertex count: another 10-gon (other vertices, sides, materials,
+    image size) at another degree and placement, or another number of light points, launches no kernel
+    the first run had not launched (Dr.Jit's kernel history; the module docs' claim)."""
+    from test_kernel_reuse import _launched
+
+    first = prepare(_scene(base_scene_dict, star()[::-1]))
+    d = polygon_scene_dict(base_scene_dict, star(5, 0.8, 0.3, 1.7, 1.0) + [0.3, 0.2, 0.0], sides="both")
+    d["materials"] = {"floor": {"kd": [0.2, 0.5, 0.5], "ks": [0.1, 0.4, 0.2], "n": 7.5}}
+    d["camera"]["resolution"] = [28, 20]
+    second = prepare(scene_from_dict(d))
+    assert first.gbuffer.count != second.gbuffer.count
+    seen = _launched("tanaka_takahashi", first, {"chebyshev_degree": 8})
+    again = _launched("tanaka_takahashi", second, {"chebyshev_degree": 21, "sample_placement": "regular"})
+    assert seen and again <= seen
+    seen = _launched("polygon_sampling", first, {"points": 64})
+    again = _launched("polygon_sampling", second, {"points": 250, "placement": "stratified"})
+    assert seen and again <= seen
