@@ -21,6 +21,9 @@ kernel:
 - ``multilayer_view_interpolation``: every layer of both end maps warped
   (``view_interpolation``'s warp) and the nearest kept;
 - ``psm``: the polygonal shadow map's multi-level maps and its Steps 2-4;
+- ``polygon_specular``: Tanaka-Takahashi's Phong term of a polygon light
+  (pieces about the mirror vector, Chebyshev-fitted), one lane a point;
+- ``polygon_points``: a polygon light as N point lights, one lane a point;
 - ``depth_maps``: the light-aligned depth maps (first-hit casts through
   ``scene.ray_intersect_preliminary``) and their lookups: the depth test,
   PCF's filter, PCSS's blocker search and filter.
