@@ -106,8 +106,20 @@ def test_near_the_mirror_direction_e1000_against_mpmath():
     v, x, n, r = _peaked(1, "convex")
     expect = float(phong_integral(v, x, n, r, 1000, dps=15))
     got = S_of(v, x, n, r, 1000)
-    # the recurrences' 500 steps lose about 2.5 digits (the module docstring): 1e-10 holds with room
+    # the recurrences' 500 steps lose about 3 digits (the module docstring): 1e-10 holds with room
     assert got == pytest.approx(expect, rel=1e-10)
+
+
+@pytest.mark.slow
+def test_lobe_tail_error_is_absolute():
+    # r turned 0.3 rad off the light: S is 4e-5 of the lobe's scale at e = 1000, and the error is
+    # bounded by the lobe's scale (the upward recurrences' rounding is relative to c^e), not by S
+    v, x, n, r = _peaked(3, "star")
+    axis = np.cross(r, n) / np.linalg.norm(np.cross(r, n))
+    r = np.cos(0.3) * r + np.sin(0.3) * np.cross(axis, r)
+    for e in (100, 1000):
+        expect = float(phong_integral(v, x, n, r, e, dps=20))
+        assert abs(S_of(v, x, n, r, e) - expect) <= 1e-12 * 2 * np.pi / (e + 2)
 
 
 @pytest.mark.slow
@@ -288,6 +300,9 @@ def test_method_refuses_non_integer_exponents(base_scene_dict):
     assert result.reason and "integer" in result.reason and "floor" in result.reason
     matte = _scene(base_scene_dict, materials={"floor": {"kd": [0.5, 0.5, 0.5], "n": 12.5}})
     assert non_integer_exponents(matte) == []  # an exponent without ks is never used
+    spare = _scene(base_scene_dict, materials={"floor": {"kd": [0.5, 0.5, 0.5], "ks": [0.2, 0.2, 0.2], "n": 12},
+                                               "spare": {"kd": [0.5, 0.5, 0.5], "ks": [0.2, 0.2, 0.2], "n": 0.5}})
+    assert non_integer_exponents(spare) == []  # on no triangle
 
 
 def test_second_polygon_scene_compiles_no_new_kernel(base_scene_dict):

@@ -56,13 +56,22 @@ Checks: k = 0 of the double-axis moment is Lambert's formula; a hemisphere
 \\int cos^k.
 
 Numerics: e/2 steps of each recurrence, run upward. Upward is the stable
-direction here: each step multiplies the previous value by a factor <= 1
-((k - 1)/k c^2, (k - 1)/(k + 1)), so a rounding error is damped, not
-amplified, and the errors of the steps add up at most linearly in e (a
+direction for the dominant terms: each step multiplies the previous value
+by a factor <= 1 ((k + 1)/(k + 2) c^2, k/(k + 2)), so a rounding error is
+damped, not amplified, and the steps' errors add up about linearly in e (a
 downward recurrence would need a starting value at order e, which no closed
-form gives). Measured against mpmath (``tests/test_polygon_exact.py``): the
-relative error grows from ~1e-16 at e <= 3 to ~5e-14 at e = 1000, about 2.5
-digits of float64's 15.9 lost, far inside the 1e-10 asked of the reference.
+form gives). Measured against mpmath at 20 digits on 8 polygons (convex and
+star, clipped and not) with the lobe's peak on the light, the largest
+relative error per exponent: 6.7e-16 (e = 1, 2, 5), 1.3e-15 (10), 4.7e-15
+(33), 1.5e-14 (100), 5.2e-14 (333), 1.6e-13 (1000): about 3 of float64's
+15.9 digits lost at e = 1000. In the lobe's tails (r far from the light, S
+far below the lobe's 2 pi/(e + 2)) the error is absolute, not relative: an
+edge integral whose great circle passes nearer r than the edge itself is a
+subdominant solution of its recurrence, so the rounding is relative to
+c^e, not to the result (measured |error| <= 1.4e-13 x 2 pi/(e + 2) on every
+case, e.g. 2.8e-10 relative where S = 9.3e-10 at e = 1000): far below any
+image's error, but a relative 1e-10 there would need another scheme
+(Miller's downward recurrence per edge).
 Cost: O(K e) per shiny point (K the polygon's vertex count).
 
 Work count (``methods.work``): one ``shading_evaluations`` per point lit by
@@ -70,8 +79,8 @@ the polygon (its diffuse contour sum over the clipped edges) plus one per
 lit point of a glossy material (its specular contour sums: all e/2
 recurrence steps of a point count as one evaluation, whatever e).
 
-Integer exponents only: a scene with a glossy material of non-integer
-exponent is not applicable (a reason, not a crash).
+Integer exponents only: a scene whose triangles carry a glossy material of
+non-integer exponent is not applicable (a reason, not a crash).
 """
 
 from __future__ import annotations
@@ -87,9 +96,10 @@ from ..work import count
 
 
 def non_integer_exponents(scene) -> list[str]:
-    """The glossy materials (ks > 0) of ``scene`` whose Phong exponent is not an integer >= 0."""
-    return [m.name for m in scene.materials
-            if np.max(m.ks) > 0 and not (float(m.n) >= 0 and float(m.n) == round(float(m.n)))]
+    """The glossy materials (ks > 0) on ``scene``'s triangles whose Phong exponent is not an integer >= 0."""
+    used = set(np.unique(scene.material_index).tolist())
+    return [m.name for i, m in enumerate(scene.materials) if i in used
+            and np.max(m.ks) > 0 and not (float(m.n) >= 0 and float(m.n) == round(float(m.n)))]
 
 
 def shade_polygon_exact(scene, gb) -> Shading:

@@ -41,9 +41,11 @@ and the emitting-side rule is ``polygon_lambert``'s.
 Precision (NUMERICS.md, "Phong specular"): both recurrences run upward and
 multiply the previous term by (k + 1)/(k + 2) c^2 <= 1 (tau's by k/(k + 2)),
 so an error made at one step is damped, never amplified, and the rounding of
-the e/2 steps adds up at most linearly: ``tests/test_polygon_exact.py``
-measures the digits lost at e = 1000 against mpmath. g^{k+1} underflows to 0
-for g < 0.5 near e = 1000, a term then far below the result.
+the e/2 steps adds up about linearly: 1.6e-13 relative at e = 1000 where the
+lobe's peak falls on the light, an absolute error below 1.4e-13 x 2 pi/(e + 2)
+in the lobe's tails (``methods.algorithms.polygon_exact`` has the numbers).
+g^{k+1} underflows to 0 for g < 0.5 near e = 1000, a term then far below the
+result.
 """
 
 from __future__ import annotations
