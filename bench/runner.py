@@ -203,7 +203,8 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         scene = load_scene(REPO_ROOT / scene_path if not Path(scene_path).is_absolute() else scene_path)
         if size:
             scene = scene.with_resolution(size, size)
-        settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator) if spp else None
+        settings = truth_settings(spp, matrix.seed, estimator=matrix.estimator, light_kind=scene.light_kind) \
+            if spp else None
         truth_key = make_truth_key(scene, settings) if spp else None
         # the truth and exact images of this scene, shared by its cells (for the report's image grids)
         reference = reference_method(scene.light_kind)  # the analytic reference: exact clipping for a line light

@@ -36,7 +36,8 @@ from methods.mitsuba_backend import versions
 from infra.paths import DEFAULT_TRUTH_CACHE, truth_cache_dir
 from methods.scene import Scene
 
-from .truth import DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, Truth, render_truth
+from .truth import (DEFAULT_ESTIMATOR, DEFAULT_REPLICATES, DEFAULT_SAMPLER, OUTPUTS, POLYGON_REPLICATES, Truth,
+                    light_sampling, render_truth)
 
 DEFAULT_CACHE = DEFAULT_TRUTH_CACHE
 # no write of an entry takes this long: older temp files are a killed writer's
@@ -54,18 +55,21 @@ def source_hash() -> tuple[str, list[str]]:
 
 def truth_settings(spp: int, seed: int, estimator: str = DEFAULT_ESTIMATOR, sampler: str = DEFAULT_SAMPLER,
                    batches: int | None = None, light_model: str = "line", tube_radius: float | None = None,
-                   lobe_sampling: bool = True) -> dict:
+                   lobe_sampling: bool = True, light_kind: str = "line") -> dict:
     """The canonical settings of a truth render (every one is in its key).
     ``batches`` is the number of independent replicates (default per
     estimator); ``sampler`` and ``lobe_sampling`` only mean something for
-    the estimator that uses them, and are fixed otherwise."""
+    the estimator that uses them, and are fixed otherwise. ``light_kind``
+    (the scene's): a polygon light's truth is ``reference.polygon_truth``'s,
+    with its own description and default replicates (``POLYGON_REPLICATES``)."""
     stratified = estimator == "stratified"
     return {"spp": int(spp), "seed": int(seed), "estimator": estimator,
             "sampler": "independent" if stratified else sampler,
-            "batches": int(batches if batches is not None else DEFAULT_REPLICATES.get(estimator, 16)),
+            "batches": int(batches if batches is not None else POLYGON_REPLICATES if light_kind == "polygon"
+                           else DEFAULT_REPLICATES.get(estimator, 16)),
             "light_model": light_model, "tube_radius": tube_radius,
             "lobe_sampling": bool(lobe_sampling and stratified),
-            "light_sampling": "equiangular" if light_model == "line" else "mitsuba area emitter"}
+            "light_sampling": light_sampling(light_kind, light_model, lobe_sampling and stratified)}
 
 
 def truth_key(scene: Scene, settings: dict) -> str:
@@ -119,8 +123,9 @@ def render_with(scene: Scene, settings: dict, progress=None, prebuilt=None) -> T
     """Render the truth of ``settings`` (``truth_settings``): what a cache
     miss runs, here or on a worker of a distributed run. Warns (stderr)
     where the light lies in a surface's plane: float32 shadow rays are
-    unreliable there (``methods.in_plane.light_in_plane_warning``)."""
-    caveat = light_in_plane_warning(scene)
+    unreliable there (``methods.in_plane.light_in_plane_warning``; a polygon
+    light casts no shadow rays)."""
+    caveat = light_in_plane_warning(scene) if scene.light_kind == "line" else None
     if caveat:
         _warn(f"warning: truth of {scene.name}: {caveat}")
     return render_truth(scene, settings["spp"], settings["seed"], sampler=settings["sampler"],
@@ -177,7 +182,7 @@ def get_truth(scene: Scene, spp: int, seed: int = 0, force: bool = False, progre
     """The truth for ``scene``: from the cache when a valid entry exists,
     else rendered and stored. Returns ``(truth, key, npz path, from_cache)``."""
     directory = Path(directory) if directory else cache_dir()
-    settings = truth_settings(spp, seed, **settings_kw)
+    settings = truth_settings(spp, seed, light_kind=scene.light_kind, **settings_kw)
     key = truth_key(scene, settings)
     npz, meta_path = directory / f"{key}.npz", directory / f"{key}.json"
     why_not = _writable(directory)

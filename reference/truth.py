@@ -106,6 +106,9 @@ ESTIMATORS = ("stratified", "independent")
 VALIDATED_SAMPLERS = ("independent", "stratified")  # for estimator "independent"
 DEFAULT_ESTIMATOR = "stratified"
 DEFAULT_REPLICATES = {"stratified": 16, "independent": DEFAULT_BATCHES}
+# A polygon light's truth (reference.polygon_truth) takes 32 replicates: with 15 degrees of freedom Student's t
+# puts 0.12% of honest pixels beyond |t| = 4, above the 0.1% the per-pixel tests allow; with 31, 0.04%.
+POLYGON_REPLICATES = 32
 
 
 def lane_seed(purpose: str, seed: int, replicate: int, first_pixel: int) -> int:
@@ -124,24 +127,25 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     independent replicates (default per estimator: 16 stratified, 32
     independent); ``spp`` must be a multiple of it. ``batches = 1`` (no
     variance: ``var`` is zero) serves the ``path_traced`` method, which also
-    passes its ``prebuilt`` ``(mitsuba scene, shift)`` from its build stage."""
+    passes its ``prebuilt`` ``(mitsuba scene, shift)`` from its build stage.
+    A polygon light's scene goes to ``reference.polygon_truth`` (its own
+    estimator; the line-light settings must keep their defaults there)."""
     if estimator not in ESTIMATORS:
         raise ParameterError(f"unknown truth estimator {estimator!r} (known: {', '.join(ESTIMATORS)})")
+    if scene.light_kind == "polygon":
+        from .polygon_truth import render_polygon_truth
+
+        return render_polygon_truth(scene, spp, seed, sampler=sampler, light_model=light_model,
+                                    tube_radius=tube_radius, batches=batches, progress=progress,
+                                    estimator=estimator, purpose=purpose, lobe_sampling=lobe_sampling,
+                                    prebuilt=prebuilt)
     if estimator == "stratified" and light_model != "line":
         raise ParameterError("the stratified estimator samples the line light's parameter; "
                              f"light model {light_model!r} needs estimator 'independent'")
     if estimator == "independent" and sampler not in VALIDATED_SAMPLERS and not unvalidated_sampler:
         raise ParameterError(f"sampler {sampler!r} is not validated as truth (its replicates were correlated in "
                              f"this lane layout; see reference/truth.py); use one of {list(VALIDATED_SAMPLERS)}")
-    batches = DEFAULT_REPLICATES[estimator] if batches is None else batches
-    for name, value in (("spp", spp), ("replicates", batches)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise ParameterError(f"{name} must be an integer, got {value!r}")
-    batches = int(batches)
-    if batches < 1:
-        raise ParameterError(f"replicates ({batches}) must be at least 1")
-    if spp < batches or spp % batches:
-        raise ParameterError(f"spp ({spp}) must be a positive multiple of the replicates ({batches})")
+    batches = replicate_count(spp, DEFAULT_REPLICATES[estimator] if batches is None else batches)
     per = spp // batches
     if estimator == "independent" and sampler == "stratified" and (per & (per - 1) or round(per ** 0.5) ** 2 != per):
         raise ParameterError(f"sampler 'stratified' needs spp / replicates ({per}) to be a square power of two "
@@ -150,57 +154,110 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     start = time.perf_counter()
     per_batch = spp // batches
     mscene, shift = prebuilt or mitsuba_scene(scene, per_batch, sampler, light_model, tube_radius)
-    eye, directions = scene.camera.primary_rays()
-    n_pix = len(directions)
-    dirs = mi.Vector3f(np.ascontiguousarray(directions.T, dtype=np.float32))
-    origin = mi.Point3f(*[float(c) for c in (eye - shift)])
     e0 = mi.Point3f(*[float(c) for c in (scene.light.end0 - shift)])
     e1 = mi.Point3f(*[float(c) for c in (scene.light.end1 - shift)])
-    pixel_si = None
+    # every sample of a pixel shares its centre's ray: the stratified estimator intersects it once per pixel and
+    # gathers the hit per lane (bit-identical to intersecting each lane's copy of the ray)
+    rays = PixelRays(mi, mscene, scene, shift, full=estimator == "stratified")
     if estimator == "stratified":
-        # every sample of a pixel shares its centre's ray: one full intersection per pixel, gathered
-        # per lane (bit-identical to intersecting each lane's copy of the ray); it doubles as the check
-        pixel_si = mscene.ray_intersect(mi.Ray3f(origin, dirs))
-        dr.eval(pixel_si)
-        pixel_valid = np.asarray(pixel_si.is_valid(), dtype=bool)
-        seen = bool(pixel_valid.any())
+        lobes = _LobeTable(mi, mscene, scene) if lobe_sampling else None
+        offset = SHADOW_RAY_OFFSET * scene.scale
+
+        def one_pass(msampler, ray, lanes, pixel):
+            si = rays.hit(pixel)
+            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes, offset, si)
     else:
-        seen = dr.any(mscene.ray_intersect_preliminary(mi.Ray3f(origin, dirs)).is_valid())
-    if not seen:
-        # refuse before the sampling, so no truth (and no cache entry) exists for nothing
-        raise SceneError(scene.source, "camera", f"sees no surface at {scene.camera.width}x{scene.camera.height} "
-                                                 "(every pixel misses the scene): the truth has nothing to render")
+        def one_pass(msampler, ray, lanes, pixel):
+            return _independent_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
+    msampler = mi.load_dict({"type": sampler if estimator == "independent" else "independent",
+                             "sample_count": per_batch})
+    mean, var, resolution, hit = run_replicates(mi, scene, rays, msampler, one_pass, spp, batches, purpose, seed,
+                                                progress)
+    settings = {"spp": spp, "seed": seed, "estimator": estimator, "batches": batches, "light_model": light_model,
+                "lobe_sampling": bool(lobe_sampling and estimator == "stratified"), "tube_radius": tube_radius,
+                "sampler": sampler if estimator == "independent" else "independent",
+                "light_sampling": light_sampling("line", light_model, lobe_sampling)}
+    return Truth(mean, var, hit, spp, time.perf_counter() - start, settings, resolution)
+
+
+def light_sampling(light_kind: str, light_model: str = "line", lobe_sampling: bool = True) -> str:
+    """How the truth samples the light, as its settings (and cache key) name it."""
+    if light_kind == "polygon":
+        return "area emitter, stratified" + (" + Phong lobe, balance heuristic" if lobe_sampling else "")
+    return "equiangular" if light_model == "line" else "mitsuba area emitter"
+
+
+def replicate_count(spp, batches) -> int:
+    """``batches`` (the replicates) as an int, refused (``ParameterError``) unless both are integers and
+    ``spp`` a positive multiple of it."""
+    for name, value in (("spp", spp), ("replicates", batches)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ParameterError(f"{name} must be an integer, got {value!r}")
+    batches = int(batches)
+    if batches < 1:
+        raise ParameterError(f"replicates ({batches}) must be at least 1")
+    if spp < batches or spp % batches:
+        raise ParameterError(f"spp ({spp}) must be a positive multiple of the replicates ({batches})")
+    return batches
+
+
+class PixelRays:
+    """The suite's primary rays (one through each pixel centre) in Mitsuba's shifted coordinates and, with
+    ``full``, each pixel's full intersection with ``mscene`` (``hit(pixel)`` gathers it per lane). Refuses
+    (``SceneError``) a camera that sees no surface, before any sampling, so no truth (and no cache entry)
+    exists for nothing."""
+
+    def __init__(self, mi, mscene, scene: Scene, shift, full: bool = True):
+        eye, directions = scene.camera.primary_rays()
+        self.count = len(directions)
+        self.dirs = mi.Vector3f(np.ascontiguousarray(directions.T, dtype=np.float32))
+        self.origin = mi.Point3f(*[float(c) for c in (eye - shift)])
+        self.si = None
+        self.valid = None
+        if full:
+            self.si = mscene.ray_intersect(mi.Ray3f(self.origin, self.dirs))
+            dr.eval(self.si)
+            self.valid = np.asarray(self.si.is_valid(), dtype=bool)
+            seen = bool(self.valid.any())
+        else:
+            seen = dr.any(mscene.ray_intersect_preliminary(mi.Ray3f(self.origin, self.dirs)).is_valid())
+        if not seen:
+            raise SceneError(scene.source, "camera", f"sees no surface at {scene.camera.width}x{scene.camera.height}"
+                                                     " (every pixel misses the scene): the truth has nothing to render")
+
+    def ray(self, mi, pixel):
+        return mi.Ray3f(self.origin, dr.gather(mi.Vector3f, self.dirs, pixel))
+
+    def hit(self, pixel):
+        return dr.gather(type(self.si), self.si, pixel)
+
+
+def run_replicates(mi, scene: Scene, rays: PixelRays, msampler, one_pass, spp: int, batches: int, purpose: str,
+                   seed: int, progress=None):
+    """The replicates: ``spp / batches`` lanes per pixel, in calls of at most ``LANES_PER_CALL`` lanes, each
+    seeded by ``lane_seed``; ``one_pass(msampler, ray, lanes, pixel)`` returns per lane the sample of each
+    output, the hit mask and each sample's magnitude were it unoccluded. Returns per pixel ``(mean, var of
+    the mean, resolution, hit)``, shaped as the image."""
+    n_pix = rays.count
+    per_batch = spp // batches
     sums = {k: np.zeros((batches, n_pix, 3 if k != "visibility" else 1)) for k in OUTPUTS}
     peaks = {k: np.zeros((n_pix, 3 if k != "visibility" else 1)) for k in OUTPUTS}
     hit = np.zeros(n_pix, dtype=bool)
     pix_per_call = max(1, LANES_PER_CALL // per_batch)
     total_calls = batches * -(-n_pix // pix_per_call)
     calls = 0
-    if estimator == "stratified":
-        lobes = _LobeTable(mi, mscene, scene) if lobe_sampling else None
-
-        offset = SHADOW_RAY_OFFSET * scene.scale
-
-        def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel):
-            si = dr.gather(type(pixel_si), pixel_si, pixel)
-            return _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes, offset, si)
-    else:
-        def one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel):
-            return _independent_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes)
-    msampler = mi.load_dict({"type": sampler if estimator == "independent" else "independent",
-                             "sample_count": per_batch})
     for b in range(batches):
         for lo in range(0, n_pix, pix_per_call):
             hi = min(n_pix, lo + pix_per_call)
             lanes = (hi - lo) * per_batch
             pixel = dr.arange(mi.UInt32, lanes) // per_batch + lo
-            ray = mi.Ray3f(origin, dr.gather(mi.Vector3f, dirs, pixel))
+            ray = rays.ray(mi, pixel)
             msampler.set_samples_per_wavefront(per_batch)
             msampler.seed(lane_seed(purpose, seed, b, lo), lanes)
-            values, valid, potential = one_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, pixel)
+            values, valid, potential = one_pass(msampler, ray, lanes, pixel)
             magnitude = {k: dr.abs(v) for k, v in potential.items()}
             # a pixel's lanes share its validity: where the pixel's intersection is at hand, it gives the hits
-            counted = pixel_si is None
+            counted = rays.valid is None
             # one kernel for the shared ray casts (and the magnitudes), before the reductions read them
             dr.eval(values, magnitude, valid) if counted else dr.eval(values, magnitude)
             reduced = {k: dr.block_sum(v, per_batch) for k, v in values.items()}
@@ -213,7 +270,7 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
                 top = np.asarray(largest[k], dtype=np.float64)
                 top = top.T if top.ndim == 2 else top.reshape(-1, 1)
                 peaks[k][lo:hi] = np.maximum(peaks[k][lo:hi], top)
-            hit[lo:hi] |= np.asarray(hits) > 0 if counted else pixel_valid[lo:hi]
+            hit[lo:hi] |= np.asarray(hits) > 0 if counted else rays.valid[lo:hi]
             calls += 1
             if progress:
                 progress(calls / total_calls)
@@ -226,11 +283,7 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
         mean[k] = m.reshape(shape).astype(np.float32)
         var[k] = v.reshape(shape).astype(np.float32)
         resolution[k] = (RESOLUTION_SAMPLES * peaks[k] / spp).reshape(shape).astype(np.float32)
-    settings = {"spp": spp, "seed": seed, "estimator": estimator, "batches": batches, "light_model": light_model,
-                "lobe_sampling": bool(lobe_sampling and estimator == "stratified"), "tube_radius": tube_radius,
-                "sampler": sampler if estimator == "independent" else "independent",
-                "light_sampling": "equiangular" if light_model == "line" else "mitsuba area emitter"}
-    return Truth(mean, var, hit.reshape(h, w), spp, time.perf_counter() - start, settings, resolution)
+    return mean, var, resolution, hit.reshape(h, w)
 
 
 def _shading_frame(mi, si, ray):

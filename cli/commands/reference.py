@@ -19,14 +19,16 @@ def add_parser(sub) -> None:
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("--spp", type=int, default=None,
                    help="samples per pixel, a multiple of the estimator's replicates (16 stratified, 32 "
-                        "independent; default: the paper matrix's, bench/matrices/paper.toml)")
+                        "independent, 32 for a polygon light; default: the paper matrix's, "
+                        "bench/matrices/paper.toml)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--estimator", default=None, choices=["stratified", "independent"],
                    help="truth estimator (default: the paper matrix's; see README, Ground truth)")
     p.add_argument("--sampler", default=None, choices=["independent", "stratified"],
                    help="Mitsuba sampler of the independent estimator (default independent)")
     p.add_argument("--no-lobe-sampling", action="store_true",
-                   help="stratified estimator: equiangular light sampling only (no Phong-lobe strategy)")
+                   help="stratified estimator: equiangular light sampling only (no Phong-lobe strategy); "
+                        "a polygon light: area sampling only (no BSDF sampling)")
     p.add_argument("--force", action="store_true", help="re-render even when cached")
     p.add_argument("--out", help="also write DIR/result.npz (+ *_var and *_res arrays), DIR/result.json, "
                                        "DIR/radiance.png and DIR/radiance.exr (linear RGB)")
@@ -49,16 +51,21 @@ def run(args) -> int:
     from infra.progress import Progress
     from methods.scene_file import load_scene
     from reference.cache import get_truth
-    from reference.truth import DEFAULT_REPLICATES
+    from reference.truth import DEFAULT_REPLICATES, POLYGON_REPLICATES
 
     if args.spp is None or args.estimator is None:
         spp, estimator = paper_truth()
         args.spp = spp if args.spp is None else args.spp
         args.estimator = estimator if args.estimator is None else args.estimator
-    replicates = DEFAULT_REPLICATES[args.estimator]
+    scene = load_scene(args.scene)
+    polygon = scene.light_kind == "polygon"
+    if polygon and args.estimator != "stratified":
+        raise CliError(f"--estimator {args.estimator}: a polygon light's truth is the stratified estimator "
+                       "(reference/polygon_truth.py)")
+    replicates = POLYGON_REPLICATES if polygon else DEFAULT_REPLICATES[args.estimator]
     if args.spp <= 0 or args.spp % replicates:
         raise CliError(f"--spp {args.spp}: must be a positive multiple of {replicates} (the {args.estimator} "
-                       "estimator's replicates)")
+                       f"estimator's replicates{' for a polygon light' if polygon else ''})")
     if args.sampler is not None and args.estimator != "independent":
         raise CliError(f"--sampler applies to --estimator independent only (the {args.estimator} estimator "
                        "stratifies the light itself)")
@@ -67,7 +74,6 @@ def run(args) -> int:
     if not 0 <= args.seed <= MAX_SEED:
         raise CliError(f"--seed {args.seed}: must be in [0, {MAX_SEED}] (Mitsuba's seed is 32-bit)")
     out = writable_folder(args.out) if args.out else None
-    scene = load_scene(args.scene)
     progress = Progress(1.0, label=f"truth {scene.name} {args.spp} spp")
     truth, key, path, cached = get_truth(scene, args.spp, args.seed, force=args.force,
                                          progress=lambda f: progress.update(f), estimator=args.estimator,
