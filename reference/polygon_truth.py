@@ -83,12 +83,19 @@ def grid(per_batch: int) -> tuple[int, int]:
     return rows, per_batch // rows
 
 
+def polygon_prebuilt(scene: Scene, per_batch: int = 1):
+    """``(mitsuba scene, shift, emitting sides)``: what a render converts, built once (the ``path_traced``
+    method's build stage passes it as ``prebuilt``)."""
+    mscene, shift = mitsuba_scene(scene, per_batch)
+    return mscene, shift, polygon_light_scenes(scene, shift)
+
+
 def render_polygon_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_SAMPLER,
                          light_model: str = "line", tube_radius: float | None = None, batches: int | None = None,
                          progress=None, estimator: str = "stratified", purpose: str = "truth",
                          lobe_sampling: bool = True, prebuilt=None, strategies: str | None = None) -> Truth:
     """The truth of a polygon-light scene at the pixel centres (module
-    docstring). ``render_truth``'s arguments that describe a line light
+    docstring). ``prebuilt``: ``polygon_prebuilt``'s tuple. ``render_truth``'s arguments that describe a line light
     (``light_model``, ``tube_radius``) or another estimator must keep their
     defaults. ``strategies``: ``mis`` (the default with ``lobe_sampling``),
     ``emitter`` (the default without) or ``bsdf`` (BSDF sampling alone for
@@ -103,8 +110,6 @@ def render_polygon_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = D
     if sampler != DEFAULT_SAMPLER:
         raise ParameterError(f"the polygon truth draws its jitter from Mitsuba's {DEFAULT_SAMPLER!r} sampler; "
                              f"sampler {sampler!r} is not used by it")
-    if prebuilt is not None:
-        raise ParameterError("a prebuilt Mitsuba scene serves line lights (the path_traced method) only")
     strategies = strategies or ("mis" if lobe_sampling else "emitter")
     if strategies not in STRATEGIES:
         raise ParameterError(f"unknown strategies {strategies!r} (known: {', '.join(STRATEGIES)})")
@@ -112,8 +117,7 @@ def render_polygon_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = D
     mi = mitsuba()
     start = time.perf_counter()
     per_batch = spp // batches
-    mscene, shift = mitsuba_scene(scene, per_batch)
-    sides = polygon_light_scenes(scene, shift)
+    mscene, shift, sides = prebuilt or polygon_prebuilt(scene, per_batch)
     rays = PixelRays(mi, mscene, scene, shift)
     light = scene.light
     normal = mi.Vector3f(*[float(c) for c in light.normal])

@@ -65,3 +65,14 @@ def test_path_traced_times_its_compilation_in_the_cold_run():
     _, cold = render_method(method, prepared, render_params)
     _, warm = render_method(method, prepared, render_params)
     assert cold[0].name == warm[0].name == "rendering" and cold[0].detail["samples"] == 2 * prepared.gbuffer.count
+
+
+def test_path_traced_renders_polygon_lights_and_converges_to_the_reference():
+    """The truth's polygon estimator at low spp (reference.polygon_truth, one replicate): its RMSE against
+    polygon_exact falls with spp at least as N^-1/2 does (64x the samples: >= 8x less error, with margin for
+    the RMSE's own noise over ~1000 pixels it is measured on: asked for 4x)."""
+    prepared = prepare(load_scene(SCENES / "polygon" / "fig03.toml").with_resolution(32, 32))
+    exact = run_method("polygon_exact", prepared).images["radiance"]
+    rmse = {spp: float(np.sqrt(np.mean((run_method("path_traced", prepared, {"spp": spp}).images["radiance"]
+                                        - exact) ** 2))) for spp in (16, 1024)}
+    assert rmse[1024] < rmse[16] / 4, rmse

@@ -20,7 +20,7 @@ from ..registry import register
 from ..shading import Shading, ShadingWork
 
 
-def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
+def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray, light_kind: str = "line") -> int | None:
     """The Mitsuba rays one ``render_truth`` casts, from the estimator's
     code (``reference.truth``): with the ``stratified`` estimator one
     primary ray per pixel (``ray_intersect``, its intersection shared by the
@@ -29,8 +29,8 @@ def mitsuba_rays(estimator: str, spp: int, hit: np.ndarray) -> int | None:
     rays (``ray_test`` for the radiance and for the visibility). None for
     ``independent``: Mitsuba's ``direct`` integrator casts its rays (BSDF
     sampling's among them) where they cannot be counted."""
-    if estimator != "stratified":
-        return None
+    if estimator != "stratified" or light_kind != "line":  # the polygon truth's BSDF rays hit the light's own
+        return None                                          # scenes: Mitsuba's, uncounted
     pixels = int(hit.size)
     return pixels + 2 * spp * int(np.count_nonzero(hit))
 
@@ -40,6 +40,7 @@ class PathTraced(Method):
     name = "path_traced"
     quality_param = "spp"
     segment_shading = False  # shades point samples: no specular rule (methods.interface.SHADING_PARAMS)
+    light_kinds = ("line", "polygon")  # the truth's estimator of either kind (reference.truth.render_truth)
     title = "Mitsuba path tracing (the truth's estimator at low spp)"
     citation = "Mitsuba 3 (Jakob et al. 2022); not in the report"
     params = (
@@ -54,11 +55,16 @@ class PathTraced(Method):
     def build(self, ctx: Context) -> None:
         from reference.convert import mitsuba_scene
 
-        caveat = light_in_plane_warning(ctx.scene)
+        caveat = light_in_plane_warning(ctx.scene) if ctx.scene.light_kind == "line" else None
         if caveat:
             self.warnings.append(caveat)
         with ctx.stage("mitsuba scene") as stage:
-            self.prebuilt = mitsuba_scene(ctx.scene, 1)
+            if ctx.scene.light_kind == "polygon":
+                from reference.polygon_truth import polygon_prebuilt
+
+                self.prebuilt = polygon_prebuilt(ctx.scene)
+            else:
+                self.prebuilt = mitsuba_scene(ctx.scene, 1)
             stage.bytes = int(ctx.scene.triangles.size * 4)  # float32 vertices handed to Mitsuba
             stage.detail = {"layout": "one float32 mesh per material, Mitsuba's own BVH (not counted)"}
 
@@ -76,7 +82,7 @@ class PathTraced(Method):
             stage.detail = {"samples": int(spp) * gb.count, "shadow_rays": 2 * int(spp) * gb.count}
             # work counts (methods.work): not through ctx.caster, so counted here; its shading is
             # Mitsuba's BSDF evaluations inside the kernels, not the shared shading's: not counted
-            ctx.count(rays=mitsuba_rays(estimator, spp, truth.valid), shading_evaluations=None)
+            ctx.count(rays=mitsuba_rays(estimator, spp, truth.valid, ctx.scene.light_kind), shading_evaluations=None)
             stage.bytes = int(sum(v.nbytes for v in truth.mean.values()))
         self.info["estimator"] = estimator
         return shading
