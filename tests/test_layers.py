@@ -23,7 +23,8 @@ LAYERS = ("infra", "methods", "reference", "results", "bench", "reports", "cli")
 # The base of ``methods`` (what ``reference`` imports) never imports it: the registry finds plugins by a
 # package scan, not by an import statement.
 ALLOWED = {("methods/algorithms/path_traced.py", "reference.convert"),
-           ("methods/algorithms/path_traced.py", "reference.truth")}
+           ("methods/algorithms/path_traced.py", "reference.truth"),
+           ("methods/algorithms/path_traced.py", "reference.polygon_truth")}  # its polygon-light estimator
 
 
 def imports_of(path: Path, module: str) -> list[tuple[int, str]]:
