@@ -18,8 +18,9 @@ shading) as seen from both ends; points behind the maps' plane, or beyond
 
 The maps' casts and every lookup into them run as Dr.Jit kernels
 (``methods.kernels.depth_maps``): ``render_depth_map`` and ``depth_test``
-here are their numpy-facing entry points, ``slope_scaled_bias`` evaluates
-the kernels' formula; the frame (``MapFrame``, ``fit_frame``) stays numpy.
+here are their numpy-facing entry points, ``depth_bias`` evaluates the
+kernels' depth bias (``DepthBias``, one definition for every map method);
+the frame (``MapFrame``, ``fit_frame``) stays numpy.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def map_cell_bytes(self_test: str) -> int:
     return 8 if self_test == "id" else 4
 
 # How every map method keeps a surface from shadowing itself: ``bias`` (a
-# depth comparison with the slope-scaled bias, as the report and Reeves et
+# depth comparison with the depth bias ``DepthBias``, as the report and Reeves et
 # al. do) or ``id`` (the cells also store the triangle each record belongs
 # to, and a point is never shadowed by its own triangle; the bias still
 # applies to every other record, since neighbouring triangles of one mesh
@@ -63,10 +64,24 @@ def map_cell_bytes(self_test: str) -> int:
 # show.
 SELF_TEST_CHOICES = ("bias", "id")
 SELF_TEST = Param("self_test", "bias", "build", "how a surface avoids shadowing itself: bias (depth "
-                  "comparison with the slope-scaled bias) | id (also skip the point's own triangle; "
+                  "comparison with the depth bias) | id (also skip the point's own triangle; "
                   "stores a triangle id per record)", str, choices=SELF_TEST_CHOICES)
-# The depth bias, one definition for every map method (see slope_scaled_bias).
-BIAS = Param("bias", 1.5, "render", "depth bias in cells, scaled by 1 + tan(incidence)", float, minimum=0.0)
+# The depth bias, one definition for every map method (``DepthBias``; the
+# kernels' ``Frame.depth_bias``): a rule, a factor in cells and a constant in
+# world units. Three render parameters, the same for every map method.
+BIAS_RULES = ("per_direction", "slope")
+BIAS_RULE = Param("bias_rule", "per_direction", "render", "depth bias rule: per_direction (the depth change of "
+                  "the point's tangent plane across one cell, in each map axis apart, times `bias`) | slope "
+                  "(the rule before: `bias` x the larger cell side x (1 + tan incidence))", str, choices=BIAS_RULES)
+BIAS = Param("bias", 1.5, "render", "depth bias factor in cells (see bias_rule)", float, minimum=0.0)
+BIAS_WORLD = Param("bias_world", 1e-4, "render", "constant depth bias added to the rule's, as a fraction of the "
+                   "scene's scale (its bounding-box diagonal)", float, minimum=0.0, maximum=1.0)
+# what a map method's params splice in, in this order
+BIAS_PARAMS = (BIAS_RULE, BIAS, BIAS_WORLD)
+# Cap of the per-direction rule's slope terms |n.a| |q| / |n.q| (a = u, e): a
+# tangent plane that grazes the ray from the light changes depth without
+# bound across a cell; as the slope rule caps tan(incidence) at 20.
+MAX_BIAS_SLOPE = 20.0
 # The filtering methods' tap comparison (see receiver_plane_depth), one
 # definition for pcf and pcss.
 RECEIVER_PLANE = Param("receiver_plane", True, "render", "compare each filter tap with the depth of the point's "
@@ -217,19 +232,86 @@ def centre_map(caster: RayCaster, light, points: np.ndarray, resolution: int, se
     return frame, depth, ids
 
 
-def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
-                      bias: float) -> np.ndarray:
-    """Depth bias ``bias * texel(depth) * (1 + min(tan(theta), 20))``, theta
-    the angle between the surface normal and the direction to E(s): a
-    surface lit at a grazing angle changes depth fast across one cell. Its
-    one implementation is the kernels' (``kernels.depth_maps.Frame``); this
-    evaluates it for numpy callers (the polygonal shadow map)."""
-    from .kernels.depth_maps import slope_scaled_bias as kernel_bias
+@dataclass(frozen=True)
+class DepthBias:
+    """The depth bias of every map method: a point p (normal n) at planar
+    depth ``d = q.w`` from E(s) (``q = p - E(s)``) is lit by a map cell whose
+    stored depth is at least ``d - bias``, with
+
+    ``per_direction``:  ``bias = cells * (dz_u + dz_e) + world``,
+        ``dz_a = min(|n.a| |q| / |n.q|, MAX_BIAS_SLOPE) * (c_a d) * (d / |q|)``
+    ``slope``:          ``bias = cells * max(c_u, c_e) d * (1 + min(tan theta, 20)) + world``
+
+    (a = u, e the map's column and row axes; ``c_u = (x1 - x0) / R`` and
+    ``c_e`` the cells' widths in the maps' tangent coordinates, so ``c_a d``
+    is a cell's world width at depth d; theta the angle between n and
+    E(s) - p).
+
+    The per-direction term is the depth change of p's tangent plane across
+    one cell. The ray through tangent coordinates (x, y) is ``E + z D``,
+    ``D = x u + y e + w`` (``D.w = 1``: z is the planar depth), and meets
+    the plane ``n.(X - p) = 0`` at ``z = n.q / n.D``. At p, ``D = q / d``, so
+    ``dz/dx = -z (n.u) / (n.D) = -d^2 (n.u) / (n.q)`` and one cell (``c_u``
+    in x) changes the depth by ``d^2 c_u |n.u| / |n.q| = (c_u d) (d / |q|)
+    |n.u| / |n.q^|``: the cell's world width, times the cosine of the ray's
+    angle off the maps' axis, times the plane's slope along that axis seen
+    from the eye. Row axis the same with e. The stored depth was sampled at
+    the cell's centre, at most half a cell from p in each axis, so the
+    first-order change between them is at most ``(dz_u + dz_e) / 2``:
+    ``cells = 1`` already covers it twice, ``cells = 1.5`` three times (the
+    plane's depth along a row is not linear in x; the margin covers that
+    away from grazing). Where the plane grazes the ray (``|n.q| -> 0``) the
+    change grows without bound; each slope term is capped at
+    ``MAX_BIAS_SLOPE`` (as the slope rule caps tan theta), so a grazing
+    receiver may show acne there.
+
+    A receiver that faces the eye (n along q) gets no slope term: the
+    constant ``world`` (``bias_world`` x the scene's scale: one number for
+    translated and scaled copies alike) covers what the tangent plane does
+    not: float32 depths and hits (relative 6e-8, the caster works about the
+    scene's centre), and the facets of a tessellated curved surface. The
+    slope rule gives every point at least ``cells`` larger cell sides, which
+    at low resolution can exceed the gap to a low blocker (the reason for
+    the per-direction rule)."""
+
+    rule: str = "slope"
+    cells: float = 1.5
+    world: float = 0.0  # world units
+
+    def __post_init__(self):
+        if self.rule not in BIAS_RULES:
+            raise ValueError(f"depth bias rule {self.rule!r} is not one of {list(BIAS_RULES)}")
+
+    @classmethod
+    def of(cls, scene, bias_rule: str, bias: float, bias_world: float) -> "DepthBias":
+        """From a method's render parameters (``BIAS_PARAMS``) on ``scene``."""
+        return cls(bias_rule, float(bias), float(bias_world) * scene.scale)
+
+    @classmethod
+    def coerce(cls, bias) -> "DepthBias":
+        """A ``DepthBias`` as is; a number as the slope rule with that many cells and no constant."""
+        return bias if isinstance(bias, DepthBias) else cls("slope", float(bias), 0.0)
+
+
+def depth_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray, bias) -> np.ndarray:
+    """``DepthBias`` ``bias`` (or a number: the slope rule) at points p with
+    normals ``normal`` and planar depths ``depth`` seen from E(s). Its one
+    implementation is the kernels' (``kernels.depth_maps.Frame.depth_bias``);
+    this evaluates it for numpy callers (the polygonal shadow map)."""
+    from .kernels.depth_maps import depth_bias as kernel_bias
 
     return kernel_bias(frame, p, normal, float(s), depth, bias)
 
 
-def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np.ndarray, s, bias: float,
+def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
+                      bias: float) -> np.ndarray:
+    """The slope rule alone, ``bias * texel(depth) * (1 + min(tan(theta),
+    20))``, theta the angle between the surface normal and the direction to
+    E(s) (``depth_bias`` with ``DepthBias("slope", bias)``)."""
+    return depth_bias(frame, p, normal, s, depth, DepthBias("slope", float(bias), 0.0))
+
+
+def depth_test(frame: MapFrame, depth_map: np.ndarray, p: np.ndarray, normal: np.ndarray, s, bias,
                offset: tuple = (0.0, 0.0), ids: np.ndarray | None = None,
                own: np.ndarray | None = None, receiver_plane: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The ordinary shadow-map test of points p against the map of E(s),

@@ -37,11 +37,12 @@ def shadow_ray_visibility(ctx: Context, t: np.ndarray) -> np.ndarray:
     return shadow_ray_mask(ctx, t).numpy()
 
 
-def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias: float,
+def map_visibility(ctx: Context, frame, maps, positions: np.ndarray, bias,
                    ids=None) -> tuple[np.ndarray, int]:
     """``lit [P, N]`` from one depth map per light position (``maps[k]`` at
     ``positions[k]``); points outside a map get a shadow ray to that position
-    instead. Returns ``lit`` and the number of points that needed a ray.
+    instead (``bias``: a ``shadow_maps.DepthBias``, or a number: the slope
+    rule). Returns ``lit`` and the number of points that needed a ray.
     With ``ids[k]``, the triangle per cell of ``maps[k]`` (``self_test =
     id``), a point's own triangle never shadows it. The depth tests are one
     Dr.Jit kernel over points x maps (``kernels.depth_maps.map_visibility``)."""

@@ -273,7 +273,8 @@ def test_one_build_serves_every_render_parameter(knife):
     prepared, _ = knife
     method, render, records, reason = build_method("pcss", prepared, {"resolution": 64})
     assert reason is None and [s.name for s in records] == ["shadow map"]
-    assert set(render) == {"search_samples", "filter_samples", "seed", "receiver_plane", "bias"}
+    assert set(render) == {"search_samples", "filter_samples", "seed", "receiver_plane", "bias_rule", "bias",
+                           "bias_world"}
     assert method.frame.resolution == 64 and method.map.shape == (64, 64)
     assert method.row_nearest.shape == (64,) and method.row_nearest.dtype == np.float32
 

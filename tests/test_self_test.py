@@ -54,15 +54,16 @@ def test_id_removes_acne_that_zero_bias_shows(grazing, method, extra):
     # nothing lies between the plane and the light (the decoy is behind it):
     # exact clipping sees the whole light everywhere
     assert np.all(exact["visibility"][valid] == 1.0)
-    with_id = run_method(method, prepared, {**extra, "self_test": "id", "bias": 0.0}).images["visibility"][valid]
+    no_bias = {"bias": 0.0, "bias_world": 0.0}  # neither the cells' term nor the constant
+    with_id = run_method(method, prepared, {**extra, "self_test": "id", **no_bias}).images["visibility"][valid]
     # the only record in front of a receiver point is its own triangle's,
     # which id skips: exactly lit, no tolerance needed
     assert np.all(with_id == 1.0), (with_id < 1).sum()
-    no_bias = run_method(method, prepared, {**extra, "self_test": "bias", "bias": 0.0}).images["visibility"][valid]
+    by_depth = run_method(method, prepared, {**extra, "self_test": "bias", **no_bias}).images["visibility"][valid]
     # without a bias about half the points of a cell lie behind the depth
     # sampled at its centre, in every map (and tap): a quarter is a safe floor
     # (measured 82-100% of the 4096 points)
-    assert np.mean(no_bias < 1.0) > 0.25, np.mean(no_bias < 1.0)
+    assert np.mean(by_depth < 1.0) > 0.25, np.mean(by_depth < 1.0)
 
 
 @pytest.mark.parametrize("method, extra", MAP_METHODS)

@@ -30,7 +30,7 @@ from ..kernels import depth_maps
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, receiver_texel
+from ..shadow_maps import BIAS_PARAMS, DepthBias, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, receiver_texel
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -91,7 +91,7 @@ class PercentageCloserFiltering(Method):
         Param("jitter", False, "render", "stochastic comparison positions, as Reeves et al. used", bool),
         Param("seed", 0, "render", "seed of the jittered positions", int, minimum=0),
         RECEIVER_PLANE,
-        BIAS,
+        *BIAS_PARAMS,
         SELF_TEST,
     )
     build_stages = ("shadow map",)
@@ -131,8 +131,10 @@ class PercentageCloserFiltering(Method):
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size}
 
     def render(self, ctx: Context, kernel: str, filter_rows: int, samples: int, jitter: bool, seed: int,
-               receiver_plane: bool, bias: float, filter_size: float = 0.0, filter: int = 0) -> Shading:
+               receiver_plane: bool, bias_rule: str, bias: float, bias_world: float, filter_size: float = 0.0,
+               filter: int = 0) -> Shading:
         gb = ctx.gbuffer
+        depth_bias = DepthBias.of(ctx.scene, bias_rule, bias, bias_world)
         with ctx.stage(self.render_stage) as stage:
             # (column, row) tap offsets in cells: kernel=cells, the offsets themselves; kernel=light,
             # columns as a fraction of the kernel's world length, which the kernel turns into cells per
@@ -145,8 +147,8 @@ class PercentageCloserFiltering(Method):
                 light_length = filter_size * self.frame.length
             # one lane a point, a symbolic loop over the taps (methods.kernels.depth_maps)
             passed, inside, length_cells = depth_maps.filter_fraction(
-                self.frame, self.map, gb.position, gb.normal, CENTRE, bias, taps[:, 0], taps[:, 1], light_length,
-                self.ids, gb.triangle, receiver_plane)
+                self.frame, self.map, gb.position, gb.normal, CENTRE, depth_bias, taps[:, 0], taps[:, 1],
+                light_length, self.ids, gb.triangle, receiver_plane)
             if kernel == "light":
                 self.info["filter_cells_median"] = float(np.median(length_cells)) if length_cells.size else 0.0
             fraction = passed / len(taps)

@@ -54,7 +54,7 @@ share of the light (exactly, for a blocker at one depth).
 Every tap, search and filter, compares the stored depth with the depth of
 x's tangent plane at the tap cell's centre (``receiver_plane = true``, the
 receiver-plane depth bias of Isidoro 2006, as ``pcf`` does by default), not
-with x's own depth (``false``, Fernando's original): the slope-scaled bias
+with x's own depth (``false``, Fernando's original): the depth bias
 is sized for one cell and the taps reach tens of cells away, so under a
 light tilted against a receiver, whose depth then changes along its row,
 the original comparison finds the receiver's own cells as blockers and the
@@ -89,7 +89,7 @@ from ..kernels import depth_maps
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_segments
-from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, receiver_texel
+from ..shadow_maps import BIAS_PARAMS, DepthBias, CAST_BYTES_PER_CELL, map_cell_bytes, RECEIVER_PLANE, SELF_TEST, centre_map, receiver_texel
 from ..visibility import shadow_ray_visibility
 
 CENTRE = 0.5
@@ -118,7 +118,7 @@ class PercentageCloserSoftShadows(Method):
               "penumbra width", int, minimum=1, maximum=4096),
         Param("seed", 0, "render", "seed of the stratified tap positions", int, minimum=0),
         RECEIVER_PLANE,
-        BIAS,
+        *BIAS_PARAMS,
         SELF_TEST,
     )
     build_stages = ("shadow map",)
@@ -143,12 +143,13 @@ class PercentageCloserSoftShadows(Method):
                             "row_nearest_bytes": self.row_nearest.nbytes}
 
     def render(self, ctx: Context, search_samples: int, filter_samples: int, seed: int, receiver_plane: bool,
-               bias: float) -> Shading:
+               bias_rule: str, bias: float, bias_world: float) -> Shading:
         gb, frame = ctx.gbuffer, self.frame
+        depth_bias = DepthBias.of(ctx.scene, bias_rule, bias, bias_world)
         with ctx.stage(self.render_stage) as stage:
             # one lane a point: the search loop, the width and the filter loop in one kernel
             # (methods.kernels.depth_maps.pcss_fraction)
-            out = depth_maps.pcss_fraction(frame, self.map, self.row_nearest, gb.position, gb.normal, bias,
+            out = depth_maps.pcss_fraction(frame, self.map, self.row_nearest, gb.position, gb.normal, depth_bias,
                                            stratified(search_samples, seed, SEARCH_STREAM),
                                            stratified(filter_samples, seed, FILTER_STREAM), self.ids, gb.triangle,
                                            receiver_plane)

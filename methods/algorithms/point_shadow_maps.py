@@ -14,7 +14,7 @@ from ..interface import Context, Method, Param
 from ..light_samples import light_samples
 from ..registry import register
 from ..shading import Shading, shade_point_samples
-from ..shadow_maps import BIAS, CAST_BYTES_PER_CELL, SELF_TEST, map_cell_bytes, fit_frame, receiver_texel
+from ..shadow_maps import BIAS_PARAMS, DepthBias, CAST_BYTES_PER_CELL, SELF_TEST, map_cell_bytes, fit_frame, receiver_texel
 from ..kernels.depth_maps import render_depth_maps
 from ..visibility import map_visibility
 
@@ -33,7 +33,7 @@ class PointShadowMaps(Method):
               "with shared maps)", str, choices=("uniform", "stratified")),
         Param("seed", 0, "build", "random seed for stratified placement", int, minimum=0),
         Param("resolution", 256, "build", "shadow-map cells per side", int, minimum=8, maximum=8192),
-        BIAS,
+        *BIAS_PARAMS,
         SELF_TEST,
     )
     build_stages = ("shadow maps",)
@@ -65,11 +65,12 @@ class PointShadowMaps(Method):
             stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2,
                             "bytes_per_cell": 4 + id_bytes // self.maps.size}
 
-    def render(self, ctx: Context, bias: float) -> Shading:
+    def render(self, ctx: Context, bias_rule: str, bias: float, bias_world: float) -> Shading:
         gb = ctx.gbuffer
+        depth_bias = DepthBias.of(ctx.scene, bias_rule, bias, bias_world)
         with ctx.stage(self.render_stage) as stage:
             # out of the maps' range: shadow rays for those points (counted)
-            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, bias, self.ids)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.t, depth_bias, self.ids)
             self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
         with ctx.stage("shading"):  # the shared shading apart: "rendering" is the depth tests alone

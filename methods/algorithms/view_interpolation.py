@@ -39,7 +39,7 @@ from ..kernels import view_interpolation as vi_kernels
 from ..registry import register
 from ..segments import Segments
 from ..shading import Shading, shade_point_samples, shade_segments
-from ..shadow_maps import BIAS, SELF_TEST, map_cell_bytes, MapFrame, fit_frame, receiver_texel, render_depth_map
+from ..shadow_maps import BIAS_PARAMS, DepthBias, SELF_TEST, map_cell_bytes, MapFrame, fit_frame, receiver_texel, render_depth_map
 from ..visibility import map_visibility
 
 
@@ -127,7 +127,7 @@ class ViewInterpolation(Method):
               "position shaded as a point light with its weight, the quadrature of the light's integral) | "
               "visibility (the weighted visible fraction times the analytic shading of the whole unshadowed "
               "light, as PCF combines)", str, choices=COMBINES),
-        BIAS,
+        *BIAS_PARAMS,
         SELF_TEST,
     )
     build_stages = ("shadow map 0", "shadow map 1", "interpolated maps")
@@ -174,11 +174,12 @@ class ViewInterpolation(Method):
         self.info["hole_texels"] = holes
         self.info["hole_filling"] = p["holes"]
 
-    def render(self, ctx: Context, combine: str, bias: float) -> Shading:
+    def render(self, ctx: Context, combine: str, bias_rule: str, bias: float, bias_world: float) -> Shading:
         gb = ctx.gbuffer
+        depth_bias = DepthBias.of(ctx.scene, bias_rule, bias, bias_world)
         with ctx.stage(self.render_stage) as stage:
             # out of the maps: shadow rays to those positions (counted)
-            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, bias, self.ids)
+            lit, fallback = map_visibility(ctx, self.frame, self.maps, self.positions, depth_bias, self.ids)
             self.info["fallback_points"] = fallback
             stage.bytes = lit.nbytes
         with ctx.stage("shading"):  # the shared shading apart: "rendering" is the depth tests alone

@@ -6,8 +6,11 @@ filter.
 The frame's formulas, per lane in float64 (``q = p - E(s)``):
 
     depth = q.w,  col = ((q.u / depth) - x0) / (x1 - x0) R,  row likewise with e
-    bias  = bias * texel(depth) * (1 + min(tan theta, 20))   (theta: normal vs E(s) - p)
+    bias  = cells (dz_u + dz_e) + world,  dz_a = min(|n.a| |q| / |n.q|, 20) (c_a depth) (depth / |q|)
+            (per_direction; slope: cells texel(depth) (1 + min(tan theta, 20)) + world)
     lit   = compared <= stored + bias
+
+(``shadow_maps.DepthBias`` derives the per-direction rule.)
 
 ``compared`` is the point's depth, or with the receiver-plane comparison
 (Isidoro 2006) the depth of its tangent plane where the ray through the tap
@@ -43,7 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..shadow_maps import MAX_TAN, MIN_DEPTH, MapFrame
+from ..shadow_maps import MAX_BIAS_SLOPE, MAX_TAN, MIN_DEPTH, DepthBias, MapFrame
 from ..work import count
 from . import LANES, backend, block_samples, download, opaque, opaque3, upload
 
@@ -68,6 +71,7 @@ class Frame:
         self.last = opaque(float(r - 1))
         self.min_depth = opaque(MIN_DEPTH * frame.length)
         self.dx = opaque(x_span / r)  # a column's tangent width: column_size(d) = dx d
+        self.dy = opaque(y_span / r)  # a row's
         self.texel = opaque(max(x_span / r, y_span / r))  # texel_size(d) = texel d
 
     def light_position(self, s):
@@ -84,13 +88,25 @@ class Frame:
     def in_range(self, col, row, depth):
         return (depth > self.min_depth) & (col >= 0.0) & (col < self.res) & (row >= 0.0) & (row < self.res)
 
-    def slope_scaled_bias(self, p, n, s, depth, bias):
-        """``bias * texel(depth) * (1 + min(tan theta, 20))`` (``shadow_maps.slope_scaled_bias``)."""
+    def depth_bias(self, p, n, s, depth, bias: "KernelBias"):
+        """The depth bias of points p (normals n, planar depth ``depth``)
+        seen from E(s) (``shadow_maps.DepthBias``, which derives it): the
+        rule is chosen in Python (one kernel a rule), its numbers are
+        opaque."""
         _, dr = backend()
-        to_light = self.light_position(s) - p
-        cos_t = dr.abs(_dot(to_light, n)) / dr.sqrt(_dot(to_light, to_light))
-        tan_t = dr.sqrt(dr.maximum(0.0, 1.0 - cos_t * cos_t)) / dr.maximum(cos_t, 1e-12)
-        return bias * (self.texel * depth) * (1.0 + dr.minimum(tan_t, 20.0))
+        q = p - self.light_position(s)
+        q_len = dr.sqrt(_dot(q, q))
+        n_q = dr.abs(_dot(n, q))
+        if bias.rule == "slope":
+            cos_t = n_q / q_len
+            tan_t = dr.sqrt(dr.maximum(0.0, 1.0 - cos_t * cos_t)) / dr.maximum(cos_t, 1e-12)
+            return bias.cells * (self.texel * depth) * (1.0 + dr.minimum(tan_t, 20.0)) + bias.world
+        # the slopes |n.a| |q| / |n.q|, capped (a plane through the eye: n.q = 0, the cap)
+        guard = dr.maximum(n_q, 1e-300)
+        slope_u = dr.minimum(dr.abs(_dot(n, self.u)) * q_len / guard, MAX_BIAS_SLOPE)
+        slope_e = dr.minimum(dr.abs(_dot(n, self.e)) * q_len / guard, MAX_BIAS_SLOPE)
+        along = depth * depth / dr.maximum(q_len, 1e-300)  # d (d / |q|)
+        return bias.cells * along * (self.dx * slope_u + self.dy * slope_e) + bias.world
 
     def receiver_plane_depth(self, p, n, s, depth, tap_c, tap_r):
         """Depth, seen from E(s), of the point's tangent plane on the ray
@@ -114,6 +130,16 @@ class Frame:
         c = mi.UInt32(dr.clip(dr.floor(dr.select(valid, col, 0.0)), 0.0, self.last))
         r = mi.UInt32(dr.clip(dr.floor(dr.select(valid, row, 0.0)), 0.0, self.last))
         return r * self.res_u + c
+
+
+class KernelBias:
+    """A ``shadow_maps.DepthBias`` (or a number: the slope rule) for the
+    kernels: the rule a Python string, the factor and constant opaque."""
+
+    def __init__(self, bias):
+        b = DepthBias.coerce(bias)
+        self.rule = b.rule
+        self.cells, self.world = opaque(b.cells), opaque(b.world)
 
 
 class Maps:
@@ -182,14 +208,14 @@ def _gather_point(x, nrm, own_dr, p):
 
 def _block_points(fr, x, nrm, own_dr, p0: int, lanes: int, s_dr, bias_dr):
     """A block's points ``p0 .. p0 + lanes - 1`` in one map: their indices, position, normal and own
-    triangle, their cell ``(col, row)`` and depth, whether they lie in the map, and their slope-scaled
-    bias: what the PCF and PCSS kernels both start from."""
+    triangle, their cell ``(col, row)`` and depth, whether they lie in the map, and their depth bias
+    (``bias_dr``, a ``KernelBias``): what the PCF and PCSS kernels both start from."""
     mi, dr = backend()
     p = dr.arange(mi.UInt32, lanes) + opaque(p0, "u32")
     xp, np_, own_p = _gather_point(x, nrm, own_dr, p)
     col, row, depth = fr.project(xp, s_dr)
     ins = fr.in_range(col, row, depth)
-    return p, xp, np_, own_p, col, row, depth, ins, fr.slope_scaled_bias(xp, np_, s_dr, depth, bias_dr)
+    return p, xp, np_, own_p, col, row, depth, ins, fr.depth_bias(xp, np_, s_dr, depth, bias_dr)
 
 
 def _count_true(mask) -> int:
@@ -197,16 +223,23 @@ def _count_true(mask) -> int:
     return int(dr.sum(dr.select(mask, mi.UInt32(1), mi.UInt32(0)))[0]) if dr.width(mask) else 0
 
 
-def slope_scaled_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, s: float, depth: np.ndarray,
-                      bias: float) -> np.ndarray:
-    """``Frame.slope_scaled_bias`` for numpy callers (``shadow_maps.slope_scaled_bias``)."""
+def depth_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, s: float, depth: np.ndarray,
+               bias) -> np.ndarray:
+    """``Frame.depth_bias`` for numpy callers (``shadow_maps.depth_bias``):
+    ``bias`` a ``DepthBias`` or a number (the slope rule)."""
     _, dr = backend()
     if len(position) == 0:
         return np.zeros(0)
-    out = Frame(frame).slope_scaled_bias(upload(position, "v3"), upload(normal, "v3"), opaque(s),
-                                         upload(np.asarray(depth, np.float64)), opaque(bias))
+    out = Frame(frame).depth_bias(upload(position, "v3"), upload(normal, "v3"), opaque(s),
+                                  upload(np.asarray(depth, np.float64)), KernelBias(bias))
     dr.eval(out)
     return download(out)
+
+
+def slope_scaled_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, s: float, depth: np.ndarray,
+                      bias: float) -> np.ndarray:
+    """The slope rule with ``bias`` cells and no constant (``shadow_maps.slope_scaled_bias``)."""
+    return depth_bias(frame, position, normal, s, depth, DepthBias("slope", float(bias), 0.0))
 
 
 def render_depth_maps(caster, frame: MapFrame, s: np.ndarray, with_ids: bool = False):
@@ -251,7 +284,7 @@ def render_depth_maps(caster, frame: MapFrame, s: np.ndarray, with_ids: bool = F
 
 
 def map_visibility(frame: MapFrame, maps: np.ndarray, positions: np.ndarray, position: np.ndarray,
-                   normal: np.ndarray, bias: float, ids: np.ndarray | None = None, own: np.ndarray | None = None):
+                   normal: np.ndarray, bias, ids: np.ndarray | None = None, own: np.ndarray | None = None):
     """The ordinary depth test of every point against each map (``maps[k]``
     seen from E(positions[k])): ``(lit [P, N], inside [P, N])``. Counts one
     texel read a lane in range."""
@@ -266,7 +299,7 @@ def map_visibility(frame: MapFrame, maps: np.ndarray, positions: np.ndarray, pos
     x, nrm, own_dr = _points(position, normal, own, ids is not None)
     s_dr = upload(positions)
     dr.eval(s_dr)
-    bias_dr, cells_u = opaque(bias), opaque(dev.cells, "u32")
+    bias_dr, cells_u = KernelBias(bias), opaque(dev.cells, "u32")
     n_u = opaque(n_maps, "u32")
     block = block_samples(n_maps, points, LANES)  # points a block: block x N lanes of output
     for p0 in range(0, points, block):
@@ -280,7 +313,7 @@ def map_visibility(frame: MapFrame, maps: np.ndarray, positions: np.ndarray, pos
             s = dr.gather(mi.Float64, s_dr, k)
             col, row, depth = fr.project(xp, s)
             ins = fr.in_range(col, row, depth)
-            margin = fr.slope_scaled_bias(xp, np_, s, depth, bias_dr)
+            margin = fr.depth_bias(xp, np_, s, depth, bias_dr)
             ok, _, _ = tap_test(fr, dev, k * cells_u, xp, np_, s, col, row, depth, ins, margin, 0.0, 0.0, own_p,
                                 False)
             dr.scatter(ok_all, ok, out_row + k)
@@ -297,7 +330,7 @@ def map_visibility(frame: MapFrame, maps: np.ndarray, positions: np.ndarray, pos
 
 
 def filter_fraction(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray, normal: np.ndarray, s: float,
-                    bias: float, tap_c: np.ndarray, tap_r: np.ndarray, light_length: float | None = None,
+                    bias, tap_c: np.ndarray, tap_r: np.ndarray, light_length: float | None = None,
                     ids: np.ndarray | None = None, own: np.ndarray | None = None, receiver_plane: bool = False,
                     lanes_per_block: int | None = None):
     """PCF over K taps of one map from E(s), one lane a point:
@@ -316,7 +349,7 @@ def filter_fraction(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray
     x, nrm, own_dr = _points(position, normal, own, ids is not None)
     tc, tr = upload(np.asarray(tap_c, np.float64)), upload(np.asarray(tap_r, np.float64))
     dr.eval(tc, tr)
-    s_dr, bias_dr, n_taps = opaque(s), opaque(bias), opaque(taps, "u32")
+    s_dr, bias_dr, n_taps = opaque(s), KernelBias(bias), opaque(taps, "u32")
     length_dr = None if light_length is None else opaque(light_length)
     reads = 0
     for p0 in range(0, points, lanes_per_block):
@@ -347,7 +380,7 @@ def filter_fraction(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray
 
 
 def depth_test(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray, normal: np.ndarray, s: float,
-               bias: float, offset=(0.0, 0.0), ids: np.ndarray | None = None, own: np.ndarray | None = None,
+               bias, offset=(0.0, 0.0), ids: np.ndarray | None = None, own: np.ndarray | None = None,
                receiver_plane: bool = False):
     """One tap per point, ``offset`` (scalars or per point) cells away:
     ``(lit [P], inside [P])`` (``shadow_maps.depth_test``)."""
@@ -362,7 +395,7 @@ def depth_test(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray, nor
     s_dr = opaque(float(s))
     col, row, depth = fr.project(x, s_dr)
     ins = fr.in_range(col, row, depth)
-    margin = fr.slope_scaled_bias(x, nrm, s_dr, depth, opaque(bias))
+    margin = fr.depth_bias(x, nrm, s_dr, depth, KernelBias(bias))
     lit, read, _ = tap_test(fr, dev, None, x, nrm, s_dr, col, row, depth, ins, margin, oc, orow, own_dr,
                             receiver_plane)
     dr.eval(lit, read, ins)
@@ -371,7 +404,7 @@ def depth_test(frame: MapFrame, depth_map: np.ndarray, position: np.ndarray, nor
 
 
 def pcss_fraction(frame: MapFrame, depth_map: np.ndarray, row_nearest: np.ndarray, position: np.ndarray,
-                  normal: np.ndarray, bias: float, search_t: np.ndarray, filter_t: np.ndarray,
+                  normal: np.ndarray, bias, search_t: np.ndarray, filter_t: np.ndarray,
                   ids: np.ndarray | None = None, own: np.ndarray | None = None, receiver_plane: bool = True,
                   lanes_per_block: int | None = None) -> dict:
     """PCSS from the map of the light's centre (``methods.algorithms.pcss``),
@@ -394,7 +427,7 @@ def pcss_fraction(frame: MapFrame, depth_map: np.ndarray, row_nearest: np.ndarra
     near_dr = upload(row_nearest, "f32")
     ts, tf = upload(np.asarray(search_t, np.float64)), upload(np.asarray(filter_t, np.float64))
     dr.eval(near_dr, ts, tf)
-    s_dr, bias_dr = opaque(0.5), opaque(bias)
+    s_dr, bias_dr = opaque(0.5), KernelBias(bias)
     n_search, n_filter = opaque(len(search_t), "u32"), opaque(len(filter_t), "u32")
     n_filter_f = opaque(float(len(filter_t)))
     half_length = opaque(0.5 * frame.length)

@@ -51,9 +51,10 @@ tests, ``crossings``, and ``texel_reads`` = one map cell a point for Step 2
 (the untimed end-1 diagnostic is not counted).
 
 Self-test (``self_test``, shared by every map method): ``bias`` compares
-depths with the slope-scaled bias (``bias * texel(depth) * (1 + tan
-incidence)``); ``id`` also skips records and critical lines of the point's
-own triangle.
+depths with the shared depth bias (``shadow_maps.DepthBias``: ``bias_rule``,
+``bias``, ``bias_world``; a record counts in front of the point when it is
+nearer by more than the larger of the bias seen from the two ends); ``id``
+also skips records and critical lines of the point's own triangle.
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ from .multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ...registry import register
 from ...segments import Segments, blocks
 from ...shading import Shading, shade_point_samples, shade_segments
-from ...shadow_maps import BIAS, SELF_TEST, fit_frame, receiver_texel, slope_scaled_bias
+from ...shadow_maps import BIAS_PARAMS, SELF_TEST, DepthBias, fit_frame, receiver_texel
+from ...shadow_maps import depth_bias as shadow_map_bias
 from ...visibility import shadow_ray_visibility
 
 # Share of critical points without a partner in the other map above which
@@ -114,7 +116,7 @@ class PolygonalShadowMap(Method):
         Param("storage", "records", "build", "records (depth, 3-D point, id when needed) | compact (the "
               "4-byte integer depth of §5; points recomputed on demand)", str, choices=STORAGES),
         SELF_TEST,
-        BIAS,
+        *BIAS_PARAMS,
         Param("rows", "nearest", "render", "rows between samples: nearest (the row whose cell holds the point) | "
               "interpolate (shade from the two bracketing rows, weighted linearly)", str,
               choices=("nearest", "interpolate")),
@@ -295,7 +297,7 @@ class PolygonalShadowMap(Method):
         self._work["fallback_rays"] += int(lit.size)
         return None, (t, lit)
 
-    def render(self, ctx: Context, bias: float, rows: str, columns: str, fallback: str, fallback_rays: int,
+    def render(self, ctx: Context, bias_rule: str, bias: float, bias_world: float, rows: str, columns: str, fallback: str, fallback_rays: int,
                seed: int, chunk_pairs: int) -> Shading:
         scene, gb = ctx.scene, ctx.gbuffer
         frame, r = self.frame, self.frame.resolution
@@ -311,8 +313,9 @@ class PolygonalShadowMap(Method):
             if columns == "snapped":
                 p0, p1 = np.floor(p0) + 0.5, np.floor(p1) + 0.5
             own = gb.triangle[ok] if self.build_params["self_test"] == "id" else None
-            b0 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 0.0, zp, bias)
-            b1 = slope_scaled_bias(frame, gb.position[ok], gb.normal[ok], 1.0, zp, bias)
+            depth_bias = DepthBias.of(scene, bias_rule, bias, bias_world)
+            b0 = shadow_map_bias(frame, gb.position[ok], gb.normal[ok], 0.0, zp, depth_bias)
+            b1 = shadow_map_bias(frame, gb.position[ok], gb.normal[ok], 1.0, zp, depth_bias)
             limit = zp - np.maximum(b0, b1)
             if rows == "nearest":
                 row_sets = [(np.floor(row0[ok]).astype(np.int64), np.ones(len(ok)))]
