@@ -33,6 +33,33 @@ def _default(method: str, param: str):
     return get_method(method).param_map()[param].default
 
 
+def check_depth_bias(t, tables, store):
+    import numpy as np
+
+    from methods.run import prepare, run_method
+    from methods.scene_file import load_scene
+
+    settings = ["slope (before)", "per_direction (default)", "self_test = id"]
+    assert list(t["setting"]) == settings * 2
+    assert list(t["method"]) == ["point_shadow_maps"] * 3 + ["polygonal_shadow_map"] * 3
+    assert (t[t["setting"] == settings[0]]["change vs before"] == 0).all()
+    # fig09's low core is in the umbra of the low blocker: a visibility of 0 is the truth there, which the
+    # per-direction bias keeps and the rule before loses (the blocker within the bias: the PSM lit it all)
+    assert (t["target"] == "fig09 low core").all()
+    after = t[t["setting"] != settings[0]]
+    assert (after["target value"] == 0).all()
+    assert t.set_index(["method", "setting"]).loc[("polygonal_shadow_map", settings[0]), "target value"] == 1.0
+    # the error is the mean |visibility - exact| over the valid pixels, recomputed here for one row
+    prepared = prepare(load_scene(scene_path("fig09")).with_resolution(16, 16))
+    exact = run_method("exact", prepared).images
+    vis = run_method("polygonal_shadow_map", prepared, {"resolution": 100, "bias_rule": "slope", "bias": 1.5,
+                                                        "bias_world": 0.0}).images["visibility"]
+    err = float(np.abs(vis.astype(np.float64) - exact["visibility"])[exact["valid"]].mean())
+    assert t["mean vis error"].iloc[3] == pytest.approx(err, rel=1e-9)
+    worst = tables["worst"].iloc[0]
+    assert all(worst[s] == pytest.approx(t[t["setting"] == s]["mean vis error"].max(), rel=1e-9) for s in settings)
+
+
 def check_methods_table(t, tables, store):
     assert set(zip(t["method"], t["stage"])) == {("exact", "rendering"), ("exact", "shading"),
                                                  ("light_buffer", "light buffer"), ("light_buffer", "rendering"),
@@ -126,7 +153,8 @@ def check_work_counts(t, tables, store):
     assert pd.isna(w.loc["path_traced", "shading_evaluations"])  # shaded inside Mitsuba: not counted
 
 
-CHECKS = {"chebyshev-minimax": check_chebyshev_minimax, "methods-table": check_methods_table, "multijitter-bias": check_multijitter_bias,
+CHECKS = {"chebyshev-minimax": check_chebyshev_minimax, "depth-bias": check_depth_bias,
+          "methods-table": check_methods_table, "multijitter-bias": check_multijitter_bias,
           "pcss-against-pcf": check_pcss_against_pcf, "rates": check_rates, "specular-rules": check_specular_rules,
           "store-parity": check_store_parity,
           "truth-estimators": check_truth_estimators, "vi-quadrature": check_vi_quadrature,
@@ -199,6 +227,8 @@ def test_store_parity_names_a_changed_cell_and_fails(tiny_store, tmp_path, capsy
     (["specular-rules", "--degrees", "1", "8"], ["--degrees [1, 8]", "[2, 1024]"]),
     (["specular-rules", "--exponents", "0.5"], ["--exponents [0.5]", ">= 1"]),
     (["chebyshev-minimax", "--degrees", "0"], ["--degrees [0]", "[1, 64]"]),
+    (["depth-bias", "--methods", "exact"], ["--methods exact", "not a map method"]),
+    (["depth-bias", "--scenes", "no_such_scene"], ["--scenes no_such_scene", "scenes/"]),
 ])
 def test_bad_study_input_is_one_clear_error(argv, words, capsys):
     assert cli.main(["study", *argv]) == 2
@@ -208,6 +238,7 @@ def test_bad_study_input_is_one_clear_error(argv, words, capsys):
 
 
 @pytest.mark.parametrize("name, option", [("methods-table", "--resolution"), ("multijitter-bias", "--size"),
+                                          ("depth-bias", "--size"),
                                           ("pcss-against-pcf", "--size"), ("truth-estimators", "--sizes"),
                                           ("vi-quadrature", "--size"), ("work-counts", "--size"),
                                           ("rates", "--size"), ("chebyshev-minimax", "--size")])
