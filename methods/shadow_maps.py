@@ -68,13 +68,21 @@ SELF_TEST = Param("self_test", "bias", "build", "how a surface avoids shadowing 
                   "stores a triangle id per record)", str, choices=SELF_TEST_CHOICES)
 # The depth bias, one definition for every map method (``DepthBias``; the
 # kernels' ``Frame.depth_bias``): a rule, a factor in cells and a constant in
-# world units. Three render parameters, the same for every map method.
+# world units. Three render parameters, the same for every map method. The
+# defaults (per_direction, 3 cells, 1e-3 of the scene's scale) were chosen
+# by ``penumbra study depth-bias`` (README, "Shared light-aligned maps"): of
+# 825 cells (33 scenes x 5 maps x 5 methods at 64^2) against the rule before
+# (slope, 1.5, 0), 63 better and 2 worse by more than 0.002 of mean
+# visibility error; 1.5 cells with 1e-4 left 21 worse (acne on
+# grazing_open_plane: the constant matters), 6 cells began to lose contact
+# shadows (curved_long_light).
 BIAS_RULES = ("per_direction", "slope")
 BIAS_RULE = Param("bias_rule", "per_direction", "render", "depth bias rule: per_direction (the depth change of "
                   "the point's tangent plane across one cell, in each map axis apart, times `bias`) | slope "
                   "(the rule before: `bias` x the larger cell side x (1 + tan incidence))", str, choices=BIAS_RULES)
-BIAS = Param("bias", 1.5, "render", "depth bias factor in cells (see bias_rule)", float, minimum=0.0)
-BIAS_WORLD = Param("bias_world", 1e-4, "render", "constant depth bias added to the rule's, as a fraction of the "
+BIAS = Param("bias", 3.0, "render", "depth bias factor in cells (see bias_rule; the slope rule before used 1.5)",
+             float, minimum=0.0)
+BIAS_WORLD = Param("bias_world", 1e-3, "render", "constant depth bias added to the rule's, as a fraction of the "
                    "scene's scale (its bounding-box diagonal)", float, minimum=0.0, maximum=1.0)
 # what a map method's params splice in, in this order
 BIAS_PARAMS = (BIAS_RULE, BIAS, BIAS_WORLD)

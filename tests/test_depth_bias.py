@@ -49,7 +49,7 @@ def test_per_direction_bias_bounds_the_depth_change_within_a_cell(axis, angle):
     is twice the largest depth change between a point and the plane half a
     cell away in each axis (where its cell centre's sample can sit): first
     order that change is half the sum of the two axes' one-cell changes;
-    the plane's depth is not linear in x, measured 1.93-2.00 up to 70
+    the plane's depth is not linear in x, measured 1.92-2.00 up to 70
     degrees of tilt and 75 of incidence (slopes below the cap), asserted in
     [1.8, 2.05]: the default 1.5 cells covers it three times. A plane that
     faces the eye gets none."""

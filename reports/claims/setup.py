@@ -13,10 +13,12 @@ TANAKA_TAKAHASHI = "tanaka_takahashi_buffer"
 # The polygonal shadow map's default setting: the report's method (element-count critical points
 # paired by 3-D points within the default tolerance, sampled maps of records, nearest row, random-ray
 # fallback), with continuous point columns (the report's integer columns are `columns=snapped`, measured
-# beside). PSM parameters that older records lack ran with these defaults.
+# beside), and the map methods' shared depth bias at its defaults (methods.shadow_maps). PSM parameters
+# that older records lack ran with these defaults, but for the bias: records without `bias_rule` ran the
+# slope rule (bias 1.5, no constant) and carry an older code hash.
 PSM_DEFAULTS = {"pairing": "report", "critical_points": "sampled", "storage": "records", "rows": "nearest",
-                "columns": "continuous", "fallback": "rays", "self_test": "bias", "tolerance": 2.0, "bias": 1.5,
-                "max_layers": 256, "fallback_rays": 16}
+                "columns": "continuous", "fallback": "rays", "self_test": "bias", "tolerance": 2.0,
+                "bias_rule": "per_direction", "bias": 3.0, "bias_world": 1e-3, "max_layers": 256, "fallback_rays": 16}
 # claim 4's scene families: one surface cut ever finer (more triangles, the same silhouettes) and the same
 # surface cut into separate tiles (more triangles and more silhouettes)
 COMPLEXITY_FAMILIES = ("complexity", "clutter")
