@@ -49,6 +49,14 @@ ratio 0.6 to 1.0 on the test scenes): it halves the t-tests' power there,
 yet a reference 2% too bright puts 7% of the pixel-channels beyond
 |t| = 4 (``tests/test_polygon_truth.py``).
 
+The hard case: a lobe of exponent 1000 whose tail meets the light's edge
+puts a contribution of order one in a region that both strategies reach
+about once per 1000 samples (inferred from the pixel's variance at 8192
+spp); where all of a pixel's samples miss it, its
+mean is low and its replicates do not show it. Over four seeds of fig03 and
+fig04 at 32^2, 1024 spp, one pixel of fig04 came out 13% low at |t| = 5.3;
+none at 4096 spp (the paper matrix's).
+
 Measured (one process on the 2-core machine under load, a star light over
 a glossy floor at 64^2, ``kd = ks = 0.5``; the noise floor is the mean
 relative standard error of the radiance over lit pixels): at 256 spp

@@ -28,6 +28,9 @@ Estimators (``estimator=``):
   so their variance is too small (1% of pixels beyond |t| = 4, ``penumbra
   study multijitter-bias``).
 
+A polygon light's scene goes to ``reference.polygon_truth`` (the same
+pixel rays and replicates, its own lane sample and 32 replicates).
+
 Per pixel it returns the mean, the variance of the mean and a resolution
 (``RESOLUTION_SAMPLES``) of
 

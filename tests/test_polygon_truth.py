@@ -170,6 +170,28 @@ def test_truth_matches_exact(name):
         assert dark.sum() > 50 and np.all(truth.mean["radiance"][dark] == 0)
 
 
+def test_figure_scenes_match_exact():
+    """The six polygon-light figures (``scenes/polygon``) at 32^2 and 1024 spp, their pixels pooled (about
+    3300; one image of ~550 would make a single pixel 0.18%): the same rule. The hard case is a lobe of
+    exponent 1000 whose tail meets the light's edge, which 1024 samples can all miss: over four seeds of
+    fig03 and fig04 one pixel of fig04 reached |t| = 5.3, none at 4096 spp; at 64^2 all six pass alone."""
+    from conftest import SCENES as SCENE_DIR
+    from methods.scene_file import load_scene
+
+    pooled = {k: ([], [], [], []) for k in ("radiance", "irradiance", "visibility")}
+    for name in ("fig02a", "fig02b", "fig03", "fig04", "fig05a", "fig05b"):
+        scene = load_scene(SCENE_DIR / "polygon" / f"{name}.toml").with_resolution(32, 32)
+        truth, ref = render_truth(scene, SPP, 0), _exact(scene)
+        assert np.array_equal(truth.valid, ref["valid"]) and truth.dof == 31
+        for k, arrays in pooled.items():
+            for into, a in zip(arrays, (truth.mean[k], truth.var[k], ref[k], truth.resolution[k])):
+                into.append(a[truth.valid])
+    for k, arrays in pooled.items():
+        mean, var, ref, res = (np.concatenate(a) for a in arrays)
+        r = pixel_test(mean, var, ref, np.ones(len(mean), bool), 31, SPP, resolution=res)
+        assert len(mean) > 3000 and r["pass_fraction"] >= PASS_RULE and r["beyond_4"] <= BEYOND_4, (k, r)
+
+
 def test_a_wrong_reference_fails():
     """The tests can fail: the same truth against the reference 5% too bright, or with the Phong exponent
     one too high (S of exponent e + 1), is rejected."""
