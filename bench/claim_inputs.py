@@ -27,10 +27,17 @@
   mirror would show), with each object's name and Phong exponent. Stored as
   ``arrays/reference-<k>.highlight.npz``.
 
-All are inputs of ``reports.claims`` (claims 5, 11, 15 and 16); the report
-reads them from the store (``read_paired``, ``read_holes``,
-``read_highlight_geometry``) and runs nothing: at import this module loads
-no method code."""
+- **Min-max ratios** (``minimax_ratios``): where the store holds cells of
+  ``tanaka_takahashi``, the ``chebyshev-minimax`` study's measurement
+  (``bench.studies.chebyshev_minimax.ratio_table``: the method's own azimuth
+  integrands fitted at regular samples and at Chebyshev nodes, against the
+  Remez minimax of the same degree) at ``MINIMAX_SETTINGS``, in
+  ``claims/chebyshev_minimax.json``, keyed by the hash of the code it ran.
+
+All are inputs of ``reports.claims`` (claims 5, 11, 14, 15 and 16); the
+report reads them from the store (``read_paired``, ``read_holes``,
+``read_highlight_geometry``, ``read_minimax``) and runs nothing: at import
+this module loads no method code."""
 
 from __future__ import annotations
 
@@ -316,6 +323,50 @@ def read_highlight_geometry(out: Path, reference_file: str) -> dict | None:
         return None
 
 
+MINIMAX_METHOD = "tanaka_takahashi"
+# claim 14's measurement: three exponents, the degrees a user sweeps, the 4 brightest highlight points each
+MINIMAX_SETTINGS = {"exponents": [10.0, 100.0, 1000.0], "degrees": [2, 4, 8, 16, 32], "pixels": 4, "image_size": 32}
+MINIMAX_CODE = ("bench.studies.chebyshev_minimax", "methods.kernels.polygon_specular")
+
+
+def minimax_path(out: Path) -> Path:
+    return Path(out) / "claims" / "chebyshev_minimax.json"
+
+
+def minimax_ratios(out: Path, force: bool = False) -> int:
+    """Write the min-max ratios (see the module) where the store has cells of ``MINIMAX_METHOD``; 1 if
+    written, 0 if current or not needed."""
+    from infra.code_hash import code_hash
+
+    if not any(r.get("method") == MINIMAX_METHOD and not r.get("reason") for r in _records(out)):
+        return 0
+    key = code_hash(list(MINIMAX_CODE))[0]
+    path = minimax_path(out)
+    current = read_minimax(out)
+    if current is not None and current.get("code") == key and current.get("settings") == MINIMAX_SETTINGS \
+            and not force:
+        return 0
+    from .studies import StudyError
+    from .studies.chebyshev_minimax import ratio_table
+
+    try:
+        table, _, used = ratio_table(**MINIMAX_SETTINGS)
+    except StudyError as exc:
+        _say(f"{out}: min-max ratios not measured: {exc}")
+        return 0
+    write_json(path, {"code": key, "settings": MINIMAX_SETTINGS, "pieces": {str(k): v for k, v in used.items()},
+                      "table": json.loads(table.to_json(orient="records"))})
+    return 1
+
+
+def read_minimax(out: Path) -> dict | None:
+    try:
+        data = json.loads(minimax_path(out).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("table"), list) else None
+
+
 def after_run(matrix, out: Path, force: bool = False) -> None:
     """Every pass, named on stderr when it did something."""
     n = hole_masks(out, force)
@@ -324,6 +375,9 @@ def after_run(matrix, out: Path, force: bool = False) -> None:
     n = highlight_geometries(out, force)
     if n:
         _say(f"{out}: {n} highlight geometry file(s) (objects and the light's mirror image per pixel)")
+    t0 = time.perf_counter()
+    if minimax_ratios(out, force):
+        _say(f"{out}: min-max ratios of {MINIMAX_METHOD}'s Chebyshev fits in {time.perf_counter() - t0:.1f} s")
     t0 = time.perf_counter()
     n = paired_timings(matrix, out, force)
     if n:

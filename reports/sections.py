@@ -20,6 +20,7 @@ import pandas as pd
 
 from results.store import StoreView
 from infra.atomic import write_bytes, write_json
+from bench.claim_inputs import read_minimax
 from reports.polygon_section import polygon_lights
 from reports.claims import VERDICTS, evaluate, store_inputs
 from reports.claims.markdown import numbers_text
@@ -65,7 +66,7 @@ def failed_cells(r: Report) -> Section | None:
 def claims(r: Report) -> Section:
     """The report's claims with their verdicts (``reports.claims``), also written as ``claims.json``."""
     cells, paired = store_inputs(r.results, r.df)  # with the hole masks and the interleaved timings
-    entries = evaluate(cells, paired=paired)
+    entries = evaluate(cells, paired=paired, minimax=read_minimax(r.results))
     write_json(r.out / "claims.json", entries)
     table = Table(["#", "the report says", "verdict", "why", "rule and numbers"])
     for e in entries:

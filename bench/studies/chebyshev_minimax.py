@@ -212,26 +212,18 @@ def verdict(medians: pd.Series) -> str:
     return "inconclusive"
 
 
-@study("chebyshev-minimax", "§2.2's claim that a Chebyshev fit from regular samples is the min-max polynomial: "
-       "fit / Remez minimax error ratio per degree on Tanaka-Takahashi's own integrands",
-       arguments=_arguments, tiny=("--exponents", "100", "--degrees", "2", "6", "--pixels", "2", "--size", "12"))
-def chebyshev_minimax(args) -> StudyOutput:
+def ratio_table(exponents, degrees, pixels: int, image_size: int) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """The module doc's measurement: ``(table per degree, rows per piece and degree, pieces per exponent)``."""
     from methods.gbuffer import compute_gbuffer
     from methods.kernels.polygon_specular import specular
 
-    if any(not (e >= 1.0 and np.isfinite(e)) for e in args.exponents):
-        raise StudyError(f"--exponents {args.exponents}: every exponent must be a finite number >= 1")
-    if any(not 1 <= d <= 64 for d in args.degrees):
-        raise StudyError(f"--degrees {args.degrees}: every degree must lie in [1, 64]")
-    if args.pixels < 1:
-        raise StudyError(f"--pixels {args.pixels}: must be >= 1")
     grid = np.cos(np.pi * np.arange(GRID)[::-1] / (GRID - 1))
     rows, used = [], {}
-    for e in args.exponents:
-        scene = _scene(e, args.size)
+    for e in exponents:
+        scene = _scene(e, image_size)
         gb = compute_gbuffer(scene)
         S, _ = specular(scene.light, gb.position, gb.normal, gb.view, np.full(gb.count, e), 32, "chebyshev_nodes")
-        chosen = np.argsort(-S)[: args.pixels]
+        chosen = np.argsort(-S)[: pixels]
         count = 0
         for p in chosen:
             for kind, f_of in pieces(scene.light, gb.position[p], gb.normal[p], gb.view[p], e):
@@ -240,7 +232,7 @@ def chebyshev_minimax(args) -> StudyOutput:
                 if np.ptp(values) <= FLAT * size:
                     continue
                 count += 1
-                for d in args.degrees:
+                for d in degrees:
                     fits = _fits(f_of, d, grid, values)
                     if min(fits.values()) <= ROUNDING * size:
                         continue
@@ -265,6 +257,20 @@ def chebyshev_minimax(args) -> StudyOutput:
             row[f"{name}: max ratio"] = float(g[c].max())
         table.append(row)
     table = pd.DataFrame(table)
+    return table, detail, used
+
+
+@study("chebyshev-minimax", "§2.2's claim that a Chebyshev fit from regular samples is the min-max polynomial: "
+       "fit / Remez minimax error ratio per degree on Tanaka-Takahashi's own integrands",
+       arguments=_arguments, tiny=("--exponents", "100", "--degrees", "2", "6", "--pixels", "2", "--size", "12"))
+def chebyshev_minimax(args) -> StudyOutput:
+    if any(not (e >= 1.0 and np.isfinite(e)) for e in args.exponents):
+        raise StudyError(f"--exponents {args.exponents}: every exponent must be a finite number >= 1")
+    if any(not 1 <= d <= 64 for d in args.degrees):
+        raise StudyError(f"--degrees {args.degrees}: every degree must lie in [1, 64]")
+    if args.pixels < 1:
+        raise StudyError(f"--pixels {args.pixels}: must be >= 1")
+    table, detail, used = ratio_table(args.exponents, args.degrees, args.pixels, args.size)
     verdicts = {name: verdict(table[f"{name}: median ratio"]) for name in ("regular", "chebyshev nodes",
                                                                           "regular, least squares")}
     return StudyOutput(

@@ -55,7 +55,7 @@ Adding a claim is one decorated judge in one of those files (or a new one
 imported below). This package reads the table (and, in ``store_inputs``,
 the store's arrays): no method code is imported, nothing is run."""
 
-from . import hard_cases, highlights, limits, resolution, scaling, speed  # noqa: F401 - importing registers the claims
+from . import chebyshev, hard_cases, highlights, limits, resolution, scaling, speed  # noqa: F401 - importing registers the claims
 from .fits import TIME_UNKNOWN, loglog_slope, rank_correlation, ratio_of, safe_ratio
 from .hard_cases import CROSSED_COLUMN, HOLE_FACTOR
 from .markdown import claims_markdown

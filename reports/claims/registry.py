@@ -54,6 +54,10 @@ class Registered:
     def takes_paired(self) -> bool:
         return "paired" in inspect.signature(self.judge).parameters
 
+    @property
+    def takes_minimax(self) -> bool:
+        return "minimax" in inspect.signature(self.judge).parameters
+
 
 REGISTRY: dict[int, Registered] = {}
 
@@ -89,16 +93,19 @@ def claim_ids() -> list[int]:
     return sorted(REGISTRY)
 
 
-def evaluate(cells: pd.DataFrame, setup: ClaimSetup = SETUP, paired: list[dict] | None = None) -> list[dict]:
+def evaluate(cells: pd.DataFrame, setup: ClaimSetup = SETUP, paired: list[dict] | None = None,
+             minimax: dict | None = None) -> list[dict]:
     """One entry per claim (see the package's docstring), measured on the
     methods and scenes ``setup`` names; ``paired``: the store's interleaved
-    timings (``bench.claim_inputs.read_paired``), which claim 5 prefers."""
+    timings (``bench.claim_inputs.read_paired``), which claim 5 prefers;
+    ``minimax``: the store's min-max ratios (``bench.claim_inputs.read_minimax``), claim 14's input."""
     registered = [REGISTRY[i] for i in sorted(REGISTRY)]
     df = prepare(cells, setup, columns=tuple(dict.fromkeys(c for r in registered for c in r.columns)))
     out = []
     for r in registered:
         c = r.for_setup(setup)
-        j = c.judge(df, setup, paired=paired) if r.takes_paired else c.judge(df, setup)
+        extra = {**({"paired": paired} if r.takes_paired else {}), **({"minimax": minimax} if r.takes_minimax else {})}
+        j = c.judge(df, setup, **extra)
         out.append({"id": c.id, "claim": c.claim, "source": c.source, "reading": c.reading, "numbers": clean(j.numbers),
                     "rule": c.rule, "verdict": j.verdict, "why": j.why})
     return out
