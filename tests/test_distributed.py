@@ -94,12 +94,13 @@ def test_local_cluster_gives_the_same_cells_and_identical_errors_with_a_worker_k
     records = read_store(out).records
     workers = {r["ran_on"]["worker"] for r in records}
     assert None not in workers and len(workers) >= 1
-    # one cell a task, and one build per build group per worker process: each process that ran a group's
+    # one cell a task, and one build per build group (a scene's cells of one method and build) per worker
+    # process: each process that ran a group's
     # cells built once (by process, not by worker name: the nanny restarts the killed worker under its name,
     # and the new process builds again)
     groups = {}
     for r in records:
-        groups.setdefault((r["method"], json.dumps(r["build_params"], sort_keys=True)), []).append(r)
+        groups.setdefault((r["scene"], r["method"], json.dumps(r["build_params"], sort_keys=True)), []).append(r)
     process = lambda r: (r["ran_on"]["worker"], r["ran_on"]["pid"])  # noqa: E731
     for cells in groups.values():
         built = [process(r) for r in cells if not r["build_reused"]]

@@ -460,7 +460,7 @@ def test_the_readme_states_each_limit():
                  f"2 × R² × {PSM_BYTES_PER_CELL} B"):
         assert text in section, text
     assert limits.MAX_SCENE_BYTES == limits.MAX_MATRIX_BYTES and MAX_CHUNK_PAIRS == 1 << 24
-    assert len(load_matrix("paper").cells) == 514
+    assert len(load_matrix("paper").cells) == 628
     from results.store import MAX_RECORD_BYTES
 
     assert f"a store's record {mib(MAX_RECORD_BYTES)}" in section
