@@ -90,9 +90,9 @@ import numpy as np
 from ..interface import Context, Method
 from ..kernels.polygon_lambert import lambert
 from ..kernels.polygon_phong import phong
+from ..polygon_shading import material_terms, polygon_outputs, shiny_points
 from ..registry import register
 from ..shading import Shading, ShadingWork
-from ..work import count
 
 
 def non_integer_exponents(scene) -> list[str]:
@@ -105,24 +105,20 @@ def non_integer_exponents(scene) -> list[str]:
 def shade_polygon_exact(scene, gb) -> Shading:
     """The exact shading of every G-buffer point under ``scene``'s polygon light."""
     light = scene.light
-    kd_all, ks_all, n_all = scene.material_arrays()
-    kd, ks, e = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
+    _, _, e = material_terms(scene, gb)
     D, visibility = lambert(light, gb.position, gb.normal)
     lit = D > 0.0
     S = np.zeros(gb.count)
-    shiny = np.nonzero(lit & (ks.max(axis=1) > 0.0))[0] if gb.count else np.zeros(0, np.int64)
+    shiny = shiny_points(scene, gb)
+    shiny = shiny[lit[shiny]]
     if shiny.size:
         n, v = gb.normal[shiny], gb.view[shiny]
         r = 2.0 * (n * v).sum(axis=1, keepdims=True) * n - v
         r /= np.linalg.norm(r, axis=1, keepdims=True)
         S[shiny] = phong(light, gb.position[shiny], n, r, e[shiny])
-    L = light.radiance[None, :]
-    irradiance = D[:, None] * L
-    radiance = kd / np.pi * irradiance + ks * ((e + 2.0) / (2.0 * np.pi))[:, None] * S[:, None] * L
     work = ShadingWork(diffuse_segments=int(np.count_nonzero(lit)), specular_segments=int(shiny.size),
                        specular_evaluations=int(shiny.size))
-    count(shading_evaluations=work.evaluations)
-    return Shading(irradiance, radiance, visibility, work)
+    return polygon_outputs(scene, gb, D, S, visibility, work)
 
 
 @register

@@ -27,9 +27,9 @@ import numpy as np
 
 from ..interface import Context, Method, Param
 from ..kernels import polygon_points
+from ..polygon_shading import material_terms, polygon_outputs
 from ..registry import register
 from ..shading import Shading, ShadingWork
-from ..work import count
 
 PLACEMENTS = ("uniform", "stratified")
 
@@ -106,12 +106,7 @@ class PolygonSampling(Method):
             light = scene.light
             samples, weights = polygon_samples(light, points, placement, seed)
             stage.bytes = samples.nbytes + weights.nbytes
-            kd_all, ks_all, n_all = scene.material_arrays()
-            kd, ks, n_exp = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
+            _, _, n_exp = material_terms(scene, gb)
             D, S, visibility = polygon_points.shade(light, samples, weights, gb.position, gb.normal, gb.view, n_exp)
-            L = np.asarray(light.radiance, np.float64)
-            irradiance = D[:, None] * L[None, :]
-            radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi) * S)[:, None] * L[None, :]
             work = ShadingWork(diffuse_segments=gb.count * points, specular_evaluations=0)
-            count(shading_evaluations=work.evaluations)
-            return Shading(irradiance, radiance, visibility, work)
+            return polygon_outputs(scene, gb, D, S, visibility, work)

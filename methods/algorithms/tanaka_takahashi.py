@@ -24,30 +24,23 @@ import numpy as np
 
 from ..interface import Context, Method, Param
 from ..kernels import polygon_lambert, polygon_specular
+from ..polygon_shading import polygon_outputs, shiny_points
 from ..registry import register
 from ..shading import Shading, ShadingWork
-from ..work import count
 
 
 def polygon_shading(scene, gb, specular) -> Shading:
     """The shared model's outputs from D and visibility (the Lambert kernel) and
     ``specular(shiny_index) -> (S [shiny], evaluations)`` for the points with ks > 0."""
-    light = scene.light
-    kd_all, ks_all, n_all = scene.material_arrays()
-    kd, ks, n_exp = kd_all[gb.material], ks_all[gb.material], n_all[gb.material]
-    D, visibility = polygon_lambert.lambert(light, gb.position, gb.normal)
+    D, visibility = polygon_lambert.lambert(scene.light, gb.position, gb.normal)
     S = np.zeros(gb.count)
-    shiny = np.nonzero(ks.max(axis=1) > 0.0)[0] if gb.count else np.zeros(0, dtype=np.int64)
+    shiny = shiny_points(scene, gb)
     evaluations = 0
     if shiny.size:
         S[shiny], evaluations = specular(shiny)
-    L = np.asarray(light.radiance, np.float64)
-    irradiance = D[:, None] * L[None, :]
-    radiance = kd / np.pi * irradiance + ks * ((n_exp + 2.0) / (2.0 * np.pi) * S)[:, None] * L[None, :]
-    work = ShadingWork(diffuse_segments=gb.count * len(light.vertices), specular_segments=int(shiny.size),
+    work = ShadingWork(diffuse_segments=gb.count * len(scene.light.vertices), specular_segments=int(shiny.size),
                        specular_evaluations=int(evaluations))
-    count(shading_evaluations=work.evaluations)
-    return Shading(irradiance, radiance, visibility, work)
+    return polygon_outputs(scene, gb, D, S, visibility, work)
 
 
 @register
