@@ -228,21 +228,28 @@ def hole_mask(scene_path: str, size) -> dict:
             "visibility_without": wo["visibility"].astype(np.float32), "same_surface": same}
 
 
-def hole_masks(out: Path, force: bool = False) -> int:
-    """Write the hole mask of every recorded scene that has a hidden object
-    beside its reference file; returns how many were written."""
+def _beside_references(out: Path, force: bool, wanted, path_of, compute) -> int:
+    """Write ``compute(scene_path, image_size)`` beside each recorded reference file (once per file) whose
+    scene is ``wanted``, at ``path_of(out, reference_file)``; a file already there is kept unless ``force``.
+    Returns how many were written."""
     done, written = set(), 0
     for r in _records(out):
         ref = (r.get("reference_arrays") or {}).get("file")
-        if not ref or ref in done or _has_hidden(r["scene_path"]) is None:
+        if not ref or ref in done or not wanted(r["scene_path"]):
             continue
         done.add(ref)
-        path = holes_path(out, ref)
+        path = path_of(out, ref)
         if path.is_file() and not force:
             continue
-        write_bytes(path, npz_bytes(hole_mask(r["scene_path"], r["image_size"])))
+        write_bytes(path, npz_bytes(compute(r["scene_path"], r["image_size"])))
         written += 1
     return written
+
+
+def hole_masks(out: Path, force: bool = False) -> int:
+    """Write the hole mask of every recorded scene that has a hidden object
+    beside its reference file; returns how many were written."""
+    return _beside_references(out, force, lambda path: _has_hidden(path) is not None, holes_path, hole_mask)
 
 
 def read_holes(out: Path, reference_file: str) -> np.ndarray | None:
@@ -301,18 +308,8 @@ def highlight_geometries(out: Path, force: bool = False) -> int:
     """Write the highlight geometry of every recorded polygon-light scene beside its reference file."""
     from methods.scene_file import light_kind_of
 
-    done, written = set(), 0
-    for r in _records(out):
-        ref = (r.get("reference_arrays") or {}).get("file")
-        if not ref or ref in done or light_kind_of(_scene_path(r["scene_path"])) != "polygon":
-            continue
-        done.add(ref)
-        path = highlight_path(out, ref)
-        if path.is_file() and not force:
-            continue
-        write_bytes(path, npz_bytes(highlight_geometry(r["scene_path"], r["image_size"])))
-        written += 1
-    return written
+    return _beside_references(out, force, lambda path: light_kind_of(_scene_path(path)) == "polygon",
+                              highlight_path, highlight_geometry)
 
 
 def read_highlight_geometry(out: Path, reference_file: str) -> dict | None:

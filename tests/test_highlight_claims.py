@@ -117,3 +117,23 @@ def test_without_polygon_cells_the_claims_are_not_measured():
     ids = [e["id"] for e in evaluate(pd.DataFrame([{"method": "exact", "scene": "fig15", "image_size": [8, 8],
                                                     "params": {}}]))]
     assert {15, 16} <= set(ids)
+
+
+def test_the_store_pass_and_claim_15_on_the_smoke_store(smoke_store, tmp_path):
+    """End to end on a real store: the geometry is written once per polygon scene's reference, the cells get
+    their per-panel numbers, and claim 15 is measured on fig04 (the smoke matrix's polygon scene)."""
+    import shutil
+
+    from bench.claim_inputs import highlight_geometries
+    from reports.claims import store_inputs
+    from results.store import read_store
+
+    store = tmp_path / "store"
+    shutil.copytree(smoke_store, store)
+    assert highlight_geometries(store) == 1 and highlight_geometries(store) == 0  # kept once written
+    cells, _ = store_inputs(store, read_store(store).table())
+    exact = cells[(cells["method"] == "polygon_exact")]
+    panels = exact["highlights"].iloc[0]
+    assert sorted(v["exponent"] for v in panels.values() if "iou" in v) == [10.0, 100.0, 1000.0]
+    entry = next(e for e in evaluate(cells) if e["id"] == 15)
+    assert entry["verdict"] != NOT_MEASURED and "fig04" in entry["why"]
