@@ -24,7 +24,11 @@
   none), its surface point (``position``) and whether the pixel's mirror ray
   (the viewer's direction reflected about the normal) hits the light from
   its emitting side (``mirror``: the light's mirror image, what a perfect
-  mirror would show), with each object's name and Phong exponent. Stored as
+  mirror would show), the same for the light turned in its plane by half the
+  angle between its convex corners (``mirror_turned``: the same area and
+  place, its corners where its notches or edges were; a highlight that has
+  the light's shape matches ``mirror`` better than it), with each object's
+  name and Phong exponent. Stored as
   ``arrays/reference-<k>.highlight.npz``.
 
 - **Min-max ratios** (``minimax_ratios``): where the store holds cells of
@@ -228,10 +232,10 @@ def hole_mask(scene_path: str, size) -> dict:
             "visibility_without": wo["visibility"].astype(np.float32), "same_surface": same}
 
 
-def _beside_references(out: Path, force: bool, wanted, path_of, compute) -> int:
+def _beside_references(out: Path, force: bool, wanted, path_of, compute, keys=()) -> int:
     """Write ``compute(scene_path, image_size)`` beside each recorded reference file (once per file) whose
-    scene is ``wanted``, at ``path_of(out, reference_file)``; a file already there is kept unless ``force``.
-    Returns how many were written."""
+    scene is ``wanted``, at ``path_of(out, reference_file)``; a file already there is kept unless ``force``
+    or it lacks one of ``keys`` (written by an older version). Returns how many were written."""
     done, written = set(), 0
     for r in _records(out):
         ref = (r.get("reference_arrays") or {}).get("file")
@@ -239,11 +243,19 @@ def _beside_references(out: Path, force: bool, wanted, path_of, compute) -> int:
             continue
         done.add(ref)
         path = path_of(out, ref)
-        if path.is_file() and not force:
+        if path.is_file() and not force and _has_keys(path, keys):
             continue
         write_bytes(path, npz_bytes(compute(r["scene_path"], r["image_size"])))
         written += 1
     return written
+
+
+def _has_keys(path: Path, keys) -> bool:
+    try:
+        with np.load(path) as z:
+            return set(keys) <= set(z.files)
+    except (OSError, ValueError):
+        return False
 
 
 def hole_masks(out: Path, force: bool = False) -> int:
@@ -299,8 +311,11 @@ def highlight_geometry(scene_path: str, size) -> dict:
     obj = np.searchsorted(first, gb.triangle, side="right") - 1
     r = 2.0 * np.einsum("ij,ij->i", gb.normal, gb.view)[:, None] * gb.normal - gb.view
     exponents = [float(scene.materials[int(scene.material_index[o.first_triangle])].n) for o in scene.objects]
+    turn = np.pi / max(1, scene.light.convex_corners())
     return {"object_id": gb.image(obj.astype(np.int32), fill=-1), "position": gb.image(gb.position.astype(np.float32)),
             "mirror": gb.image(_mirror_hits(scene.light, gb.position, r)),
+            "mirror_turned": gb.image(_mirror_hits(scene.light.rotated(turn), gb.position, r)),
+            "turn_degrees": np.array(np.degrees(turn)),
             "object_names": np.array([o.name for o in scene.objects]), "object_exponents": np.array(exponents)}
 
 
@@ -309,7 +324,7 @@ def highlight_geometries(out: Path, force: bool = False) -> int:
     from methods.scene_file import light_kind_of
 
     return _beside_references(out, force, lambda path: light_kind_of(_scene_path(path)) == "polygon",
-                              highlight_path, highlight_geometry)
+                              highlight_path, highlight_geometry, keys=("mirror", "mirror_turned"))
 
 
 def read_highlight_geometry(out: Path, reference_file: str) -> dict | None:

@@ -32,21 +32,23 @@ def test_mirror_image_of_a_square_light_over_a_floor():
     assert not _mirror_hits(up, x, r).any()
 
 
-def _geometry(mirror_masks, exponents):
+def _geometry(mirror_masks, exponents, turned_masks=None):
     ids = np.full(mirror_masks[0].shape, -1, np.int32)
     mirror = np.zeros_like(ids, bool)
+    turned = np.zeros_like(ids, bool)
     for k, m in enumerate(mirror_masks):
         ids[:, 20 * k:20 * (k + 1)] = k
         mirror |= m
+        turned |= m if turned_masks is None else turned_masks[k]
     rows, cols = np.indices(ids.shape)
     position = np.stack([cols, rows, np.zeros_like(rows)], axis=-1).astype(float)
-    return {"object_id": ids, "mirror": mirror, "position": position,
+    return {"object_id": ids, "mirror": mirror, "mirror_turned": turned, "position": position,
             "object_names": np.array([f"panel {e}" for e in exponents]), "object_exponents": np.array(exponents, float)}
 
 
-def _star_mask(shape, col, row, r_out=7, r_in=3):
+def _star_mask(shape, col, row, r_out=7, r_in=3, turn=0.0):
     rows, cols = np.indices(shape)
-    ang = np.arctan2(rows - row, cols - col)
+    ang = np.arctan2(rows - row, cols - col) - turn
     rad = np.hypot(rows - row, cols - col)
     # a 5-pointed star's radius, interpolated linearly in angle between the points and the notches
     phase = (ang / (2 * np.pi / 5)) % 1.0
@@ -69,8 +71,10 @@ def _image(geometry, blur_radii):
 @pytest.fixture
 def stars():
     shape = (20, 60)
-    masks = [_star_mask(shape, 10 + 20 * k, 10) & (np.indices(shape)[1] // 20 == k) for k in range(3)]
-    return _geometry(masks, [10, 100, 1000])
+    panel = [np.indices(shape)[1] // 20 == k for k in range(3)]
+    masks = [_star_mask(shape, 10 + 20 * k, 10) & panel[k] for k in range(3)]
+    turned = [_star_mask(shape, 10 + 20 * k, 10, turn=np.pi / 5) & panel[k] for k in range(3)]  # half of 72°
+    return _geometry(masks, [10, 100, 1000], turned)
 
 
 def _df(highlights_by_scene, method="polygon_exact"):
@@ -82,7 +86,9 @@ def test_sharper_highlights_take_the_light_shape(stars):
     h = highlight_stats(_image(stars, [8.0, 3.0, 0.3]), stars)
     ious = [h[f"panel {e}"]["iou"] for e in (10, 100, 1000)]
     assert ious[0] < ious[1] < ious[2] and ious[2] > 0.9
-    assert h["panel 1000"]["disc_iou"] < ious[2]  # a star is not a disc
+    assert h["panel 1000"]["disc_iou"] < ious[2]  # a star is not a disc ...
+    assert h["panel 1000"]["turned_iou"] < ious[2] - 0.2  # ... nor the same star turned by 36°
+    assert abs(h["panel 10"]["turned_iou"] - ious[0]) < 0.05  # a blob matches either as well
     j = claim_light_shape(_df({"fig03": h}))
     assert j.verdict == CONFIRMED, j.why
 
@@ -131,6 +137,11 @@ def test_the_store_pass_and_claim_15_on_the_smoke_store(smoke_store, tmp_path):
     store = tmp_path / "store"
     shutil.copytree(smoke_store, store)
     assert highlight_geometries(store) == 1 and highlight_geometries(store) == 0  # kept once written
+    path = next((store / "arrays").glob("*.highlight.npz"))
+    with np.load(path) as z:
+        old = {k: z[k] for k in z.files if k != "mirror_turned"}
+    np.savez(path, **old)  # a file of the version before the turned light: written again
+    assert highlight_geometries(store) == 1
     cells, _ = store_inputs(store, read_store(store).table())
     exact = cells[(cells["method"] == "polygon_exact")]
     panels = exact["highlights"].iloc[0]

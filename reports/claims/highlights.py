@@ -30,16 +30,17 @@ from .verdicts import CONFIRMED, INCONCLUSIVE, REFUTED, Judgement, g3, group, ju
 
 HIGHLIGHTS = "highlights"  # the per-object numbers of a polygon-scene cell (a dict column)
 SHAPE_IOU = 0.7  # claim 15: the sharpest highlight overlaps the light's mirror image at least this much ...
-# ... and more than it overlaps a disc of the mirror image's area at its centroid (a round blob)
+SHAPE_MARGIN = 0.05  # ... and by this much more than the mirror image of the light turned by half its corner angle
 MOVE_MATCH = 0.25  # claim 16: each view's highlight within this share of the predicted move of its mirror image
 MOVE_NONE = 0.25  # claim 16: a measured move below this share of the predicted one is no move
 
 
 def highlight_stats(radiance: np.ndarray, geometry: dict) -> dict:
     """Per object (by name): its Phong ``exponent``, the ``iou`` of its highlight with its part of the light's
-    mirror image, the ``disc_iou`` with a disc of the mirror image's pixel count at the mirror image's pixel
-    centroid, the world-space ``centroid`` of the highlight and ``mirror_centroid`` of the mirror image, and
-    both pixel counts. Objects the mirror image misses get no ``iou``."""
+    mirror image, the ``turned_iou`` with the turned light's mirror image (where the geometry has it), the
+    ``disc_iou`` with a disc of the mirror image's pixel count at the mirror image's pixel centroid, the
+    world-space ``centroid`` of the highlight and ``mirror_centroid`` of the mirror image, and both pixel
+    counts. Objects the mirror image misses get no ``iou``."""
     lum = np.asarray(radiance, float).mean(axis=-1)
     ids, mirror = geometry["object_id"], np.asarray(geometry["mirror"], bool)
     position = np.asarray(geometry["position"], float)
@@ -58,6 +59,9 @@ def highlight_stats(radiance: np.ndarray, geometry: dict) -> dict:
         if mirrored.any():
             entry["mirror_centroid"] = position[mirrored].mean(axis=0).tolist()
             entry["iou"] = float((high & mirrored).sum() / (high | mirrored).sum())
+            if "mirror_turned" in geometry:
+                turned = mask & np.asarray(geometry["mirror_turned"], bool)
+                entry["turned_iou"] = float((high & turned).sum() / max(1, (high | turned).sum()))
             cr, cc = rows[mirrored].mean(), cols[mirrored].mean()
             disc = mask & ((rows - cr) ** 2 + (cols - cc) ** 2 <= mirrored.sum() / math.pi)
             entry["disc_iou"] = float((high & disc).sum() / max(1, (high | disc).sum()))
@@ -86,37 +90,43 @@ def _shape_of(highlights: dict) -> list[dict]:
            f"On {' and '.join(s.shape_scenes)} (a pentagonal and a star light over panels of rising Phong exponent), "
            f"{s.polygon_reference}'s image (noise-free), per scene and image size: each panel's highlight (its "
            "pixels above half-way between its darkest and brightest) against its part of the light's mirror image "
-           "(the pixels whose mirror ray meets the light). Confirmed if the overlap (IoU) rises with the exponent "
-           f"and at the highest exponent is ≥ {SHAPE_IOU} and above the overlap with a disc of the mirror image's "
-           "area (the highlight has the light's shape, not a blob's); refuted if the IoU at the highest exponent is "
-           "no higher than at the lowest, or not above the disc's; inconclusive otherwise. "
+           "(the pixels whose mirror ray meets the light) and against the mirror image of the light turned in its "
+           "plane by half the angle between its convex corners (36° for a pentagon or a 5-pointed star: the same "
+           "area and place, corners where the edges or notches were). Confirmed if the overlap (IoU) rises with "
+           f"the exponent and at the highest exponent is ≥ {SHAPE_IOU} and exceeds the turned light's by ≥ "
+           f"{SHAPE_MARGIN} (the highlight has the light's corners, not only its size and place); refuted if at "
+           "the highest exponent it does not exceed the turned light's, or is no higher than at the lowest "
+           "exponent; inconclusive otherwise. A disc of the mirror image's area and "
            f"{s.polygon_method}'s cells beside, not deciding."),
-       reading="\"The shape of the light can be observed\" is read as: the highlight's outline matches the light's "
-               "mirror image, better than a round highlight of the same size would, and more so as the exponent rises.")
+       reading="\"The shape of the light can be observed\" is read as: the highlight's outline follows the light's "
+               "corners (it matches the light's mirror image better than the mirror image of the same light "
+               "turned, which a round or shapeless highlight matches as well), and more so as the exponent rises.")
 def claim_light_shape(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     found = []
     for scene in s.shape_scenes:
         for size, h in _cell_highlights(df, s.polygon_reference, scene):
-            panels = _shape_of(h)
+            panels = [p for p in _shape_of(h) if "turned_iou" in p]
             if len(panels) < 2:
                 continue
             ious = [p["iou"] for p in panels]
+            margins = [p["iou"] - p["turned_iou"] for p in panels]
             top = panels[-1]
             rising = all(b > a for a, b in zip(ious, ious[1:]))
-            because = ("IoU by exponent " + ", ".join(f"{p['exponent']:g}: {g3(p['iou'])}" for p in panels)
-                       + f"; at {top['exponent']:g} the disc's {g3(top['disc_iou'])}")
+            because = ("IoU by exponent " + ", ".join(f"{p['exponent']:g}: {g3(p['iou'])} (turned light "
+                                                      f"{g3(p['turned_iou'])})" for p in panels)
+                       + f"; at {top['exponent']:g} a disc's {g3(top['disc_iou'])}")
             beside = _cell_highlights(df, s.polygon_method, scene)
             if beside:
-                tt = _shape_of(beside[-1][1])
+                tt = [p for p in _shape_of(beside[-1][1]) if "turned_iou" in p]
                 because += f" ({s.polygon_method}: " + ", ".join(f"{g3(p['iou'])}" for p in tt) + ")"
-            if ious[-1] <= ious[0] or top["iou"] <= top["disc_iou"]:
+            if ious[-1] <= ious[0] or margins[-1] <= 0:
                 verdict = REFUTED
-            elif rising and top["iou"] >= SHAPE_IOU:
+            elif rising and top["iou"] >= SHAPE_IOU and margins[-1] >= SHAPE_MARGIN:
                 verdict = CONFIRMED
             else:
                 verdict = INCONCLUSIVE
-            found.append(group(f"{scene} {size}", verdict, because, iou=ious, disc_iou=top["disc_iou"],
-                               exponents=[p["exponent"] for p in panels]))
+            found.append(group(f"{scene} {size}", verdict, because, iou=ious, turned_iou=[p["turned_iou"] for p in panels],
+                               disc_iou=top["disc_iou"], exponents=[p["exponent"] for p in panels]))
     if not found:
         return not_measured(f"no {s.polygon_reference} cells with highlight geometry on {', '.join(s.shape_scenes)} "
                             "(run the polygon group; `penumbra run` writes the geometry after the cells)")
