@@ -105,8 +105,9 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
         if against == "truth":
             radiance["truth"] = reference
         polygon = "light_kind" in g and (g["light_kind"] == "polygon").any()
+        reference_method = "polygon_exact" if polygon else "exact"
         titles = {"truth": ("truth", "Mitsuba path-traced truth"),
-                  "exact": ("exact", "the analytic reference, polygon_exact (Arvo's irradiance tensors)" if polygon
+                  "exact": ("exact", "polygon_exact (Arvo; the reference)" if polygon
                             else "exact light clipping (the noise-free reference)")}
         best = g.loc[g.groupby("method")[e].idxmin()]
         same_as_exact = []
@@ -118,7 +119,8 @@ def scene_images(df: pd.DataFrame, results: Path, err: str, out: Path, sizes: di
             with np.load(results / r["arrays"]["file"]) as z:
                 img = z["radiance"].copy()
             if np.array_equal(img, arrays["exact_radiance"]):
-                same_as_exact.append(f"{r['method']} ({r['short']})")  # shown once, as exact
+                if r["method"] != reference_method:  # the reference itself is what the panel shows
+                    same_as_exact.append(f"{r['method']} ({r['short']})")  # shown once, as exact
                 continue
             key = f"m_{file_part(r['method'])}"
             radiance[key] = img
