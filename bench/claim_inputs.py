@@ -301,6 +301,27 @@ def _mirror_hits(light, x: np.ndarray, r: np.ndarray) -> np.ndarray:
     return hit & inside & light.emits(x - q)
 
 
+def convex_corners(light) -> int:
+    """How many of a polygon light's corners are convex (a pentagon's 5; a 5-pointed star's 5 points, not its
+    notches)."""
+    from methods.polygon_light import planar_coordinates
+
+    p = planar_coordinates(light.vertices)
+    before, after = p - np.roll(p, 1, axis=0), np.roll(p, -1, axis=0) - p
+    turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+    return int(np.count_nonzero(turn * np.sign(turn.sum()) > 0))
+
+
+def turned(light, angle: float):
+    """The polygon light turned by ``angle`` (radians) in its own plane about its centroid."""
+    from methods.polygon_light import PolygonLight
+
+    c, n = light.centroid, light.normal
+    d = light.vertices - c
+    d = d * np.cos(angle) + np.cross(n, d) * np.sin(angle) + np.outer(d @ n, n) * (1 - np.cos(angle))
+    return PolygonLight(c + d, light.radiance.copy(), light.sides)
+
+
 def highlight_geometry(scene_path: str, size) -> dict:
     """What claims 15 and 16 compare a polygon-lit image with (see the module)."""
     from methods.run import prepare
@@ -311,10 +332,10 @@ def highlight_geometry(scene_path: str, size) -> dict:
     obj = np.searchsorted(first, gb.triangle, side="right") - 1
     r = 2.0 * np.einsum("ij,ij->i", gb.normal, gb.view)[:, None] * gb.normal - gb.view
     exponents = [float(scene.materials[int(scene.material_index[o.first_triangle])].n) for o in scene.objects]
-    turn = np.pi / max(1, scene.light.convex_corners())
+    turn = np.pi / max(1, convex_corners(scene.light))
     return {"object_id": gb.image(obj.astype(np.int32), fill=-1), "position": gb.image(gb.position.astype(np.float32)),
             "mirror": gb.image(_mirror_hits(scene.light, gb.position, r)),
-            "mirror_turned": gb.image(_mirror_hits(scene.light.rotated(turn), gb.position, r)),
+            "mirror_turned": gb.image(_mirror_hits(turned(scene.light, turn), gb.position, r)),
             "turn_degrees": np.array(np.degrees(turn)),
             "object_names": np.array([o.name for o in scene.objects]), "object_exponents": np.array(exponents)}
 

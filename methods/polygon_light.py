@@ -84,20 +84,6 @@ class PolygonLight:
         return {"kind": "polygon", "vertices": self.vertices.tolist(), "radiance": self.radiance.tolist(),
                 "sides": self.sides}
 
-    def convex_corners(self) -> int:
-        """How many of its corners are convex (a pentagon's 5; a 5-pointed star's 5 points, not its notches)."""
-        p = planar_coordinates(self.vertices)
-        before, after = p - np.roll(p, 1, axis=0), np.roll(p, -1, axis=0) - p
-        turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
-        return int(np.count_nonzero(turn * np.sign(turn.sum()) > 0))
-
-    def rotated(self, angle: float) -> "PolygonLight":
-        """The light turned by ``angle`` (radians) in its own plane about its centroid."""
-        c, n = self.centroid, self.normal
-        d = self.vertices - c
-        turned = (d * np.cos(angle) + np.cross(n, d) * np.sin(angle) + np.outer(d @ n, n) * (1 - np.cos(angle)))
-        return PolygonLight(c + turned, self.radiance.copy(), self.sides)
-
     def mapped(self, f) -> "PolygonLight":
         """The light under a point map ``f`` (a similarity that keeps orientation)."""
         return PolygonLight(f(self.vertices), self.radiance.copy(), self.sides)

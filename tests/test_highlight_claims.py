@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.claim_inputs import _mirror_hits
+from bench.claim_inputs import _mirror_hits, convex_corners, turned
 from methods.polygon_light import PolygonLight
 from reports.claims import evaluate
 from reports.claims.highlights import claim_highlights_move, claim_light_shape, highlight_stats
@@ -148,3 +148,18 @@ def test_the_store_pass_and_claim_15_on_the_smoke_store(smoke_store, tmp_path):
     assert sorted(v["exponent"] for v in panels.values() if "iou" in v) == [10.0, 100.0, 1000.0]
     entry = next(e for e in evaluate(cells) if e["id"] == 15)
     assert entry["verdict"] != NOT_MEASURED and "fig04" in entry["why"]
+
+
+@pytest.mark.parametrize("k, inner, corners", [(5, None, 5), (5, 0.4, 5), (4, None, 4), (8, 0.5, 8)])
+def test_convex_corners_and_turning(k, inner, corners):
+    a = 0.2 + np.arange(2 * k if inner else k) * np.pi / (k if inner else k / 2)
+    r = np.where(np.arange(len(a)) % 2 == 0, 1.0, inner) if inner else np.ones(len(a))
+    light = PolygonLight(np.stack([r * np.cos(a), r * np.sin(a), np.full(len(a), 2.0)], axis=1), np.ones(3))
+    assert convex_corners(light) == corners
+    once = turned(light, np.pi / corners)
+    assert once.area == pytest.approx(light.area) and np.allclose(once.centroid, light.centroid)
+    assert np.allclose(once.normal, light.normal)
+    # turned by half the corner angle, no corner lands on a corner; by the whole angle, every one does
+    dist = lambda p, q: np.linalg.norm(p[:, None] - q[None], axis=-1).min(axis=1)  # noqa: E731
+    assert dist(once.vertices, light.vertices).min() > 0.1
+    assert dist(turned(light, 2 * np.pi / corners).vertices, light.vertices).max() < 1e-12

@@ -173,17 +173,3 @@ def test_section_2_2_scenes_load_with_a_downward_light(name):
     assert np.allclose(scene.light.normal, [0.0, 0.0, -1.0])  # a ceiling light, emitting down onto the scene
     assert light_kind_of(SCENES / "polygon" / f"{name}.toml") == "polygon"
 
-
-@pytest.mark.parametrize("k, inner, corners", [(5, None, 5), (5, 0.4, 5), (4, None, 4), (8, 0.5, 8)])
-def test_convex_corners_and_turning(k, inner, corners):
-    a = 0.2 + np.arange(2 * k if inner else k) * np.pi / (k if inner else k / 2)
-    r = np.where(np.arange(len(a)) % 2 == 0, 1.0, inner) if inner else np.ones(len(a))
-    light = PolygonLight(np.stack([r * np.cos(a), r * np.sin(a), np.full(len(a), 2.0)], axis=1), np.ones(3))
-    assert light.convex_corners() == corners
-    turned = light.rotated(np.pi / corners)
-    assert turned.area == pytest.approx(light.area) and np.allclose(turned.centroid, light.centroid)
-    assert np.allclose(turned.normal, light.normal)
-    # turned by half the corner angle, no corner lands on a corner; by the whole angle, every one does
-    dist = lambda p, q: np.linalg.norm(p[:, None] - q[None], axis=-1).min(axis=1)  # noqa: E731
-    assert dist(turned.vertices, light.vertices).min() > 0.1
-    assert dist(light.rotated(2 * np.pi / corners).vertices, light.vertices).max() < 1e-12
