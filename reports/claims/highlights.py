@@ -69,11 +69,17 @@ def highlight_stats(radiance: np.ndarray, geometry: dict) -> dict:
     return out
 
 
+BEST_BY = "rmse_radiance_exact"  # a method's cells beside the reference: its most accurate setting last
+
+
 def _cell_highlights(df: pd.DataFrame, method: str, scene: str) -> list[tuple[str, dict]]:
-    """(size, highlights) of ``method``'s cells on ``scene``, best setting last (the report's grids' order)."""
+    """(size, highlights) of ``method``'s cells on ``scene``, the most accurate (``BEST_BY``) last."""
     cells = method_cells(df[df["scene"] == scene], method)
     if HIGHLIGHTS not in cells:
         return []
+    if BEST_BY in cells:
+        cells = cells.assign(_e=pd.to_numeric(cells[BEST_BY], errors="coerce").fillna(float("inf")))
+        cells = cells.sort_values("_e", ascending=False, kind="stable")
     return [(size, h) for size, h in zip(cells["size"], cells[HIGHLIGHTS]) if isinstance(h, dict) and h]
 
 
