@@ -21,6 +21,7 @@ from reports.table import Table
 
 T_LIMIT = 4.0  # |t| beyond this is a disagreement; the truth passes with at most T_SHARE of its pixels beyond
 T_SHARE = 1e-3
+FLOOR = 1e-6  # of the image's brightest truth value: the resolution term's stand-in (``reference_t_test``)
 
 
 def light_kinds(df: pd.DataFrame) -> pd.Series:
@@ -32,7 +33,10 @@ def light_kinds(df: pd.DataFrame) -> pd.Series:
 
 def reference_t_test(view: StoreView, reference_file: str) -> dict | None:
     """Share of the truth's valid pixels whose analytic reference lies beyond |t| = ``T_LIMIT`` of the truth's
-    mean (radiance, every channel; t = (reference - mean) / sqrt(var of the mean)), and the pixels tested."""
+    mean (radiance, every channel), and the values tested. t = (reference - mean) / sqrt(var of the mean +
+    floor^2): the truth's own resolution term is not stored with the reference images, so ``FLOOR`` of the
+    image's brightest truth value stands in for it: a pixel no sample reached (variance 0) whose reference is
+    a few 1e-8 of the image's scale is not a disagreement."""
     try:
         with np.load(view.out / reference_file) as z:
             exact, mean, var = (np.asarray(z[k], float) for k in ("exact_radiance", "truth_radiance",
@@ -40,10 +44,11 @@ def reference_t_test(view: StoreView, reference_file: str) -> dict | None:
             valid = np.asarray(z["truth_valid"], bool) & np.asarray(z["valid"], bool)
     except (OSError, ValueError, KeyError):
         return None
-    diff, sd = (exact - mean)[valid], np.sqrt(var[valid])
-    zero = sd <= 0
-    t = np.where(zero, np.where(np.abs(diff) <= 1e-6 * np.maximum(np.abs(mean[valid]), 1e-12), 0.0, np.inf),
-                 np.abs(diff) / np.where(zero, 1.0, sd))
+    diff, v = (exact - mean)[valid], var[valid]
+    floor = FLOOR * float(np.abs(mean[valid]).max()) if diff.size else 0.0
+    spread = np.sqrt(v + floor ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(spread > 0, np.abs(diff) / spread, np.where(diff == 0, 0.0, np.inf))
     return {"beyond": float((t > T_LIMIT).mean()) if t.size else float("nan"), "values": int(t.size)}
 
 
@@ -76,7 +81,8 @@ def polygon_lights(df: pd.DataFrame, view: StoreView) -> Section | None:
         text=("Scenes lit by a polygonal light, shaded unshadowed as the seed's §2.2 does (README, \"The model\"). "
               "First table: the analytic reference (`polygon_exact`, Arvo's irradiance tensors) against the "
               "Mitsuba truth (its own `area` emitter on the triangulated polygon), per pixel and channel: "
-              f"t = (reference - truth mean) / the truth's standard error; the truth agrees when at most "
+              f"t = (reference - truth mean) / the truth's standard error (with a floor of {FLOOR:g} of the image's "
+              "brightest value for pixels no sample reached); the truth agrees when at most "
               f"{100 * T_SHARE:g}% of values lie beyond |t| = {T_LIMIT:g}. Second table: per scene and method, the "
               "setting with the lowest radiance error against the truth (against the reference where there is no "
               "truth), with its render time (warm median). Each scene's images, error maps and error against time "
