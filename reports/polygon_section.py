@@ -70,7 +70,9 @@ def polygon_lights(df: pd.DataFrame, view: StoreView) -> Section | None:
         else:
             accuracy.rows.append([scene, size, spp, "no truth stored", ""])
         for method, m in g.groupby("method"):
-            by = HEADLINE_ERROR if HEADLINE_ERROR in m and m[HEADLINE_ERROR].notna().any() else EXACT_ERROR
+            # noise-free: the methods' errors against the reference lie far below the truth's noise (at 1024 spp
+            # the truth's own RMSE is ~0.5% of the radiance), so ranking by the truth would rank its noise
+            by = EXACT_ERROR if EXACT_ERROR in m and m[EXACT_ERROR].notna().any() else HEADLINE_ERROR
             if by not in m or m[by].isna().all():
                 continue
             b = m.loc[m[by].idxmin()]
@@ -84,7 +86,8 @@ def polygon_lights(df: pd.DataFrame, view: StoreView) -> Section | None:
               f"t = (reference - truth mean) / the truth's standard error (with a floor of {FLOOR:g} of the image's "
               "brightest value for pixels no sample reached); the truth agrees when at most "
               f"{100 * T_SHARE:g}% of values lie beyond |t| = {T_LIMIT:g}. Second table: per scene and method, the "
-              "setting with the lowest radiance error against the truth (against the reference where there is no "
-              "truth), with its render time (warm median). Each scene's images, error maps and error against time "
+              "setting with the lowest radiance error against the reference (noise-free: the methods' errors lie "
+              "far below the truth's noise, which would rank its own noise), its error against the truth beside, "
+              "and its render time (warm median). Each scene's images, error maps and error against time "
               "are in its own section below."),
         tables=[("Reference against truth", accuracy), ("Each method's best setting", best)])
