@@ -25,8 +25,8 @@ def material_terms(scene: Scene, gb: GBuffer) -> tuple[np.ndarray, np.ndarray, n
 
 def shiny_points(scene: Scene, gb: GBuffer) -> np.ndarray:
     """The points with a specular term (ks > 0 in some channel): the only ones whose S is computed."""
-    _, ks, _ = material_terms(scene, gb)
-    return np.nonzero(ks.max(axis=1) > 0.0)[0] if gb.count else np.zeros(0, dtype=np.int64)
+    _, ks, _ = scene.material_arrays()
+    return np.nonzero((ks.max(axis=1) > 0.0)[gb.material])[0] if gb.count else np.zeros(0, dtype=np.int64)
 
 
 def polygon_outputs(scene: Scene, gb: GBuffer, D: np.ndarray, S: np.ndarray, visibility: np.ndarray,

@@ -90,7 +90,7 @@ import numpy as np
 from ..interface import Context, Method
 from ..kernels.polygon_lambert import lambert
 from ..kernels.polygon_phong import phong
-from ..polygon_shading import material_terms, polygon_outputs, shiny_points
+from ..polygon_shading import polygon_outputs, shiny_points
 from ..registry import register
 from ..shading import Shading, ShadingWork
 
@@ -105,7 +105,7 @@ def non_integer_exponents(scene) -> list[str]:
 def shade_polygon_exact(scene, gb) -> Shading:
     """The exact shading of every G-buffer point under ``scene``'s polygon light."""
     light = scene.light
-    _, _, e = material_terms(scene, gb)
+    e = scene.material_arrays()[2][gb.material]
     D, visibility = lambert(light, gb.position, gb.normal)
     lit = D > 0.0
     S = np.zeros(gb.count)

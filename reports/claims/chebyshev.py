@@ -9,20 +9,13 @@ from __future__ import annotations
 
 import pandas as pd
 
+from bench.studies.chebyshev_minimax import CONFIRM, REFUTE, verdict  # the study's rule, one copy
+
 from .registry import claim
 from .setup import SETUP, ClaimSetup
-from .verdicts import CONFIRMED, INCONCLUSIVE, REFUTED, Judgement, g3, not_measured
+from .verdicts import Judgement, g3, not_measured
 
-CONFIRM, REFUTE = 1.1, 2.0  # the median ratio fit / minimax: at most CONFIRM at every degree; REFUTE at some
 FITS = ("regular", "chebyshev nodes")
-
-
-def _verdict(medians: list[float]) -> str:
-    if all(m <= CONFIRM for m in medians):
-        return CONFIRMED
-    if any(m >= REFUTE for m in medians):
-        return REFUTED
-    return INCONCLUSIVE
 
 
 @claim(14, "If regular samples are taken on the curve, Chebyshev approximation is assured to return the best "
@@ -47,7 +40,7 @@ def claim_minimax(df: pd.DataFrame, s: ClaimSetup = SETUP, minimax: dict | None 
     if table.empty:
         return not_measured("the stored min-max table has no degree with a converged Remez fit")
     medians = {f: [float(x) for x in table[f"{f}: median ratio"]] for f in FITS}
-    verdicts = {f: _verdict(m) for f, m in medians.items()}
+    verdicts = {f: verdict(pd.Series(m)) for f, m in medians.items()}
     degrees = [int(d) for d in table["degree"]]
     worst = max(range(len(degrees)), key=lambda i: medians["regular"][i])
     why = ("median ratio to the minimax at regular samples, by degree: "
