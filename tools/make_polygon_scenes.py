@@ -15,6 +15,7 @@ polygonal light (run once; the files are committed). No shadows are computed for
 import numpy as np
 
 from infra.paths import REPO_ROOT
+from scene_toml import table_lines  # tools/
 
 OUT = REPO_ROOT / "scenes" / "polygon"
 
@@ -47,23 +48,7 @@ def scene(name, description, light, materials, objects, eye, target, fov=40.0, s
              f"target = {vec(target)}", "up = [0.0, 0.0, 1.0]", f"fov = {fov}", f"resolution = [{size}, {size}]", "",
              "[light]", 'kind = "polygon"', "vertices = [" + ", ".join(vec(p) for p in light) + "]",
              f"radiance = {vec(radiance)}", 'sides = "front"', ""]
-    for m, p in materials.items():
-        lines.append(f"[materials.{m}]")
-        for k, v in p.items():
-            lines.append(f"{k} = {vec(v) if isinstance(v, tuple) else repr(float(v))}")
-        lines.append("")
-    for o in objects:
-        lines.append("[[objects]]")
-        for k, v in o.items():
-            if k == "points":
-                lines.append("points = [" + ", ".join(vec(p) for p in v) + "]")
-            elif isinstance(v, str):
-                lines.append(f'{k} = "{v}"')
-            elif isinstance(v, (list, tuple, np.ndarray)):
-                lines.append(f"{k} = {vec(v)}")
-            else:
-                lines.append(f"{k} = {v!r}")
-        lines.append("")
+    lines += table_lines(materials, objects, vec)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"{name}.toml").write_text("\n".join(lines))
 

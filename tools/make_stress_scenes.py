@@ -3,6 +3,7 @@ the files are committed). Each scene's correct result is stated in
 bench/stability.py beside its case."""
 
 from infra.paths import REPO_ROOT
+from scene_toml import table_lines  # tools/
 
 OUT = REPO_ROOT / "scenes" / "stress"
 FLOOR = [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]]
@@ -19,23 +20,7 @@ def scene(name, description, objects, light=((-1, 0, 2), (1, 0, 2)), camera=((0,
              f"eye = {vec(camera[0])}", f"target = {vec(camera[1])}", "up = [0.0, 0.0, 1.0]", f"fov = {fov}",
              f"resolution = [{size}, {size}]", "", "[light]", f"end0 = {vec(light[0])}", f"end1 = {vec(light[1])}",
              f"intensity = {vec(intensity)}", ""]
-    for m, p in materials.items():
-        lines.append(f"[materials.{m}]")
-        for k, v in p.items():
-            lines.append(f"{k} = {vec(v) if isinstance(v, tuple) else repr(float(v))}")
-        lines.append("")
-    for o in objects:
-        lines.append("[[objects]]")
-        for k, v in o.items():
-            if k == "points":
-                lines.append("points = [" + ", ".join(vec(p) for p in v) + "]")
-            elif isinstance(v, str):
-                lines.append(f'{k} = "{v}"')
-            elif isinstance(v, (list, tuple)):
-                lines.append(f"{k} = {vec(v)}")
-            else:
-                lines.append(f"{k} = {v!r}")
-        lines.append("")
+    lines += table_lines(materials, objects, vec)
     (OUT / f"{name}.toml").write_text("\n".join(lines))
 
 
