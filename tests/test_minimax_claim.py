@@ -9,7 +9,7 @@ import pytest
 from bench.claim_inputs import MINIMAX_SETTINGS, minimax_ratios, read_minimax
 from reports.claims import evaluate
 from reports.claims.chebyshev import claim_minimax
-from reports.claims.verdicts import CONFIRMED, INCONCLUSIVE, NOT_MEASURED, REFUTED, VERDICTS
+from reports.claims.verdicts import CONFIRMED, INCONCLUSIVE, NOT_MEASURED, REFUTED
 
 
 def table(regular, nodes=None):
@@ -49,4 +49,8 @@ def test_the_store_pass_measures_once_per_code(smoke_store, tmp_path):
     assert (converged["regular: median ratio"] >= 1 - 1e-3).all()
     assert (converged["chebyshev nodes: median ratio"] >= 1 - 1e-3).all()
     assert minimax_ratios(store) == 0  # current: not measured again
-    assert claim_minimax(pd.DataFrame(), minimax=data).verdict in VERDICTS
+    j = claim_minimax(pd.DataFrame(), minimax=data)
+    regular = converged["regular: median ratio"]
+    # the verdict follows the stored table by the rule (<= 1.1 everywhere confirms, >= 2 anywhere refutes)
+    assert j.verdict == (CONFIRMED if (regular <= 1.1).all() else REFUTED if (regular >= 2).any() else INCONCLUSIVE)
+    assert j.numbers["regular_median_ratio"] == pytest.approx(list(regular))
