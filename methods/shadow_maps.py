@@ -311,6 +311,15 @@ def depth_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.
     return kernel_bias(frame, p, normal, float(s), depth, bias)
 
 
+def larger_end_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, depth: np.ndarray, bias) -> np.ndarray:
+    """``max(depth_bias(.., 0, ..), depth_bias(.., 1, ..))`` in one kernel
+    (``kernels.depth_maps.larger_end_bias``): the margin of a test against
+    both ends' maps."""
+    from .kernels.depth_maps import larger_end_bias as kernel_larger
+
+    return kernel_larger(frame, p, normal, depth, bias)
+
+
 def slope_scaled_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.ndarray,
                       bias: float) -> np.ndarray:
     """The slope rule alone, ``bias * texel(depth) * (1 + min(tan(theta),

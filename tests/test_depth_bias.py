@@ -11,7 +11,7 @@ from methods.registry import available, get_method
 from methods.run import prepare, run_method
 from methods.scene_file import load_scene
 from methods.shadow_maps import (BIAS, BIAS_PARAMS, BIAS_RULE, BIAS_WORLD, MAX_BIAS_SLOPE, DepthBias, MapFrame,
-                                 depth_bias, slope_scaled_bias)
+                                 depth_bias, larger_end_bias, slope_scaled_bias)
 
 # a frame looking down -z from E(0) = origin, columns along x (the light's axis), rows along y;
 # tangent cells of 0.01 x 0.02 (x in [-1, 1], y in [-2, 2], 200 cells a side)
@@ -99,6 +99,21 @@ def test_the_slope_rule_is_the_rule_before_and_a_number_means_it():
     assert np.allclose(depth_bias(FRAME, p, n, 0.0, z, DepthBias("slope", 1.5, 0.0)), want, rtol=1e-10)
     assert np.array_equal(depth_bias(FRAME, p, n, 0.0, z, 1.5), slope_scaled_bias(FRAME, p, n, 0.0, z, 1.5))
     assert np.allclose(depth_bias(FRAME, p, n, 0.0, z, DepthBias("slope", 1.5, 0.1)), want + 0.1, rtol=1e-10)
+
+
+@pytest.mark.parametrize("rule", ["slope", "per_direction"])
+def test_the_larger_end_bias_is_the_larger_of_the_two_ends_bit_for_bit(rule):
+    """The polygonal shadow map's one-kernel margin is ``max`` of the two ends' biases, exactly (the same
+    float64 operations in one kernel instead of two), and each end is the larger somewhere (E(0) and E(1)
+    see the two tilted planes at different slopes)."""
+    rng = np.random.default_rng(7)
+    planes = [tilted_points(55.0, np.array([sign, 0.0, 0.0]), rng, 300) for sign in (1.0, -1.0)]
+    p, n, z = (np.concatenate([plane[k] for plane in planes]) for k in (0, 1, 4))
+    bias = DepthBias(rule, 2.0, 0.01)
+    b0, b1 = depth_bias(FRAME, p, n, 0.0, z, bias), depth_bias(FRAME, p, n, 1.0, z, bias)
+    assert np.array_equal(larger_end_bias(FRAME, p, n, z, bias), np.maximum(b0, b1))
+    assert (b0 > b1).any() and (b1 > b0).any()
+    assert larger_end_bias(FRAME, p[:0], n[:0], z[:0], bias).shape == (0,)
 
 
 def test_the_constant_is_a_fraction_of_the_scene_scale():

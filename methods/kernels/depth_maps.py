@@ -236,6 +236,22 @@ def depth_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, s: flo
     return download(out)
 
 
+def larger_end_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, depth: np.ndarray,
+                    bias) -> np.ndarray:
+    """The larger of ``Frame.depth_bias`` seen from E(0) and from E(1), per
+    point, in one kernel: the points go up once (the polygonal shadow map's
+    margin, which two ``depth_bias`` calls and a numpy maximum gave before,
+    bit for bit the same)."""
+    _, dr = backend()
+    if len(position) == 0:
+        return np.zeros(0)
+    fr, kb = Frame(frame), KernelBias(bias)
+    x, nrm, d = upload(position, "v3"), upload(normal, "v3"), upload(np.asarray(depth, np.float64))
+    out = dr.maximum(fr.depth_bias(x, nrm, opaque(0.0), d, kb), fr.depth_bias(x, nrm, opaque(1.0), d, kb))
+    dr.eval(out)
+    return download(out)
+
+
 def slope_scaled_bias(frame: MapFrame, position: np.ndarray, normal: np.ndarray, s: float, depth: np.ndarray,
                       bias: float) -> np.ndarray:
     """The slope rule with ``bias`` cells and no constant (``shadow_maps.slope_scaled_bias``)."""

@@ -72,7 +72,7 @@ from ...registry import register
 from ...segments import Segments, blocks
 from ...shading import Shading, shade_point_samples, shade_segments
 from ...shadow_maps import BIAS_PARAMS, SELF_TEST, DepthBias, fit_frame, receiver_texel
-from ...shadow_maps import depth_bias as shadow_map_bias
+from ...shadow_maps import larger_end_bias
 from ...visibility import shadow_ray_visibility
 
 # Share of critical points without a partner in the other map above which
@@ -314,9 +314,8 @@ class PolygonalShadowMap(Method):
                 p0, p1 = np.floor(p0) + 0.5, np.floor(p1) + 0.5
             own = gb.triangle[ok] if self.build_params["self_test"] == "id" else None
             depth_bias = DepthBias.of(scene, bias_rule, bias, bias_world)
-            b0 = shadow_map_bias(frame, gb.position[ok], gb.normal[ok], 0.0, zp, depth_bias)
-            b1 = shadow_map_bias(frame, gb.position[ok], gb.normal[ok], 1.0, zp, depth_bias)
-            limit = zp - np.maximum(b0, b1)
+            position = gb.position[ok]  # the points inside both maps, gathered once
+            limit = zp - larger_end_bias(frame, position, gb.normal[ok], zp, depth_bias)
             if rows == "nearest":
                 row_sets = [(np.floor(row0[ok]).astype(np.int64), np.ones(len(ok)))]
             else:  # linear between the two rows whose centres bracket the point
@@ -331,7 +330,7 @@ class PolygonalShadowMap(Method):
             visibles, weights, finals = [], [], []
             crossings_touched = np.zeros(len(ok), dtype=bool)
             for k, (row, weight) in enumerate(row_sets):  # one or two rows per point, vectorized over points
-                seg, has_events, final = self._row_segments(row, gb.position[ok], p0, p1, limit, own, chunk_pairs)
+                seg, has_events, final = self._row_segments(row, position, p0, p1, limit, own, chunk_pairs)
                 crossings_touched |= has_events
                 finals.append(final)
                 parts = [(ok[seg.point], seg.t0, seg.t1)]
@@ -365,7 +364,7 @@ class PolygonalShadowMap(Method):
         # disagrees with the elements in front of them at end 1 (sampling)
         inconsistent = 0
         for (row, _), final in zip(row_sets, finals):
-            count1 = self._in_front(1.0, self.map1, row, p1, gb.position[ok], limit, own, work={"step2_pairs": 0})
+            count1 = self._in_front(1.0, self.map1, row, p1, position, limit, own, work={"step2_pairs": 0})
             inconsistent += int(np.sum((final > 0) != (count1 > 0)))
         self._mark_affected(scene, gb, ok, row_sets[0][0], crossings_touched)
         self.info.update({"fallback": fallback, "fallback_points": int(out.size),
