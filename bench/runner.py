@@ -177,6 +177,7 @@ class _ScenePlan:
         self.truth_value = None  # the truth itself, where the client has it (from the cache)
         self.truth_cached = False  # True: plan.truth came from the cache (no need to store it)
         self.ready = None  # (truth, noise floor, reference arrays) once collected (_scene_ready)
+        self.truth_seconds = None  # the truth's render time, where this run rendered it
 
 
 def _value(x, executor):
@@ -268,6 +269,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
                 jobs.append((previous, plan, method, c))
     progress.update(done, item=f"{len(jobs)} task(s) in {len(groups)} build group(s) on {executor.name}", free=True)
     by_future = {id(f): (plan, method, c) for f, plan, method, c in jobs}
+    phases: dict[str, float] = {}  # the written cells' phase_seconds, summed (tasks.cell)
     futures = [f for f, *_ in jobs]
     del jobs  # from here each future is held by by_future (until written) and by the list as_completed walks
 
@@ -290,6 +292,8 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
                               plan.spp, noise_floor)
         record.update(result["fields"], metrics_code=scoring)
+        for phase, seconds in (record.get("phase_seconds") or {}).items():
+            phases[phase] = phases.get(phase, 0.0) + seconds
         if result["arrays"] is not None:
             data = npz_bytes(result["arrays"])
             path = store.array_path(out, record["identity"])
@@ -324,7 +328,10 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
         _scene_ready(plan, out, executor)
     failed += _rescore(out, stale_metrics, scoring)
     progress.close()
-    return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name}
+    rendered = [p.truth_seconds for p in plans if p.truth_seconds is not None]
+    phases = {"truths": len(rendered), "truth": float(sum(rendered)), **phases}
+    return {"cells": len(matrix.cells), "skipped": skipped, "failed": failed, "executor": executor.name,
+            "phases": phases}
 
 
 def _rescore(out: Path, records: list[dict], scoring: str) -> int:
@@ -352,6 +359,7 @@ def _scene_ready(plan: _ScenePlan, out: Path, executor):
         if truth is not None and not plan.truth_cached:
             store_truth(plan.scene, plan.settings, truth)
             plan.truth_cached = True
+            plan.truth_seconds = float(truth.seconds)
         exact = _value(plan.exact, executor)
         truth_images = None if truth is None else {"mean": truth.mean, "var": truth.var, "valid": truth.valid}
         if plan.kept_reference and not plan.reference_problem:

@@ -32,6 +32,7 @@ import os
 import platform
 import resource
 import socket
+import time
 
 from infra.paths import REPO_ROOT
 
@@ -298,13 +299,16 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
     where = worker_identity()
     group = (group, scene.content_hash())
     min_seconds = harness.min_sample_seconds(min_seconds)  # the environment's, else the matrix's, else 0.2 s
+    started = time.perf_counter()
     (method_obj, built, reason), reused = _built(prepared, method, tuple(build_params), repeats, group, min_seconds)
+    built_at = time.perf_counter()
     if last:
         _drop(method, tuple(build_params), repeats, group)  # this cell holds it to the end
     if method_obj is None:
         return {"fields": {"reason": reason, "stages": [], "warnings": [], "info": {}, "work": None,
                            "ran_on": where, "ran_code": ran_code, "build_reused": reused}, "arrays": None}
     rendered = harness.sampled(lambda: render_method(method_obj, prepared, dict(render_params)), repeats, min_seconds)
+    rendered_at = time.perf_counter()
     result = result_from(method, method_obj, prepared, rendered.value, (built.last if built else []) + rendered.last)
     build_t = harness.stage_summaries(built) if built is not None else []
     render_t = harness.stage_summaries(rendered)
@@ -333,6 +337,10 @@ def cell(scene, method: str, build_params: tuple, render_params: tuple, repeats:
         fields["failure"] = "non-finite output: " + ", ".join(f"{k} in {n} pixel(s)" for k, n in bad.items())
         return {"fields": fields, "arrays": None}
     scores = metric_registry.compute(result.images, exact_images, truth_images)
+    # where the cell's wall time went: its build (cold, warm-up and samples; ~0 where the group's earlier cell
+    # built it), its render likewise, and its scoring (the metrics, FLIP the largest part)
+    fields["phase_seconds"] = {"build": built_at - started, "render": rendered_at - built_at,
+                               "score": time.perf_counter() - rendered_at}
     bad_scores = sorted(k for k, v in scores.items() if not np.isfinite(v))
     if bad_scores:
         fields["failure"] = f"non-finite metric(s): {', '.join(bad_scores[:4])}"

@@ -307,3 +307,23 @@ def test_metrics_on_a_store_being_written_is_refused(small_with_truth_store, tmp
         release.set()
         holder.join(30)
     assert {p.name: p.read_bytes() for p in (out / "records").glob("*.json")} == before
+
+
+def test_a_run_says_where_its_time_went(small_with_truth, tmp_path):
+    """The run's phases are parts of its wall time (in-process they are disjoint intervals of it): one truth
+    rendered, then none from the cache; every cell record carries its own build, render and scoring seconds."""
+    from cli.commands.run import time_went
+
+    first = runner.run_matrix(small_with_truth, tmp_path / "a")
+    phases = first["phases"]
+    assert phases["truths"] == 1 and phases["truth"] > 0
+    records = read_store(tmp_path / "a").records
+    cells = [r["phase_seconds"] for r in records if not r.get("reason")]
+    assert len(cells) == len(small_with_truth.cells)
+    assert all(set(c) == {"build", "render", "score"} and min(c.values()) >= 0 for c in cells)
+    for phase in ("build", "render", "score"):
+        assert phases[phase] == pytest.approx(sum(c[phase] for c in cells))
+    assert phases["truth"] + phases["build"] + phases["render"] + phases["score"] <= first["wall_seconds"]
+    assert "1 truth(s) rendered in" in time_went(first)
+    again = runner.run_matrix(small_with_truth, tmp_path / "b")  # the truth comes from the cache now
+    assert again["phases"]["truths"] == 0 and again["phases"]["truth"] == 0.0

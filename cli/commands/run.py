@@ -55,4 +55,15 @@ def run(args) -> int:
     failed = f", {summary['failed']} FAILED (see the lines above and the records)" if summary["failed"] else ""
     print(f"{matrix.name}: {summary['cells']} cells ({summary['skipped']} already done{failed}) in "
           f"{time.perf_counter() - start:.1f} s on {summary['executor']} -> {summary['table']}")
+    print(f"{matrix.name}: {time_went(summary)}")
     return 1 if summary["failed"] else 0
+
+
+def time_went(summary: dict) -> str:
+    """Where a run's time went: its truths, then the cells' builds, renders (each cold, warm-up and timed
+    samples: ``bench.timing``) and scoring, summed over the cells (on Dask, the workers' seconds, which can
+    exceed the wall), and the run's wall time."""
+    p = summary.get("phases") or {}
+    return (f"{p.get('truths', 0)} truth(s) rendered in {p.get('truth', 0.0):.1f} s; cells: builds "
+            f"{p.get('build', 0.0):.1f} s, renders {p.get('render', 0.0):.1f} s, scoring {p.get('score', 0.0):.1f} s "
+            f"(summed over the cells); run {summary.get('wall_seconds', 0.0):.1f} s wall")
