@@ -26,6 +26,18 @@ settings.register_profile("explore", derandomize=False, max_examples=1000, **_CO
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 SCENES = REPO / "scenes"
 
+# Session fixtures that run a whole matrix, built once per process that asks for them: under pytest-xdist
+# (the README's ``-n auto``, with ``--dist loadgroup`` from pyproject.toml) every test that uses one goes to
+# one worker, so the matrix is run once per test session, not once per worker.
+SHARED_STORES = ("smoke_store",)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for name in SHARED_STORES:
+            if name in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(name))
+
 # Timed samples of 1 ms instead of 0.2 s (bench/timing.py): the tests check what a run stores and
 # computes, never how fast it is (speed belongs in the benchmarks), and every matrix a test runs would
 # otherwise spend >= 2 x repeats x 0.2 s a cell looping renders. Subprocesses inherit it.

@@ -69,7 +69,8 @@ def test_a_fraction_gets_a_line_per_tenth():
     assert lines[4] == "truth fig15 4096 spp 50%, 10s elapsed, ETA 10s"
 
 
-def test_a_terminal_gets_one_redrawn_line_with_bar_eta_and_current_item():
+def test_a_terminal_gets_one_redrawn_line_with_bar_eta_and_current_item(monkeypatch):
+    monkeypatch.setenv("COLUMNS", "100")  # a line is cut to the terminal's width; this test's lines fit in 100
     clock, out = Clock(), io.StringIO()
     p = Progress(4, label="run smoke", stream=out, enabled=True, unit="cells", clock=clock)
     clock.t += 3
