@@ -49,8 +49,9 @@ HOLE_FACTOR = 2.0  # claim 11: view interpolation's hole error over point shadow
                "sliver of a map row at a shadow edge parallel to the light (one line of pixels; fig19c "
                "0.0039 at map 300, 0.0220 at 310), which crossings do not cause; mispaired crossings "
                "would err over an area. Resolutions below 200 are left out: there the seed itself says "
-               "the aliasing is obvious (claim 6), and the control's low blocker loses its shadow to the "
-               "depth bias at map 100.",
+               "the aliasing is obvious (claim 6): at map 100 the control too is banded along the map's rows "
+               "(mean visibility error against exact 0.0054 at 256x256, 0.0018 at map 200), an error "
+               "crossings do not cause.",
        columns=(CROSSED_COLUMN,))
 def claim_crossed_orders(df: pd.DataFrame, s: ClaimSetup = SETUP) -> Judgement:
     psm = with_param(report_way(method_cells(df, s.psm)), "resolution")
