@@ -95,6 +95,18 @@ def check_rates(t, tables, store):
     row = t[(t["method"] == "point_sampling") & (t["stage"] == "rendering")].iloc[0]
     # rate x warm median gives back the shadow rays: 4 per shaded point (all of fig15's face the light)
     assert row["rays (M/s)"] * 1e6 * row["warm s median"] == pytest.approx(4 * _shaded_points("fig15", 16), rel=1e-9)
+    # the marginal table: the work at both sizes, the rate from their differences, the fixed time it leaves
+    marginal = tables["marginal"].set_index(["method", "stage", "count"])
+    rays = marginal.loc[("point_sampling", "rendering", "rays")]
+    assert (rays["work"], rays["work at marginal size"]) == (4 * _shaded_points("fig15", 16),
+                                                              4 * _shaded_points("fig15", 24))
+    if rays["s at marginal size"] > rays["s"]:  # (a shared machine can time the larger render faster)
+        rate = (rays["work at marginal size"] - rays["work"]) / (rays["s at marginal size"] - rays["s"])
+        assert rays["marginal (M/s)"] * 1e6 == pytest.approx(rate, rel=1e-12)
+        assert rays["fixed s"] == pytest.approx(rays["s"] - rays["work"] / rate, rel=1e-9, abs=1e-12)
+    pt = marginal.loc[("path_traced", "rendering", "rays")]
+    if pd.notna(pt["marginal (M/s)"]):
+        assert pt["marginal / path tracer's marginal rays/s"] == pytest.approx(1.0)
 
 
 def check_store_parity(t, tables, store):
@@ -229,6 +241,7 @@ def test_store_parity_names_a_changed_cell_and_fails(tiny_store, tmp_path, capsy
     (["chebyshev-minimax", "--degrees", "0"], ["--degrees [0]", "[1, 64]"]),
     (["depth-bias", "--methods", "exact"], ["--methods exact", "not a map method"]),
     (["depth-bias", "--scenes", "no_such_scene"], ["--scenes no_such_scene", "scenes/"]),
+    (["rates", "--size", "32", "--marginal", "16"], ["--marginal 16", "larger than --size 32"]),
 ])
 def test_bad_study_input_is_one_clear_error(argv, words, capsys):
     assert cli.main(["study", *argv]) == 2

@@ -14,8 +14,20 @@ over its warm median. The path tracer's rays/s is that of the last
 ``path_traced`` given (by default spp=256: its steady rate). A benchmark,
 not a test: these machines are shared and noisy.
 
+A rate over a whole stage mixes the stage's fixed cost (tracing the
+kernels in Python, launching them, the transfers at the boundary) with its
+cost per unit of work, and at 256x256 the fixed part can be most of a
+stage. ``--marginal SIZE`` renders every method again at SIZE x SIZE (more
+points, so more of every render count) and adds the table ``marginal``:
+per render stage and count, the *marginal* rate ``(work at SIZE - work at
+--size) / (seconds at SIZE - seconds at --size)`` (the cost of one more
+unit), and the fixed seconds it leaves at ``--size`` (``seconds - work /
+marginal rate``), beside the path tracer's marginal rays/s got the same
+way. The builds' work follows the map resolution, not the image size, so
+they are not in it.
+
     penumbra study rates [--scene fig18b] [--size 256] [--method exact --method path_traced:spp=64 ...]
-        [--repeats 5] [--min-seconds 0.2]
+        [--repeats 5] [--min-seconds 0.2] [--marginal 512]
 """
 
 from __future__ import annotations
@@ -24,7 +36,7 @@ import pandas as pd
 
 from methods.limits import image_side
 
-from . import StudyOutput, parse_method, scene_path, study
+from . import StudyError, StudyOutput, parse_method, scene_path, study
 
 DEFAULT_METHODS = ("exact", "light_buffer:sectors=36", "pcf:resolution=256", "pcss:resolution=256",
                    "point_shadow_maps:points=16,resolution=256", "view_interpolation:views=16,resolution=256",
@@ -40,11 +52,14 @@ def _arguments(p):
                                                      + ", ".join(DEFAULT_METHODS) + ")")
     p.add_argument("--repeats", type=int, default=5, help="timed samples of each render (default 5)")
     p.add_argument("--min-seconds", type=float, default=None, help="shortest sample (default: bench.timing's)")
+    p.add_argument("--marginal", type=image_side, default=None, metavar="SIZE",
+                   help="also render at SIZE x SIZE and give each render stage's marginal rate and fixed seconds")
 
 
 @study("rates", "work per second of each stage beside the path tracer's rays/s, and render times as its multiple",
        arguments=_arguments, tiny=("--scene", "fig15", "--size", "16", "--method", "point_sampling:points=4",
-                                   "--method", "path_traced:spp=64", "--repeats", "2", "--min-seconds", "0.001"))
+                                   "--method", "path_traced:spp=64", "--repeats", "2", "--min-seconds", "0.001",
+                                   "--marginal", "24"))
 def rates(args) -> StudyOutput:
     from methods.run import build_method, prepare, render_method
     from methods.scene_file import load_scene
@@ -53,10 +68,19 @@ def rates(args) -> StudyOutput:
     from .. import timing as harness
 
     specs = [parse_method(spec) for spec in args.method or DEFAULT_METHODS]
-    scene = load_scene(scene_path(args.scene, "--scene")).with_resolution(args.size, args.size)
+    base = load_scene(scene_path(args.scene, "--scene"))
+    if args.marginal is not None and args.marginal <= args.size:
+        raise StudyError(f"--marginal {args.marginal}: must be larger than --size {args.size}")
+    scene = base.with_resolution(args.size, args.size)
     prepared = prepare(scene)
     min_seconds = harness.min_sample_seconds(args.min_seconds)
-    stage_rows, renders, pt_rate = [], [], None
+
+    def measured(prepared, method, render_params):
+        """The render's stage summaries (``bench.timing.stage_summaries``) of ``method`` on ``prepared``."""
+        return harness.stage_summaries(harness.sampled(
+            lambda: render_method(method, prepared, dict(render_params)), args.repeats, min_seconds))
+
+    stage_rows, renders, pt_rate, at_size = [], [], None, {}
     for name, params in specs:
         setting = ",".join(f"{k}={v}" for k, v in params.items())
         with harness.jit_tracking():
@@ -64,12 +88,12 @@ def rates(args) -> StudyOutput:
         if method is None:
             stage_rows.append({"method": name, "params": setting, "stage": f"not applicable: {reason}"})
             continue
-        sampled = harness.sampled(lambda: render_method(method, prepared, dict(render_params)), args.repeats,
-                                  min_seconds)
+        render_stages = measured(prepared, method, render_params)
+        at_size[(name, setting)] = render_stages
         rows = [{"name": r.name, "kind": "build", "cold": r.seconds, "cold_jit": r.jit, "warm_median": None,
                  "warm_ci": None, "rates": harness.stage_rates(r.work.as_dict(), r.seconds, None)}
                 for r in build_records]
-        rows += [dict(st, kind="render") for st in harness.stage_summaries(sampled)]
+        rows += [dict(st, kind="render") for st in render_stages]
         render_seconds, render_rays = 0.0, 0.0
         for st in rows:
             ci = st.get("warm_ci")
@@ -98,4 +122,45 @@ def rates(args) -> StudyOutput:
     head = [f"{scene.name} at {args.size}x{args.size}: {prepared.gbuffer.count} shaded points; render samples: "
             f"warm median of {args.repeats}, each >= {min_seconds:g} s"]
     foot = [f"path tracer's rays/s: {pt_rate / 1e6:.2f} M/s" if pt_rate else "no path_traced run: no rays/s to compare"]
-    return StudyOutput([("stages", pd.DataFrame(stage_rows)), ("renders", pd.DataFrame(summary))], head=head, foot=foot)
+    tables = [("stages", pd.DataFrame(stage_rows)), ("renders", pd.DataFrame(summary))]
+    if args.marginal is not None:
+        big = prepare(base.with_resolution(args.marginal, args.marginal))
+        marginal = _marginal_rows(specs, at_size, big, measured, build_method)
+        tables.append(("marginal", pd.DataFrame(marginal)))
+        head.append(f"marginal rates: {args.size}x{args.size} ({prepared.gbuffer.count} points) against "
+                    f"{args.marginal}x{args.marginal} ({big.gbuffer.count} points)")
+    return StudyOutput(tables, head=head, foot=foot)
+
+
+def _marginal_rows(specs, at_size, big, measured, build_method) -> list[dict]:
+    """Per render stage and count of each method measured at both sizes: the marginal rate and the fixed
+    seconds it leaves at the smaller size; the path tracer's marginal rays/s (its last render's) beside."""
+    from methods.work import COUNTS
+
+    rows, pt_marginal = [], None
+    for name, params in specs:
+        setting = ",".join(f"{k}={v}" for k, v in params.items())
+        if (name, setting) not in at_size:
+            continue
+        method, render_params, _, _ = build_method(name, big, params)
+        large = {st["name"]: st for st in measured(big, method, render_params)}
+        for st in at_size[(name, setting)]:
+            other = large.get(st["name"])
+            if other is None:
+                continue
+            for count in COUNTS:
+                w1, w2 = st["work"].get(count), other["work"].get(count)
+                if not (isinstance(w1, int) and isinstance(w2, int) and w2 > w1 > 0):
+                    continue
+                t1, t2 = st["warm_median"], other["warm_median"]
+                rate = (w2 - w1) / (t2 - t1) if t2 > t1 else None
+                rows.append({"method": name, "params": setting, "stage": st["name"], "count": count,
+                             "work": w1, "work at marginal size": w2, "s": t1, "s at marginal size": t2,
+                             "marginal (M/s)": rate / 1e6 if rate else None,
+                             "fixed s": t1 - w1 / rate if rate else None})
+                if name == "path_traced" and count == "rays" and rate:
+                    pt_marginal = rate
+    for row in rows:
+        rate = row["marginal (M/s)"]
+        row["marginal / path tracer's marginal rays/s"] = rate * 1e6 / pt_marginal if rate and pt_marginal else None
+    return rows
