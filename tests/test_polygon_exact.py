@@ -1,6 +1,7 @@
 """polygon_exact (issue 26, item 2): the Phong term of a polygon light by Arvo's irradiance tensors
-(``methods.kernels.polygon_phong``), S = \\int max(0, n.w) max(0, r.w)^e dw, against mpmath 2-D
-quadrature over the clipped polygon (``tests/polygon_quadrature.py``) on random convex and star
+(``methods.kernels.polygon_phong``), S = \\int max(0, n.w) max(0, r.w)^e dw, against 2-D quadrature
+over the clipped polygon (``tests/polygon_quadrature.py``: float64 Gauss-Legendre in the fast tests,
+mpmath in the slow ones, which also check that the two agree) on random convex and star
 polygons, e = 1 ... 1000, clipped by the horizon and by r.w = 0; against the closed form of a
 disc seen from its axis; and invariances. Then the method: its images by the model, its work
 counts, its refusal of non-integer exponents and its compiled-once kernels."""
@@ -84,12 +85,22 @@ FAST = [(i, e) for i, case in enumerate(CASES) for e in case[4]]
 
 
 @pytest.mark.parametrize("case, e", FAST, ids=[f"{CASES[i][0]}-e{e}" for i, e in FAST])
-def test_against_mpmath(case, e):
+def test_against_quadrature(case, e):
     v, x, n, r, _, clips = _setup(case)
     assert _clipped(v, x, n) == ("n" in clips) and _clipped(v, x, r) == ("r" in clips)
-    expect = float(phong_integral(v, x, n, r, e, dps=15))
+    expect = phong_integral(v, x, n, r, e, method="float64")
     assert expect > 1e-4  # a lobe near the light, not a tail
     assert S_of(v, x, n, r, e) == pytest.approx(expect, rel=1e-10)
+
+
+@pytest.mark.slow
+def test_the_float64_quadrature_agrees_with_mpmath():
+    """The fast tests' oracle against mpmath at 20 digits on every case and the e = 1000 lobe: measured
+    <= 3e-15 relative on the cases and 7e-14 at e = 1000 (against mpmath at 15 digits)."""
+    inputs = [(*_setup(case)[:4], e) for case, e in FAST] + [(*_peaked(1, "convex"), 1000)]
+    for v, x, n, r, e in inputs:
+        mp = float(phong_integral(v, x, n, r, e, dps=20))
+        assert phong_integral(v, x, n, r, e, method="float64") == pytest.approx(mp, rel=1e-12), e
 
 
 def _peaked(seed, kind):
@@ -102,9 +113,9 @@ def _peaked(seed, kind):
     return v, x, n, r
 
 
-def test_near_the_mirror_direction_e1000_against_mpmath():
+def test_near_the_mirror_direction_e1000_against_quadrature():
     v, x, n, r = _peaked(1, "convex")
-    expect = float(phong_integral(v, x, n, r, 1000, dps=15))
+    expect = phong_integral(v, x, n, r, 1000, method="float64")
     got = S_of(v, x, n, r, 1000)
     # the recurrences' 500 steps lose about 3 digits (the module docstring): 1e-10 holds with room
     assert got == pytest.approx(expect, rel=1e-10)

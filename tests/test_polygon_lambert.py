@@ -1,6 +1,6 @@
 """The diffuse kernel of polygon lights (``methods.kernels.polygon_lambert``): D = \\int max(0, n.w) dw
 over the polygon clipped to the horizon, and the visible area fraction, against closed forms (the
-view factor of a parallel rectangle), mpmath 2-D quadrature over the clipped polygon
+view factor of a parallel rectangle), 2-D quadrature over the clipped polygon (float64 in the fast tests, mpmath in the slow ones)
 (``tests/polygon_quadrature.py``), and invariances (rigid motions, splitting, the emitting side)."""
 
 import numpy as np
@@ -73,15 +73,14 @@ CLIPPED = [  # (vertices, x, n): polygons cut by the horizon, once or several ti
 
 
 @pytest.mark.parametrize("case", range(len(CLIPPED)))
-def test_clipped_by_the_horizon_against_mpmath(case):
+def test_clipped_by_the_horizon_against_quadrature(case):
     v, x, n = (np.asarray(c, float) for c in CLIPPED[case])
     n /= np.linalg.norm(n)
     light = PolygonLight(v, np.ones(3), "both")
     assert np.ptp(np.sign((v - x) @ n)) == 2  # the horizon cuts it
     d, vis = lambert(light, x[None], n[None])
-    expect = solid_angle_integral(v, x, lambda a, b, c: n[0] * a + n[1] * b + n[2] * c, [n], dps=15,
-                                  method="gauss-legendre")
-    assert d[0] == pytest.approx(float(expect), rel=1e-10)
+    expect = solid_angle_integral(v, x, lambda a, b, c: n[0] * a + n[1] * b + n[2] * c, [n], method="float64")
+    assert d[0] == pytest.approx(expect, rel=1e-10)
     tris, _ = pieces(v, x, [n])
     area = sum(0.5 * abs((B[0] - A[0]) * (C[1] - A[1]) - (B[1] - A[1]) * (C[0] - A[0])) for A, B, C in tris)
     assert 0 < vis[0] < 1 and vis[0] == pytest.approx(area / light.area, rel=1e-12)
@@ -139,3 +138,26 @@ def test_light_below_the_horizon_gives_zero():
     v = star(5, 1.0, 0.4, 2.0)
     d, vis = lambert(PolygonLight(v, np.ones(3), "both"), np.zeros((2, 3)), np.array([[0, 0, -1.0], [0, 0, 1.0]]))
     assert d[0] == 0 and vis[0] == 0 and d[1] > 0 and vis[1] == pytest.approx(1)
+
+
+def test_the_float64_quadrature_gives_a_triangles_solid_angle():
+    """The fast tests' oracle on an integral it shares no code with: f = 1 over a triangle seen from a
+    point off its plane is the triangle's solid angle (Van Oosterom & Strackee's closed form)."""
+    tri = np.array([[0.3, -0.2, 1.5], [1.4, 0.4, 1.1], [-0.5, 1.2, 0.9]])
+    x = np.array([0.1, 0.2, -0.3])
+    a, b, c = tri - x
+    la, lb, lc = (np.linalg.norm(q) for q in (a, b, c))
+    closed = abs(2 * np.arctan2(a @ np.cross(b, c), la * lb * lc + (a @ b) * lc + (a @ c) * lb + (b @ c) * la))
+    got = solid_angle_integral(tri, x, lambda p, q, r: np.ones_like(p), method="float64")
+    assert got == pytest.approx(closed, rel=1e-13)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", range(len(CLIPPED)))
+def test_the_float64_quadrature_agrees_with_mpmath(case):
+    v, x, n = (np.asarray(c, float) for c in CLIPPED[case])
+    n /= np.linalg.norm(n)
+    mp = float(solid_angle_integral(v, x, lambda a, b, c: n[0] * a + n[1] * b + n[2] * c, [n], dps=20,
+                                    method="gauss-legendre"))
+    got = solid_angle_integral(v, x, lambda a, b, c: n[0] * a + n[1] * b + n[2] * c, [n], method="float64")
+    assert got == pytest.approx(mp, rel=1e-12)
