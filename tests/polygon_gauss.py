@@ -70,13 +70,12 @@ def integrals(light, x, n, view, e, order: int = 24, splits: int = 0) -> tuple[f
                 fan = np.array([poly[0], poly[j], poly[j + 1]])
                 if np.linalg.norm(np.cross(fan[1] - fan[0], fan[2] - fan[0])) == 0:
                     continue
-                for a, b, c in _split(fan, splits):
-                    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a))
-                    q = a + s[:, None] * (b - a) + t[:, None] * (c - a)
-                    d = q - x
-                    dist = np.linalg.norm(d, axis=1)
-                    w = d / dist[:, None]
-                    f = np.maximum(0, w @ n) * np.maximum(0, w @ r) ** power * np.abs(d @ N) / dist ** 3
-                    total += 2 * area * (wq @ f)
+                a, b, c = np.moveaxis(np.array(_split(fan, splits)), 1, 0)  # every piece of the fan at once
+                area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+                d = a[:, None] + s[None, :, None] * (b - a)[:, None] + t[None, :, None] * (c - a)[:, None] - x
+                dist = np.linalg.norm(d, axis=2)
+                w = d / dist[..., None]
+                f = np.maximum(0, w @ n) * np.maximum(0, w @ r) ** power * np.abs(d @ N) / dist ** 3
+                total += float(2 * area @ (f @ wq))
         out.append(total)
     return out[0], out[1]
