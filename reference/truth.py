@@ -157,14 +157,13 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
     start = time.perf_counter()
     per_batch = spp // batches
     mscene, shift = prebuilt or mitsuba_scene(scene, per_batch, sampler, light_model, tube_radius)
-    e0 = mi.Point3f(*[float(c) for c in (scene.light.end0 - shift)])
-    e1 = mi.Point3f(*[float(c) for c in (scene.light.end1 - shift)])
+    e0, e1 = opaque_point(mi, scene.light.end0 - shift), opaque_point(mi, scene.light.end1 - shift)
     # every sample of a pixel shares its centre's ray: the stratified estimator intersects it once per pixel and
     # gathers the hit per lane (bit-identical to intersecting each lane's copy of the ray)
     rays = PixelRays(mi, mscene, scene, shift, full=estimator == "stratified")
     if estimator == "stratified":
         lobes = _LobeTable(mi, mscene, scene) if lobe_sampling else None
-        offset = SHADOW_RAY_OFFSET * scene.scale
+        offset = dr.opaque(mi.Float, SHADOW_RAY_OFFSET * scene.scale)
 
         def one_pass(msampler, ray, lanes, pixel):
             si = rays.hit(pixel)
@@ -181,6 +180,14 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
                 "sampler": sampler if estimator == "independent" else "independent",
                 "light_sampling": light_sampling("line", light_model, lobe_sampling)}
     return Truth(mean, var, hit, spp, time.perf_counter() - start, settings, resolution)
+
+
+def opaque_point(mi, p):
+    """A point as an opaque ``Point3f``: kernel parameters, not literals. With the lane layout's counts
+    (``run_replicates``, ``_stratified_pass``) also opaque, a scene's truth and ``path_traced`` at every
+    spp run one set of kernels (each spp and each chunk of pixels compiled its own before; the glossy
+    materials' table and Mitsuba's BSDFs still bake a scene's own values)."""
+    return mi.Point3f(*(dr.opaque(mi.Float, float(c)) for c in p))
 
 
 def light_sampling(light_kind: str, light_model: str = "line", lobe_sampling: bool = True) -> str:
@@ -214,7 +221,7 @@ class PixelRays:
         eye, directions = scene.camera.primary_rays()
         self.count = len(directions)
         self.dirs = mi.Vector3f(np.ascontiguousarray(directions.T, dtype=np.float32))
-        self.origin = mi.Point3f(*[float(c) for c in (eye - shift)])
+        self.origin = opaque_point(mi, eye - shift)
         self.si = None
         self.valid = None
         if full:
@@ -247,13 +254,15 @@ def run_replicates(mi, scene: Scene, rays: PixelRays, msampler, one_pass, spp: i
     peaks = {k: np.zeros((n_pix, 3 if k != "visibility" else 1)) for k in OUTPUTS}
     hit = np.zeros(n_pix, dtype=bool)
     pix_per_call = max(1, LANES_PER_CALL // per_batch)
+    # the lane layout as kernel parameters: one kernel for every spp, chunk and scene size
+    per_batch_u = dr.opaque(mi.UInt32, per_batch)
     total_calls = batches * -(-n_pix // pix_per_call)
     calls = 0
     for b in range(batches):
         for lo in range(0, n_pix, pix_per_call):
             hi = min(n_pix, lo + pix_per_call)
             lanes = (hi - lo) * per_batch
-            pixel = dr.arange(mi.UInt32, lanes) // per_batch + lo
+            pixel = dr.arange(mi.UInt32, lanes) // per_batch_u + dr.opaque(mi.UInt32, lo)
             ray = rays.ray(mi, pixel)
             msampler.set_samples_per_wavefront(per_batch)
             msampler.seed(lane_seed(purpose, seed, b, lo), lanes)
@@ -377,8 +386,8 @@ class _LobeTable:
         n, ratio = mi.Float(0.0), mi.Float(0.0)
         for ptr, value, peak_ratio in self.entries:
             on = si.shape == ptr
-            n = dr.select(on, value, n)
-            ratio = dr.select(on, peak_ratio, ratio)
+            n = dr.select(on, dr.opaque(mi.Float, value), n)
+            ratio = dr.select(on, dr.opaque(mi.Float, peak_ratio), ratio)
         return n, ratio
 
 
@@ -394,11 +403,13 @@ def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=
     Glossy points split their strata between equiangular and lobe sampling
     (``LOBE_MIN_N``). ``si``: each lane's intersection of ``ray`` where the
     caller has it (``render_truth`` gathers its pixel's), else traced here."""
-    stratum = mi.Float(dr.arange(mi.UInt32, lanes) % per_batch)
+    # 1 / strata as a kernel parameter (run_replicates); a product, as Dr.Jit made of a division by the literal
+    per_stratum = dr.opaque(mi.Float, 1.0 / per_batch)
+    stratum = mi.Float(dr.arange(mi.UInt32, lanes) % dr.opaque(mi.UInt32, per_batch))
     si = mscene.ray_intersect(ray) if si is None else si
     valid = si.is_valid()
     n_face = _shading_frame(mi, si, ray)
-    u = (stratum + msampler.next_1d()) / per_batch
+    u = (stratum + msampler.next_1d()) * per_stratum
     factor = mi.Float(1.0)
     if lobes is not None and lobes.entries and per_batch >= 4:
         u, factor = _lobe_strata(mi, si, ray, n_face, e0, e1, stratum, per_batch, lobes, msampler.next_1d(), u)
@@ -409,7 +420,7 @@ def _stratified_pass(mi, mscene, msampler, ray, e0, e1, per_batch, lanes, lobes=
     f = bsdf.eval(mi.BSDFContext(), si, si.to_local(ds.d), valid & (ds.pdf > 0))
     open_rad = dr.select(valid, weight * f, 0.0)  # what the sample would add were it unoccluded
     open_irr = dr.select(valid, weight * dr.maximum(dr.dot(n_face, ds.d), 0.0), 0.0)
-    t = (stratum + msampler.next_1d()) / per_batch
+    t = (stratum + msampler.next_1d()) * per_stratum
     p = e0 + t * (e1 - e0)
     above = valid & (dr.dot(n_face, p - si.p) > 0)
     vis = dr.select(above & _unoccluded(mi, mscene, si, n_face, p, valid, offset), 1.0, 0.0)
@@ -424,9 +435,14 @@ def _lobe_strata(mi, si, ray, n_face, e0, e1, stratum, per_batch, lobes, xi, u_p
     the first half take ``u`` from their stratum of that half, lanes of the
     second half from the lobe strategy (module constants above)."""
     n, peak_ratio = lobes.exponent(mi, si)
-    n_eq = per_batch - int(round(LOBE_SHARE * per_batch))
+    equiangular = per_batch - int(round(LOBE_SHARE * per_batch))
+    # the strata counts as kernel parameters, so that every spp runs one kernel
+    n_eq = dr.opaque(mi.Float, equiangular)
+    # Dr.Jit turned the division by the literal counts into a product with their reciprocals: kept, so that
+    # the samples are the ones they were
+    inv_eq, inv_lobe = dr.opaque(mi.Float, 1.0 / equiangular), dr.opaque(mi.Float, 1.0 / (per_batch - equiangular))
     second = stratum >= n_eq
-    v = dr.select(second, (stratum - n_eq + xi) / (per_batch - n_eq), (stratum + xi) / n_eq)
+    v = dr.select(second, (stratum - n_eq + xi) * inv_lobe, (stratum + xi) * inv_eq)
     # the emitter's own frame (penumbra_line._frame): theta = ta + u (tb - ta)
     axis = e1 - e0
     length = dr.norm(axis)
@@ -456,6 +472,7 @@ def _lobe_strata(mi, si, ray, n_face, e0, e1, stratum, per_batch, lobes, xi, u_p
     p_eq = 1.0 / span
     p_lobe = 1.0 / (width * (1.0 + z * z) * dr.maximum(cb - ca, 1e-30))
     u = dr.select(glossy, dr.clip((theta - ta) / span, 0.0, 1.0), u_plain)
-    share = (per_batch - n_eq) / per_batch
-    factor = dr.select(glossy, p_eq / ((1.0 - share) * p_eq + share * p_lobe), 1.0)
+    share = (per_batch - equiangular) / per_batch
+    keep, share = dr.opaque(mi.Float, 1.0 - share), dr.opaque(mi.Float, share)  # 1 - share in float64, as before
+    factor = dr.select(glossy, p_eq / (keep * p_eq + share * p_lobe), 1.0)
     return u, factor
