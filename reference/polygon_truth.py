@@ -78,7 +78,7 @@ from methods.scene import Scene
 
 from .convert import mitsuba_scene, polygon_light_scenes
 from .truth import (DEFAULT_SAMPLER, POLYGON_REPLICATES, PixelRays, Truth, _shading_frame, light_sampling,
-                    replicate_count, run_replicates)
+                    opaque_point, replicate_count, run_replicates)
 
 STRATEGIES = ("mis", "emitter", "bsdf")
 # the largest float32 below 1: a stratum's jittered coordinate never reaches 1.0
@@ -128,8 +128,8 @@ def render_polygon_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = D
     mscene, shift, sides = prebuilt or polygon_prebuilt(scene, per_batch)
     rays = PixelRays(mi, mscene, scene, shift)
     light = scene.light
-    normal = mi.Vector3f(*[float(c) for c in light.normal])
-    plane_point = mi.Point3f(*[float(c) for c in (light.centroid - shift)])
+    normal = mi.Vector3f(*(dr.opaque(mi.Float, float(c)) for c in light.normal))
+    plane_point = opaque_point(mi, light.centroid - shift)
 
     def one_pass(msampler, ray, lanes, pixel):
         return _polygon_pass(mi, sides, normal, plane_point, msampler, ray, lanes, per_batch, rays.hit(pixel),
@@ -150,10 +150,13 @@ def _strata(mi, msampler, lanes, per_batch):
     """Per lane a point of the unit square, jittered in its pixel's stratum (lane k of ``per_batch``: row
     ``k // cols``, column ``k % cols`` of ``grid(per_batch)``)."""
     rows, cols = grid(per_batch)
-    k = dr.arange(mi.UInt32, lanes) % per_batch
+    # the layout as kernel parameters (one kernel for every spp); the divisions as the products with the
+    # reciprocals that Dr.Jit made of them when the counts were literals
+    opaque_cols = dr.opaque(mi.UInt32, cols)
+    k = dr.arange(mi.UInt32, lanes) % dr.opaque(mi.UInt32, per_batch)
     xi = msampler.next_2d()
-    u = (mi.Float(k // cols) + xi.x) / rows
-    v = (mi.Float(k % cols) + xi.y) / cols
+    u = (mi.Float(k // opaque_cols) + xi.x) * dr.opaque(mi.Float, 1.0 / rows)
+    v = (mi.Float(k % opaque_cols) + xi.y) * dr.opaque(mi.Float, 1.0 / cols)
     return mi.Point2f(dr.minimum(u, _BELOW_ONE), dr.minimum(v, _BELOW_ONE))
 
 
@@ -174,12 +177,14 @@ def _picks(mi, msampler, lanes, per_batch):
     independent of the lane's 2-D stratum, so every lane's sample stays uniform on its share of the domain;
     within a replicate the choices are stratified, so a glossy pixel's lobe and cosine samples keep the
     mixture's proportions instead of a binomial draw of them."""
-    k = dr.arange(mi.UInt32, lanes) % per_batch
+    m = dr.opaque(mi.UInt32, per_batch)  # kernel parameters, as in _strata
+    k = dr.arange(mi.UInt32, lanes) % m
     xi = msampler.next_1d()
-    first = dr.arange(mi.UInt32, lanes) // per_batch * per_batch
+    first = dr.arange(mi.UInt32, lanes) // m * m
     offset = dr.gather(mi.Float, xi, first)
     jitter = msampler.next_1d()
-    value = (mi.Float((k * lattice_step(per_batch)) % per_batch) + jitter) / per_batch + offset
+    value = (mi.Float((k * dr.opaque(mi.UInt32, lattice_step(per_batch))) % m) + jitter) \
+        * dr.opaque(mi.Float, 1.0 / per_batch) + offset
     return dr.minimum(value - dr.floor(value), _BELOW_ONE)
 
 

@@ -99,11 +99,13 @@ def test_reduction_size():
     assert reduction_size(threshold // 2 + 1) == min(threshold, 1 << (threshold // 2).bit_length())
 
 
-def test_the_path_tracer_runs_one_kernel_set_for_every_spp(cells):
+@pytest.mark.parametrize("scene", [FIRST, ("polygon/fig04", 40)], ids=["line", "polygon"])
+def test_the_path_tracer_runs_one_kernel_set_for_every_spp(scene):
     """The truth's lane layout (samples a pixel, the chunk's first pixel, the strata and the lobe strategy's
-    shares) enters its kernels as parameters (``reference.truth``): path_traced at 16 and 64 spp launches
-    only the kernels it launched at 4 spp (each spp compiled its own before)."""
-    first, _ = cells
+    shares; a polygon light's strata grid and lattice) enters its kernels as parameters
+    (``reference.truth``, ``reference.polygon_truth``): path_traced at 16 and 64 spp launches only the
+    kernels it launched at 4 spp (each spp compiled its own before)."""
+    first = _prepared(*scene)
     seen = _launched("path_traced", first, {"spp": 4})
     for spp in (16, 64):
         again = _launched("path_traced", first, {"spp": spp})
