@@ -1,5 +1,7 @@
 """Image metrics that need whole images (a spatial filter), not a list of
-pixel values: FLIP (Andersson et al. 2020, NVIDIA's ``flip-evaluator``).
+pixel values: FLIP (Andersson et al. 2020), computed by ``results.flip``,
+a numpy port of NVIDIA's C++ FLIP that matches the ``flip-evaluator``
+package's LDR map to float32 rounding (``tests/test_flip.py``).
 
 **LDR-FLIP on the tone-mapped images, not HDR-FLIP on radiance.** The
 images a user of the suite looks at (``radiance.png``, the report's grids)
@@ -27,6 +29,7 @@ import math
 
 import numpy as np
 
+from .flip import check_image, ldr_flip
 from .tonemap import auto_exposure, tonemap
 
 # Pixels per degree of visual angle the FLIP observer sees: FLIP's default
@@ -40,38 +43,23 @@ FLIP_MONITOR_WIDTH_PX = 3840
 FLIP_PPD = FLIP_VIEWING_DISTANCE_M * (FLIP_MONITOR_WIDTH_PX / FLIP_MONITOR_WIDTH_M) * math.pi / 180
 
 
-def _image(name: str, a, shape=None) -> np.ndarray:
-    a = np.asarray(a)
-    if a.ndim != 3 or a.shape[-1] != 3:
-        raise ValueError(f"{name}: expected an [H, W, 3] RGB image, got shape {a.shape}")
-    if shape is not None and a.shape != shape:
-        raise ValueError(f"{name}: shape {a.shape} differs from reference_radiance's {shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name}: holds {int((~np.isfinite(a)).sum())} non-finite value(s)")
-    return a
-
-
 def flip_error_map(test_radiance, reference_radiance, valid) -> np.ndarray:
     """Per-pixel LDR-FLIP error (float32 [H, W], in [0, 1]) of
     ``test_radiance`` against ``reference_radiance`` (linear RGB [H, W, 3]),
     both tone-mapped with the reference's exposure; 0 outside ``valid``
     ([H, W] bool)."""
-    import flip_evaluator
-
-    reference = _image("reference_radiance", reference_radiance)
-    test = _image("test_radiance", test_radiance, reference.shape)
+    reference = check_image("reference_radiance", reference_radiance)
+    test = check_image("test_radiance", test_radiance, reference.shape, "reference_radiance")
     valid = np.asarray(valid)
     if valid.shape != reference.shape[:2] or valid.dtype != bool:
         raise ValueError(f"valid: expected an [H, W] bool mask of shape {reference.shape[:2]}, got "
                          f"{valid.dtype} {valid.shape}")
     if not valid.any() or not (np.any(test != reference, axis=-1) & valid).any():
         # identical images where it counts (outside ``valid`` the test takes the reference's values): FLIP of an
-        # image against itself is 0 at every pixel (tests/test_image_metrics.py), so the evaluation is skipped
+        # image against itself is 0 at every pixel (tests/test_flip.py), so the evaluation is skipped
         # (exact's own cells, and a light buffer whose image is exact's, bit for bit)
         return np.zeros(valid.shape, dtype=np.float32)
     exposure = auto_exposure(reference, valid)
     reference_ldr = tonemap(reference, exposure).astype(np.float32)
     test_ldr = np.where(valid[..., None], tonemap(test, exposure), reference_ldr).astype(np.float32)
-    error, _, _ = flip_evaluator.evaluate(reference_ldr, test_ldr, "LDR", inputsRGB=True, applyMagma=False,
-                                          computeMeanError=False, parameters={"ppd": FLIP_PPD})
-    return np.where(valid, np.asarray(error, dtype=np.float32)[..., 0], np.float32(0.0))
+    return np.where(valid, ldr_flip(reference_ldr, test_ldr, FLIP_PPD), np.float32(0.0))
