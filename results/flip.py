@@ -43,15 +43,22 @@ Every convolution replicates the border pixel (FLIP clamps the index to the
 image), so an image narrower than a filter is filtered as if its edge
 pixels went on. Sums run tap by tap from the left (top) end of the kernel,
 products and sums rounded to float32 as the C++ does (no fused
-multiply-add: the package's binary has none). The transcendental
-functions (``powf``, ``expf``) are taken in float64 on the float32 inputs
-and rounded to float32: that is the correctly rounded value, which glibc's
-float functions give in all but rare cases; those rare last-bit
-differences are what ``tests/test_flip.py``'s tolerance is for."""
+multiply-add: the package's binary has none). ``powf`` is numpy's float32
+power, which is C's ``powf`` where numpy has no SIMD power of its own (on
+this AVX2 machine: equal to libm's on every one of 20,000 values tried);
+the filter weights' ``expf`` is float64 ``exp`` of the float32 argument,
+rounded once (the same weights as libm's ``expf``). Measured against the
+package: 6 of 65,536 pixels of a random 256^2 pair differ, by one float32
+ulp (6e-8); the images the suite renders come out bit-identical
+(``tests/test_flip.py``)."""
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -249,53 +256,88 @@ def check_image(name: str, a, shape: tuple | None = None, shape_of: str = "refer
     return a
 
 
+@dataclass(frozen=True)
+class Perceived:
+    """One image as FLIP compares it: the Hunt-adjusted CIELAB of its CSF-filtered colours ([3, H, W]) and
+    its edge and point magnitudes ([H, W] each). FLIP's map is a function of two of these."""
+
+    lab: np.ndarray
+    edge: np.ndarray
+    point: np.ndarray
+
+
+def perceive(image: np.ndarray, ppd: F) -> Perceived:
+    """Steps 1-4 of the module's list for one float32 [H, W, 3] image in [0, 1] (checked by the caller)."""
+    linear = np.clip(_srgb_to_linear(image.transpose(2, 0, 1)), F(0.0), F(1.0))
+    ycxcz = _xyz_to_ycxcz(_mat(RGB_TO_XYZ, linear))
+    # colour: the CSF filters, x then y; Cz goes through both of its Gaussians
+    s = spatial_filters(ppd)
+    f = _convolve(_convolve(ycxcz[[0, 1, 2, 2]], s, 2), s, 1)  # [Y, Cx, Cz's first, Cz's second]
+    lin = np.clip(_mat(XYZ_TO_RGB, _ycxcz_to_xyz(np.stack([f[0], f[1], f[2] + f[3]]))), F(0.0), F(1.0))
+    lab = _hunt(_xyz_to_lab(_mat(RGB_TO_XYZ, lin)))
+    # features: the achromatic channel in [0, 1]; an x pass (1st, 2nd derivative, Gaussian), a y pass
+    g = feature_filters(ppd)
+    y = ycxcz[0] * (F(1.0) / F(116.0)) + F(16.0) / F(116.0)
+    first = _convolve(np.broadcast_to(y, (3,) + y.shape), g[[1, 2, 0]], 2)  # [dx, ddx, Gaussian]
+    # [dx, ddx, dy, ddy]: the x responses Gaussian-filtered in y, and the Gaussian's y derivatives
+    dx, ddx, dy, ddy = _convolve(first[[0, 1, 2, 2]], g[[0, 0, 1, 2]], 1)
+    return Perceived(lab, np.sqrt(dx * dx + dy * dy), np.sqrt(ddx * ddx + ddy * ddy))
+
+
+def flip_of(reference: Perceived, test: Perceived) -> np.ndarray:
+    """Step 5 and the colour remap of step 3: the LDR-FLIP map of two perceived images."""
+    cmax, pccmax = _cmax()
+    colour = _powf(_hyab(reference.lab, test.lab), QC)
+    colour = np.where(colour < pccmax, colour * (PT / pccmax),
+                      PT + ((colour - pccmax) / (cmax - pccmax)) * (F(1.0) - PT))
+    norm = F(1.0) / np.sqrt(F(2.0))
+    feature = _powf(norm * np.maximum(np.abs(reference.edge - test.edge), np.abs(reference.point - test.point)), QF)
+    return _powf(colour, F(1.0) - feature)
+
+
+# The last few references' perceived images, by content: a reference is scored against many test images
+# (each cell against its scene's truth and exact image; the report's maps against one reference), and its
+# half of FLIP is as dear as the test's. Keyed by a hash of the float32 bytes, shape and ppd, so a hit is the
+# same computation's result (bit for bit what it would recompute).
+_REFERENCES: OrderedDict = OrderedDict()
+REFERENCE_CACHE_SIZE = 4
+
+
+_REFERENCES_LOCK = threading.Lock()  # Dask's threaded workers may score two cells at once
+
+
+def _perceived_reference(image: np.ndarray, ppd: F) -> Perceived:
+    key = (image.shape, float(ppd), hashlib.blake2b(image.tobytes(), digest_size=16).digest())
+    with _REFERENCES_LOCK:
+        hit = _REFERENCES.get(key)
+        if hit is not None:
+            _REFERENCES.move_to_end(key)
+            return hit
+    hit = perceive(image, ppd)
+    for a in (hit.lab, hit.edge, hit.point):
+        a.flags.writeable = False  # shared by later calls
+    with _REFERENCES_LOCK:
+        _REFERENCES[key] = hit
+        while len(_REFERENCES) > REFERENCE_CACHE_SIZE:
+            _REFERENCES.popitem(last=False)
+    return hit
+
+
 def ldr_flip(reference, test, ppd: float) -> np.ndarray:
     """LDR-FLIP map (float32 [H, W], in [0, 1]) of ``test`` against ``reference``: [H, W, 3] sRGB-encoded
     display values in [0, 1] (taken as float32, as the package takes them), seen at ``ppd`` pixels per
     degree. What ``flip_evaluator.evaluate(reference, test, "LDR", inputsRGB=True, applyMagma=False,
     parameters={"ppd": ppd})[0][..., 0]`` gives, to float32 rounding (the package would clamp values
-    outside [0, 1] after decoding them; here they are an error)."""
+    outside [0, 1] after decoding them; here they are an error). The reference's half of the work is
+    kept for the next call with the same reference (the last ``REFERENCE_CACHE_SIZE`` references)."""
     reference = check_image("reference", reference)
     test = check_image("test", test, reference.shape)
     images = []
     for name, a in (("reference", reference), ("test", test)):
-        a = a.astype(F)
+        a = np.ascontiguousarray(a, dtype=F)
         if a.min() < 0 or a.max() > 1:
             raise ValueError(f"{name}: LDR-FLIP takes display values in [0, 1], got values in "
                              f"[{a.min()}, {a.max()}]")
         images.append(a)
     ppd = _ppd32(ppd)
-    cmax, pccmax = _cmax()
-    # [image (reference, test), channel, H, W], sRGB -> linear -> YCxCz
-    rgb = np.stack(images).transpose(0, 3, 1, 2)
-    linear = np.clip(_srgb_to_linear(rgb), F(0.0), F(1.0))
-    ycxcz = np.stack([_xyz_to_ycxcz(_mat(RGB_TO_XYZ, linear[i])) for i in range(2)])
-
-    # colour: the CSF filters, x then y; Cz goes through both of its Gaussians
-    s = spatial_filters(ppd)
-    channels = np.concatenate([ycxcz[i][[0, 1, 2, 2]] for i in range(2)])  # [Y, Cx, Cz, Cz] x 2: [8, H, W]
-    weights = np.concatenate([s, s])
-    filtered = _convolve(_convolve(channels, weights, 2), weights, 1)
-    lab = []
-    for i in range(2):
-        f = filtered[4 * i:4 * i + 4]
-        c = np.stack([f[0], f[1], f[2] + f[3]])
-        lin = np.clip(_mat(XYZ_TO_RGB, _ycxcz_to_xyz(c)), F(0.0), F(1.0))
-        lab.append(_hunt(_xyz_to_lab(_mat(RGB_TO_XYZ, lin))))
-    colour = _powf(_hyab(lab[0], lab[1]), QC)
-    colour = np.where(colour < pccmax, colour * (PT / pccmax),
-                      PT + ((colour - pccmax) / (cmax - pccmax)) * (F(1.0) - PT))
-
-    # features: the achromatic channel in [0, 1]; x pass (1st, 2nd derivative, Gaussian), y pass
-    f = feature_filters(ppd)
-    y = ycxcz[:, 0] * (F(1.0) / F(116.0)) + F(16.0) / F(116.0)  # [2, H, W]
-    first = _convolve(np.repeat(y, 3, axis=0), np.concatenate([f[[1, 2, 0]]] * 2), 2)  # [dx, ddx, g] x 2
-    # [dx, ddx, dy, ddy] x 2: the x responses Gaussian-filtered in y, the Gaussian's y derivatives
-    second = _convolve(first[[0, 1, 2, 2, 3, 4, 5, 5]], np.concatenate([f[[0, 0, 1, 2]]] * 2), 1)
-    edge, point = [], []
-    for dx, ddx, dy, ddy in (second[0:4], second[4:8]):
-        edge.append(np.sqrt(dx * dx + dy * dy))
-        point.append(np.sqrt(ddx * ddx + ddy * ddy))
-    norm = F(1.0) / np.sqrt(F(2.0))
-    feature = _powf(norm * np.maximum(np.abs(edge[0] - edge[1]), np.abs(point[0] - point[1])), QF)
-    return _powf(colour, F(1.0) - feature)
+    return flip_of(_perceived_reference(images[0], ppd), perceive(images[1], ppd))

@@ -215,3 +215,29 @@ def test_the_metric_code_hash_covers_the_port():
 
     assert "results/flip.py" in metrics_code()[1]
     assert flip.__file__.endswith("results/flip.py")
+
+
+def test_the_reference_cache_changes_no_bit(rng):
+    # the reference's half is kept by content: a second call with the same reference (a copy) returns what a
+    # fresh computation does, bit for bit; another reference of the same shape is not mistaken for it
+    ref, test = _random(rng, 24, 24)
+    other = np.clip(ref[::-1] * 0.5, 0, 1)
+    flip._REFERENCES.clear()
+    first = ldr_flip(ref, test, FLIP_PPD)
+    assert len(flip._REFERENCES) == 1
+    again = ldr_flip(ref.copy(), test, FLIP_PPD)  # a hit
+    assert len(flip._REFERENCES) == 1
+    np.testing.assert_array_equal(again, first)
+    against_other = ldr_flip(other, test, FLIP_PPD)
+    assert len(flip._REFERENCES) == 2 and np.abs(against_other - first).max() > 0.1
+    assert np.abs(against_other - _package(other, test)).max() <= TOL
+    # a hit is also what the package gives, and the kept arrays cannot be changed by a caller
+    assert np.abs(ldr_flip(ref, test, FLIP_PPD) - _package(ref, test)).max() <= TOL
+    kept = next(iter(flip._REFERENCES.values()))
+    with pytest.raises(ValueError):
+        kept.edge[0, 0] = 1.0
+    # another ppd is another entry; the oldest go first beyond REFERENCE_CACHE_SIZE
+    for k in range(flip.REFERENCE_CACHE_SIZE + 2):
+        ldr_flip(ref, test, 30.0 + k)
+    assert len(flip._REFERENCES) == flip.REFERENCE_CACHE_SIZE
+    assert all(key[1] != np.float32(FLIP_PPD) for key in flip._REFERENCES)
