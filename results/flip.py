@@ -49,7 +49,8 @@ this AVX2 machine: equal to libm's on every one of 20,000 values tried);
 the filter weights' ``expf`` is float64 ``exp`` of the float32 argument,
 rounded once (the same weights as libm's ``expf``). Measured against the
 package: 6 of 65,536 pixels of a random 256^2 pair differ, by one float32
-ulp (6e-8); the images the suite renders come out bit-identical
+ulp (6e-8); of 12 maps of images the suite rendered at 256^2 (four scenes,
+three methods against exact clipping), 17 of 786,432 pixels, by at most 3.0e-8
 (``tests/test_flip.py``)."""
 
 from __future__ import annotations

@@ -15,10 +15,12 @@ differ) and u ~ 1e-14 at those magnitudes, that is ~1e-8, and a colour term
 <= 1 passes it on at most scaled by ``|c ln c| <= 1/e``. So ``TOL = 1e-5``
 (the target the port was asked for) leaves two orders of magnitude above
 the worst case argued here. Measured on this machine: random 256^2 images
-differ in 6 of 65,536 pixels, by 1 ulp (6.0e-8); every image a method of
-the suite rendered, and every case below except the random ones, is
-bit-identical (``test_real_images_...`` asserts the measured agreement
-there, not just TOL)."""
+differ in 6 of 65,536 pixels, by 1 ulp (6.0e-8); the cases below at every
+size and PPD tried, 3 of 77,000 pixels (2 random, 1 edge), by at most 1 ulp;
+images rendered by the suite (exact clipping, PCF, point sampling and the
+path tracer on four scenes at 256^2, 12 maps) 17 of 786,432 pixels, by at
+most 3.0e-8 (mean 2.4e-13), and at 64^2 none (``test_real_images_...``
+asserts 1e-6 there, not just TOL)."""
 
 import numpy as np
 import pytest
@@ -158,7 +160,7 @@ def test_real_images_from_the_suite_match_the_package(rendered, scene):
         want = _package(ref_ldr, test_ldr)
         got = ldr_flip(ref_ldr, test_ldr, FLIP_PPD)
         assert want.mean() > 0.01, method
-        # measured: bit-identical on these images (2026-12-17); TOL is the contract, this the observation
+        # measured: bit-identical on these 64^2 images (2026-12-17); TOL is the contract, this the observation
         assert np.abs(got - want).max() <= 1e-6, (method, np.abs(got - want).max())
 
 
