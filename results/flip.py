@@ -174,7 +174,9 @@ def spatial_filters(ppd: F) -> np.ndarray:
             sums[i] = F(sums[i] + F(v))
     norm_y, norm_cx = F(1.0) / sums[0], F(1.0) / sums[1]
     norm_cz = F(1.0) / np.sqrt(sums[2] * sums[2] + sums[3] * sums[3])
-    return rows * np.array([norm_y, norm_cx, norm_cz, norm_cz], dtype=F)[:, None]
+    rows = rows * np.array([norm_y, norm_cx, norm_cz, norm_cz], dtype=F)[:, None]
+    rows.flags.writeable = False  # cached: shared by every call at this ppd
+    return rows
 
 
 @lru_cache(maxsize=16)
@@ -202,6 +204,7 @@ def feature_filters(ppd: F) -> np.ndarray:
     rows[0] /= g_sum
     rows[1] /= np.where(rows[1] > 0, dg_pos, dg_neg)
     rows[2] /= np.where(rows[2] > 0, ddg_pos, ddg_neg)
+    rows.flags.writeable = False  # cached: shared by every call at this ppd
     return rows
 
 
@@ -257,7 +260,7 @@ def check_image(name: str, a, shape: tuple | None = None, shape_of: str = "refer
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Perceived:
     """One image as FLIP compares it: the Hunt-adjusted CIELAB of its CSF-filtered colours ([3, H, W]) and
     its edge and point magnitudes ([H, W] each). FLIP's map is a function of two of these."""
@@ -302,8 +305,6 @@ def flip_of(reference: Perceived, test: Perceived) -> np.ndarray:
 # same computation's result (bit for bit what it would recompute).
 _REFERENCES: OrderedDict = OrderedDict()
 REFERENCE_CACHE_SIZE = 4
-
-
 _REFERENCES_LOCK = threading.Lock()  # Dask's threaded workers may score two cells at once
 
 
