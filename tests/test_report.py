@@ -187,6 +187,41 @@ def test_log_axis_tick_labels_do_not_overlap(low, high):
     plt.close(fig)
 
 
+@pytest.mark.parametrize("low, high, legend", [(0.02, 0.05, True), (1e-5, 1e2, True), (1e-12, 1.0, False)])
+def test_save_tight_draws_the_pixels_of_matplotlibs_tight_save(low, high, legend, tmp_path):
+    """``reports.plots.save_tight`` measures the tight box once instead of
+    matplotlib's three layouts; the PNG it writes must decode to the very
+    pixels of ``savefig(bbox_inches="tight")``: same size, same values (a
+    box one pixel off changes the size; a layout that differs moves text)."""
+    import matplotlib.image as mpimg
+
+    from reports.plots import pyplot, save_tight
+
+    plt = pyplot()
+    paths = []
+    for how in ("matplotlib", "save_tight"):
+        fig, ax = plt.subplots(figsize=(7.4, 4.4))
+        for i in range(3):
+            ax.plot([low, np.sqrt(low * high), high], [high, low * (i + 2), low], "o-", label=f"method {i} (by spp)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        legible_log_axis(ax.xaxis)
+        legible_log_axis(ax.yaxis)
+        ax.set_xlabel("seconds, build + render")
+        ax.set_title(f"scene {low:g}..{high:g}")
+        if legend:  # outside the axes, as the report's: the tight box must take it in
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+        paths.append(tmp_path / f"{how}.png")
+        if how == "matplotlib":
+            fig.savefig(paths[-1], dpi=110, bbox_inches="tight")
+        else:
+            save_tight(fig, paths[-1], 110)
+        plt.close(fig)
+    want, got = (mpimg.imread(p) for p in paths)
+    assert got.shape == want.shape
+    assert np.array_equal(got, want)
+
+
 # --- the page from a small store ----------------------------------------------------------------------------------
 
 
