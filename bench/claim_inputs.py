@@ -171,13 +171,15 @@ def paired_timings(matrix, out: Path, force: bool = False) -> int:
     return timed
 
 
-def read_paired(out: Path) -> list[dict]:
+def read_paired(out: Path, records: list[dict] | None = None) -> list[dict]:
     """The store's paired timings whose two cells' records are current
-    (their keys match); [] where there are none."""
+    (their keys match); [] where there are none. ``records``: the store's
+    valid records where the caller has read them already
+    (``results.store.read_store(out).records``; read here otherwise)."""
     folder = Path(out) / PAIRED_DIR
     if not folder.is_dir():
         return []
-    keys = {r["identity"]: r.get("key") for r in _records(Path(out))}
+    keys = {r["identity"]: r.get("key") for r in (_records(Path(out)) if records is None else records)}
     found = []
     for p in sorted(folder.glob("*.json")):
         try:

@@ -185,27 +185,27 @@ def summary_figure(df: pd.DataFrame, err: str, out: Path) -> str | None:
     return "summary.png"
 
 
-def error_and_convergence_plots(df: pd.DataFrame, err: str, out: Path, quality: dict, colours: dict) -> tuple[dict, dict]:
-    """The error-against-time and convergence plots: their files, by scene."""
-    return error_time_plots(df, err, out, quality, colours), convergence_plots(df, err, out, quality)
-
-
-def beside(fn, *args):
-    """``fn(*args)`` in a forked child process where the platform forks,
-    else here: returns a function that returns its result (re-raising its
-    error). The report's plots only write files and return their names, and
-    most of their time is matplotlib's drawing, so they draw on a second core
-    while the report's process makes the scene images (measured on the paper
-    store: the two took 54% and 33% of the report's profile; the report was
-    215 s against 419 s, byte-identical)."""
+def beside(*calls):
+    """Each ``(fn, *args)`` of ``calls`` in a forked child process of its own
+    where the platform forks, else here, in turn: returns, per call, a
+    function that returns its result (re-raising its error). The report's
+    plots only write files and return their names, and most of their time is
+    matplotlib's drawing, so they draw on other cores while the report's
+    process makes the scene images (measured on the paper store: the two
+    took 54% and 33% of the report's profile; the report was 215 s against
+    419 s, byte-identical). The error-against-time and the convergence plots
+    are two calls (paper store, after ``save_tight``: about 40 s and 21 s of
+    a profile whose scene images and other sections took about 55 s), so
+    that one child does not outlast the rest. The pool forks every child at
+    its first submission, before its own thread starts."""
     import multiprocessing
 
     if "fork" not in multiprocessing.get_all_start_methods():
-        value = fn(*args)
-        return lambda: value
+        values = [fn(*args) for fn, *args in calls]
+        return [lambda v=v: v for v in values]
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"))
-    future = pool.submit(fn, *args)
+    pool = ProcessPoolExecutor(max_workers=len(calls), mp_context=multiprocessing.get_context("fork"))
+    futures = [pool.submit(fn, *args) for fn, *args in calls]
     pool.shutdown(wait=False)
-    return future.result
+    return [f.result for f in futures]

@@ -27,7 +27,7 @@ from reports.claims.markdown import numbers_text
 from reports.columns import ERROR_VIS, RESOLVE_FACTOR, SPEEDUP_BASE, UNRESOLVED, noise_rmse, scene_error
 from reports.extra_sections import EXTRA_SECTIONS
 from reports.html import esc, images_block, verdict_badge
-from reports.plots import beside, error_and_convergence_plots, method_colours, summary_figure
+from reports.plots import beside, convergence_plots, error_time_plots, method_colours, summary_figure
 from reports.rates import rates_table
 from reports.scene_images import scene_images
 from reports.section import Figure, Section, anchor
@@ -65,7 +65,7 @@ def failed_cells(r: Report) -> Section | None:
 
 def claims(r: Report) -> Section:
     """The report's claims with their verdicts (``reports.claims``), also written as ``claims.json``."""
-    cells, paired = store_inputs(r.results, r.df)  # with the hole masks and the interleaved timings
+    cells, paired = store_inputs(r.results, r.df, r.view.records)  # with the hole masks and the interleaved timings
     entries = evaluate(cells, paired=paired, minimax=read_minimax(r.results))
     write_json(r.out / "claims.json", entries)
     table = Table(["#", "the report says", "verdict", "why", "rule and numbers"])
@@ -243,10 +243,12 @@ def scenes(r: Report) -> list[Section]:
     scored against the truth first (the report's), then those against
     exact clipping only (the series); each with its images, plots and cells."""
     df = r.df
-    plotting = beside(error_and_convergence_plots, df, r.err, r.out, r.quality, method_colours(df["method"]))
+    # the two kinds of plot draw in two children while this process makes the scene images (reports.plots.beside)
+    timing, converging = beside((error_time_plots, df, r.err, r.out, r.quality, method_colours(df["method"])),
+                                (convergence_plots, df, r.err, r.out, r.quality))
     sizes = section_sizes(df)
     images = scene_images(df, r.results, r.err, r.out, sizes, r.say)  # while the plots draw
-    plots, conv = plotting()
+    plots, conv = timing(), converging()
 
     def truthless(scene: str) -> bool:
         g = df[df["scene"] == scene]

@@ -112,7 +112,12 @@ def test_paired_timing_is_written_once_per_pair_and_kept_while_current(store):
     stale = dict(json.loads(path.read_text()), key_a="another")
     path.write_text(json.dumps(stale))
     assert CI.read_paired(out) == []
+    # the records a caller read already (the report's) are read as the store's own
+    from results.store import read_store
+
+    assert CI.read_paired(out, read_store(out).records) == []
     assert CI.paired_timings(matrix, out) == 1 and len(CI.read_paired(out)) == 1
+    assert CI.read_paired(out, read_store(out).records) == CI.read_paired(out)
 
 
 def test_the_claims_read_the_hole_mask_and_the_pairs_from_the_store(store):

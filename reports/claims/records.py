@@ -291,14 +291,15 @@ def most_values(df: pd.DataFrame, value: str, by=("scene", "size"), s: ClaimSetu
 HOLE_COLUMN = "hole_rmse_visibility_exact"  # claim 11: visibility RMSE on the pixels only the hidden blocker shadows
 
 
-def store_inputs(results, df: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
+def store_inputs(results, df: pd.DataFrame, records: list[dict] | None = None) -> tuple[pd.DataFrame, list[dict]]:
     """``df`` with ``highlights`` (claims 15-16: per object of a polygon-lit
     scene, its highlight against the light's mirror image, ``reports.claims.
     highlights``; None elsewhere), ``HOLE_COLUMN`` and ``hole_pixels`` (claim 11: each
     cell's visibility RMSE against exact clipping on the store's hole mask of
     its scene, ``bench.claim_inputs``; NaN where there is none) and the
-    store's current interleaved timings (claim 5). Reads the stored arrays;
-    runs nothing."""
+    store's current interleaved timings (claim 5; ``records``, the store's
+    valid records where the caller holds them, spares their second read).
+    Reads the stored arrays; runs nothing."""
     from pathlib import Path
 
     from bench.claim_inputs import read_highlight_geometry, read_holes, read_paired
@@ -341,7 +342,7 @@ def store_inputs(results, df: pd.DataFrame) -> tuple[pd.DataFrame, list[dict]]:
         counts.append(n)
     out = df.assign(**{HOLE_COLUMN: errors, "hole_pixels": counts, HIGHLIGHTS: highlights})
     try:
-        paired = read_paired(results)
+        paired = read_paired(results, records)
     except Exception:  # noqa: BLE001 - a store the claims cannot read pairs from has none
         paired = []
     return out, paired
