@@ -187,6 +187,39 @@ def test_log_axis_tick_labels_do_not_overlap(low, high):
     plt.close(fig)
 
 
+@pytest.mark.parametrize("low, high", [(0.02, 0.05), (0.03, 1.2), (1e-5, 1e2), (1e-12, 1.0), (3.1e-4, 2.2e-3)])
+def test_log_axes_draw_the_ticks_of_matplotlibs_log_locator(low, high):
+    """``legible_log_axis`` drops the ticks that LogLocator gives outside
+    the view (matplotlib would make and lay them out, then not draw them):
+    the figure must draw to the very pixels it draws with LogLocator's own
+    ticks, major and minor, grid lines included."""
+    from matplotlib import ticker
+
+    from reports.plots import pyplot
+
+    plt = pyplot()
+    drawn = []
+    for plain in (False, True):
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        ax.plot([low, high], [high, low], "o-")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        legible_log_axis(ax.xaxis)
+        legible_log_axis(ax.yaxis)
+        ax.grid(True, which="both", lw=0.3)
+        for axis in (ax.xaxis, ax.yaxis):
+            for locator in (axis.get_major_locator(), axis.get_minor_locator()):
+                assert isinstance(locator, ticker.LogLocator)
+                lo, hi = sorted(axis.get_view_interval())  # the data's range and matplotlib's margins
+                assert plain or all(lo * (1 - 1e-6) <= v <= hi * (1 + 1e-6) for v in locator())
+                if plain:
+                    locator.__class__ = ticker.LogLocator  # the same parameters, every tick it gives
+        fig.canvas.draw()
+        drawn.append(np.asarray(fig.canvas.buffer_rgba()).copy())
+        plt.close(fig)
+    assert np.array_equal(drawn[0], drawn[1])
+
+
 @pytest.mark.parametrize("low, high, legend", [(0.02, 0.05, True), (1e-5, 1e2, True), (1e-12, 1.0, False)])
 def test_save_tight_draws_the_pixels_of_matplotlibs_tight_save(low, high, legend, tmp_path):
     """``reports.plots.save_tight`` measures the tight box once instead of
