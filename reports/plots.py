@@ -35,8 +35,9 @@ def save_tight(fig, path: Path, dpi: float) -> None:
     three times (a draw without rendering, ``get_tightbbox``, the real
     draw); here the figure takes the saving dpi first and its tight box is
     measured once, with the padding ``savefig`` would add, then drawn into
-    it (paper store: the 182 plots byte-identical, 64 s -> 45 s;
-    tests/test_report.py compares the two)."""
+    it; the figure keeps the saving dpi (paper store: the 182 plots
+    byte-identical, drawn in one process in 45 s instead of 64 s, one run
+    each; tests/test_report.py compares the two)."""
     import matplotlib
 
     fig.set_dpi(dpi)
@@ -194,10 +195,11 @@ def beside(*calls):
     process makes the scene images (measured on the paper store: the two
     took 54% and 33% of the report's profile; the report was 215 s against
     419 s, byte-identical). The error-against-time and the convergence plots
-    are two calls (paper store, after ``save_tight``: about 40 s and 21 s of
-    a profile whose scene images and other sections took about 55 s), so
-    that one child does not outlast the rest. The pool forks every child at
-    its first submission, before its own thread starts."""
+    are two calls, so that one child does not outlast the rest (paper store,
+    one process doing it all in turn: 22 s and 15 s of plots against 38 s of
+    scene images, 19 s of them FLIP, and 6 s of other sections; the report
+    63 s -> 48 s with the plots' other savings). The pool forks every child
+    at its first submission, before its own thread starts."""
     import multiprocessing
 
     if "fork" not in multiprocessing.get_all_start_methods():
