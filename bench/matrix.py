@@ -203,7 +203,7 @@ def load_matrix(path: str | Path) -> Matrix:
                min_sample_seconds=None if min_sample is None else float(min_sample))
     from methods.scene_file import light_kind_of
 
-    seen, light_kinds = set(), {}
+    seen, light_kinds, resolved = set(), {}, {}
     planned = 0  # cells asked for so far, duplicates included (each is checked before it runs)
     for gi, g in enumerate(groups):
         gk = f"group[{gi}]"
@@ -260,8 +260,12 @@ def load_matrix(path: str | Path) -> Matrix:
                 except ParameterError as exc:
                     raise MatrixError(src, mk, str(exc)) from None
                 for s in scenes:
-                    scene_path = resolve_scene(s, src, f"{gk}.scenes")
-                    kind = light_kinds.setdefault(scene_path, light_kind_of(REPO_ROOT / scene_path))
+                    if (gk, s) not in resolved:  # once a scene of a group: a sweep of N settings reads it once
+                        resolved[(gk, s)] = resolve_scene(s, src, f"{gk}.scenes")
+                    scene_path = resolved[(gk, s)]
+                    if scene_path not in light_kinds:
+                        light_kinds[scene_path] = light_kind_of(REPO_ROOT / scene_path)
+                    kind = light_kinds[scene_path]
                     if kind not in cls.light_kinds:
                         if (mname, scene_path, kind) not in m.left_out:
                             m.left_out.append((mname, scene_path, kind))

@@ -26,17 +26,17 @@ settings.register_profile("explore", derandomize=False, max_examples=1000, **_CO
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 SCENES = REPO / "scenes"
 
-# Session fixtures that run a whole matrix, built once per process that asks for them: under pytest-xdist
-# (the README's ``-n auto``, with ``--dist loadgroup`` from pyproject.toml) every test that uses one goes to
-# one worker, so the matrix is run once per test session, not once per worker.
+# Under pytest-xdist (the README's ``-n auto``, with ``--dist loadgroup`` from pyproject.toml) a fixture is
+# built once per worker that asks for it. So every test that uses a session fixture running a whole matrix
+# goes to one worker (the matrix runs once per session, not once per worker), and the other tests go with
+# their module (a module's own fixtures, e.g. test_stability's run of the stability suite, are built once).
 SHARED_STORES = ("smoke_store",)
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        for name in SHARED_STORES:
-            if name in getattr(item, "fixturenames", ()):
-                item.add_marker(pytest.mark.xdist_group(name))
+        shared = [name for name in SHARED_STORES if name in getattr(item, "fixturenames", ())]
+        item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.module.__name__))
 
 # Timed samples of 1 ms instead of 0.2 s (bench/timing.py): the tests check what a run stores and
 # computes, never how fast it is (speed belongs in the benchmarks), and every matrix a test runs would
