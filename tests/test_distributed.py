@@ -94,9 +94,8 @@ def test_local_cluster_gives_the_same_cells_and_identical_errors_with_a_worker_k
     records = read_store(out).records
     workers = {r["ran_on"]["worker"] for r in records}
     assert None not in workers and len(workers) >= 1
-    # one cell a task, and one build per build group (a scene's cells of one method and build) per worker
-    # process: each process that ran a group's
-    # cells built once (by process, not by worker name: the nanny restarts the killed worker under its name,
+    # one cell a task, and at most one build per build group (a scene's cells of one method and build) per
+    # worker process (by process, not by worker name: the nanny restarts the killed worker under its name,
     # and the new process builds again)
     groups = {}
     for r in records:
@@ -104,7 +103,11 @@ def test_local_cluster_gives_the_same_cells_and_identical_errors_with_a_worker_k
     process = lambda r: (r["ran_on"]["worker"], r["ran_on"]["pid"])  # noqa: E731
     for cells in groups.values():
         built = [process(r) for r in cells if not r["build_reused"]]
-        assert sorted(built) == sorted({process(r) for r in cells}), cells
+        # every group has a recorded build, and no process built a group twice. A process can hold a group's
+        # build with no record saying it built it: Dask recomputes the finished cells whose results were on
+        # the killed worker (a later cell of the chain depends on them), the recomputed cell builds on another
+        # process, and its result is not recorded again (the first was)
+        assert built and len(built) == len(set(built)), cells
     assert (tmp_path / "cache" / "manifest.json").is_file()  # the client stored the worker's truth
 
 
