@@ -61,11 +61,11 @@ class MultilayerViewInterpolation(ViewInterpolation):
         with_ids = p["self_test"] == "id"
         bytes_per_cell = 8 if with_ids else 4
         r = p["resolution"]
-        self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, r)
-        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
         ends = []
         for name, s in (("multi-level map 0", 0.0), ("multi-level map 1", 1.0)):
             with ctx.stage(name) as st:
+                if s == 0.0:  # the frame fitted to the points is part of the first map's work (timed)
+                    self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, r)
                 mlm = render_multilevel_map(ctx.caster, self.frame, s, p["max_layers"], "records", with_ids)
                 layers, ids = ml_kernels.dense_layers(mlm.offsets, mlm.depth_stored, mlm.triangle, r,
                                                       max(mlm.layers, 1))
@@ -73,6 +73,7 @@ class MultilayerViewInterpolation(ViewInterpolation):
                 st.detail = mlm.report_model_bytes() | {"layers": mlm.layers}
                 ends.append((layers, ids))
         (layers0, ids0), (layers1, ids1) = ends
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)  # a diagnostic: not timed
         self.map0, self.map1 = layers0[0], layers1[0]
         self.positions, self.weights = light_positions(p["views"] + 2, p["quadrature"])
         morphed = self.positions if p["quadrature"] == "midpoint" else self.positions[1:-1]

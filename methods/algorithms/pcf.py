@@ -125,10 +125,10 @@ class PercentageCloserFiltering(Method):
         with ctx.stage("shadow map") as stage:
             self.frame, self.map, self.ids = centre_map(ctx.caster, ctx.scene.light, ctx.gbuffer.position,
                                                         self.build_params["resolution"], self.build_params["self_test"])
-            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
             id_bytes = 0 if self.ids is None else self.ids.nbytes
             stage.bytes = self.map.nbytes + id_bytes
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size}
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)  # a diagnostic: not timed
 
     def render(self, ctx: Context, kernel: str, filter_rows: int, samples: int, jitter: bool, seed: int,
                receiver_plane: bool, bias_rule: str, bias: float, bias_world: float, filter_size: float = 0.0,

@@ -133,7 +133,6 @@ class PercentageCloserSoftShadows(Method):
         with ctx.stage("shadow map") as stage:
             self.frame, self.map, self.ids = centre_map(ctx.caster, ctx.scene.light, ctx.gbuffer.position,
                                                         self.build_params["resolution"], self.build_params["self_test"])
-            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
             # the nearest record of each row: no blocker of a point in that row is nearer (inf: empty row)
             self.row_nearest = self.map.min(axis=1)
             ctx.count(texel_reads=self.map.size)  # every cell read once by the row minimum
@@ -141,6 +140,7 @@ class PercentageCloserSoftShadows(Method):
             stage.bytes = self.map.nbytes + id_bytes + self.row_nearest.nbytes
             stage.detail = {"cells": self.map.size, "bytes_per_cell": 4 + id_bytes // self.map.size,
                             "row_nearest_bytes": self.row_nearest.nbytes}
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)  # a diagnostic: not timed
 
     def render(self, ctx: Context, search_samples: int, filter_samples: int, seed: int, receiver_plane: bool,
                bias_rule: str, bias: float, bias_world: float) -> Shading:

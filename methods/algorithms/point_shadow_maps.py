@@ -54,7 +54,6 @@ class PointShadowMaps(Method):
         with ctx.stage("shadow maps") as stage:
             self.t, self.weight = light_samples(p["points"], p["placement"], p["seed"], 0)
             self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
-            self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
             # every map in one Dr.Jit kernel launch per block of LANES cells
             if p["self_test"] == "id":
                 self.maps, self.ids = render_depth_maps(ctx.caster, self.frame, self.t, with_ids=True)
@@ -64,6 +63,7 @@ class PointShadowMaps(Method):
             stage.bytes = self.maps.nbytes + id_bytes
             stage.detail = {"maps": len(self.t), "cells_per_map": p["resolution"] ** 2,
                             "bytes_per_cell": 4 + id_bytes // self.maps.size}
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)  # a diagnostic: not timed
 
     def render(self, ctx: Context, bias_rule: str, bias: float, bias_world: float) -> Shading:
         gb = ctx.gbuffer

@@ -143,11 +143,11 @@ class ViewInterpolation(Method):
         p = self.build_params
         with_ids = p["self_test"] == "id"
         bytes_per_cell = 8 if with_ids else 4  # float32 depth (+ int32 triangle id)
-        self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
-        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
         ends = []
         for name, s in (("shadow map 0", 0.0), ("shadow map 1", 1.0)):
             with ctx.stage(name) as st:
+                if s == 0.0:  # the frame fitted to the points is part of the first map's work (timed)
+                    self.frame = fit_frame(ctx.scene.light, ctx.gbuffer.position, p["resolution"])
                 if with_ids:
                     end = render_depth_map(ctx.caster, self.frame, s, with_ids=True)
                 else:
@@ -156,6 +156,7 @@ class ViewInterpolation(Method):
                 st.detail = {"bytes_per_cell": bytes_per_cell}
                 ends.append(end)
         (self.map0, ids0), (self.map1, ids1) = ends
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)  # a diagnostic: not timed
         self.positions, self.weights = light_positions(p["views"] + 2, p["quadrature"])
         morphed = self.positions if p["quadrature"] == "midpoint" else self.positions[1:-1]
         with ctx.stage("interpolated maps") as st:

@@ -163,15 +163,21 @@ class PolygonalShadowMap(Method):
         p = self.build_params
         scene = ctx.scene
         r = p["resolution"]
-        # the maps include all objects (§4.4 Step 1), so that both ends see each silhouette
-        self.frame = fit_frame(scene.light, ctx.gbuffer.position, r, scene.triangles.reshape(-1, 3))
-        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
+
+        def fitted():
+            # the maps include all objects (§4.4 Step 1), so that both ends see each silhouette; the frame is
+            # part of the first timed stage's work (map 0's, or the critical points' where no map is made)
+            return fit_frame(scene.light, ctx.gbuffer.position, r, scene.triangles.reshape(-1, 3))
+
+        self.frame = None
         ids = p["pairing"] == "primitive" or p["self_test"] == "id"
         self.map0 = self.map1 = None
         self.row_segments = None
         if p["critical_points"] == "sampled":
             for name, s in (("shadow map 0", 0.0), ("shadow map 1", 1.0)):
                 with ctx.stage(name) as st:
+                    if self.frame is None:
+                        self.frame = fitted()
                     mlm = render_multilevel_map(ctx.caster, self.frame, s, p["max_layers"], p["storage"], ids)
                     st.bytes = mlm.nbytes
                     st.detail = mlm.report_model_bytes() | {"layers": mlm.layers}
@@ -180,6 +186,8 @@ class PolygonalShadowMap(Method):
                 else:
                     self.map1 = mlm
         with ctx.stage("polygonal s.m.") as st:
+            if self.frame is None:
+                self.frame = fitted()
             if p["critical_points"] == "sampled":
                 if p["pairing"] == "report":
                     cp0, cp1 = sampled_counts(self.map0, self.frame), sampled_counts(self.map1, self.frame)
@@ -209,8 +217,9 @@ class PolygonalShadowMap(Method):
                          "critical_points": int(len(cp0["row"]) + len(cp1["row"]))}
             if self.row_segments is not None:
                 st.detail["row_segments"] = int(len(self.row_segments["tri"]))
-        # diagnostics, outside the timed stages: a point counts as unmatched when
-        # the other map sees its place and holds no partner for it
+        # diagnostics, outside the timed stages: the map cell's size at the points' median depth, and the
+        # critical points unmatched (a point counts when the other map sees its place and holds no partner)
+        self.info["texel_size"] = receiver_texel(self.frame, ctx.gbuffer.position)
         seen0, seen1 = in_view_of(cp0, self.frame, 1.0), in_view_of(cp1, self.frame, 0.0)
         lost0, lost1 = ~matched0 & seen0, ~matched1 & seen1
         total = int(seen0.sum() + seen1.sum())
