@@ -160,52 +160,45 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
     points, so it keeps a superset of those vertices, and far fewer than
     all of them (a floor's far corners are not between anything and the
     light, and including them would waste the maps' resolution)."""
+    from .kernels.depth_maps import frame_extents, frame_sums
+
     u = light.axis
     centre = 0.5 * (light.end0 + light.end1)
-    rel = points - centre
-    perp = rel - (rel @ u)[:, None] * u
-    norms = np.linalg.norm(perp, axis=1)
-    mean = (perp / np.maximum(norms, 1e-300)[:, None]).mean(axis=0) if len(points) else np.zeros(3)
+    # the points' side of the light: the mean of their unit perpendiculars from its line (a kernel's sums)
+    mean = frame_sums(points, centre, u) / len(points) if len(points) else np.zeros(3)
     if np.linalg.norm(mean) < 1e-9:  # no preferred side: any perpendicular
         a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         mean = np.cross(u, a)
     w = mean / np.linalg.norm(mean)
     e = np.cross(w, u)
-    xs, ys = [], []
-    points_depth = None
-    for end in (light.end0, light.end1):
-        q = points - end
-        depth = q @ w
-        points_depth = depth if points_depth is None else points_depth  # end 0's: (points - end0) @ w
-        ok = depth > MIN_DEPTH * light.length
-        q, depth = q[ok], depth[ok]  # one copy of the points ahead, not one per coordinate
-        x = (q @ u) / depth
-        y = (q @ e) / depth
-        keep = (np.abs(x) <= MAX_TAN) & (np.abs(y) <= MAX_TAN)
-        xs.append(x[keep])
-        ys.append(y[keep])
-    if occluders is not None and len(occluders) and all(len(v) for v in xs):
+    # per end, the extreme tangents of the points ahead within MAX_TAN (a kernel's min and max)
+    views = [frame_extents(points, end, u, e, w, MIN_DEPTH * light.length, MAX_TAN)
+             for end in (light.end0, light.end1)]
+    kept = [v[0] for v in views]
+    x_lo, x_hi = min(v[1] for v in views), max(v[2] for v in views)
+    y_lo, y_hi = min(v[3] for v in views), max(v[4] for v in views)
+    if occluders is not None and len(occluders) and all(kept):
         depth = (occluders - light.end0) @ w  # the same from both ends
         ahead = depth > MIN_DEPTH * light.length
         q = occluders[ahead]
-        nearer = depth[ahead] < max(float(points_depth.max()), 0.0)
+        nearer = depth[ahead] < max(views[0][5], 0.0)  # nearer than end 0's deepest point
         x0 = ((q - light.end0) @ u) / depth[ahead]
         x1 = ((q - light.end1) @ u) / depth[ahead]
-        xs.append(np.clip(x0[nearer & (x1 <= xs[1].max())], -MAX_TAN, MAX_TAN))
-        xs.append(np.clip(x1[nearer & (x0 >= xs[0].min())], -MAX_TAN, MAX_TAN))
-    x = np.concatenate(xs)
-    y = np.concatenate(ys)
-    if x.size == 0 or y.size == 0:
-        x = y = np.array([-1.0, 1.0])
+        for extra in (x0[nearer & (x1 <= views[1][2])], x1[nearer & (x0 >= views[0][1])]):
+            if extra.size:
+                extra = np.clip(extra, -MAX_TAN, MAX_TAN)
+                x_lo, x_hi = min(x_lo, float(extra.min())), max(x_hi, float(extra.max()))
+    if not sum(kept):
+        x_lo, x_hi, y_lo, y_hi = -1.0, 1.0, -1.0, 1.0
     # a cell and a half of margin: the extreme points fall inside, at least one
     # whole cell from the border, so that an edge seen there still changes a
     # row's element count between two cells of the map (a border cell has no
     # neighbour beyond it, and the polygonal shadow map makes no critical
     # point there)
-    pad_x = PAD_CELLS * (x.max() - x.min() + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
-    pad_y = PAD_CELLS * (y.max() - y.min() + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
-    return MapFrame(light.end0.copy(), u, e, w, light.length, (x.min() - pad_x, x.max() + pad_x),
-                    (y.min() - pad_y, y.max() + pad_y), resolution)
+    pad_x = PAD_CELLS * (x_hi - x_lo + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
+    pad_y = PAD_CELLS * (y_hi - y_lo + 1e-12) / max(resolution - 2 * PAD_CELLS, 1.0)
+    return MapFrame(light.end0.copy(), u, e, w, light.length, (x_lo - pad_x, x_hi + pad_x),
+                    (y_lo - pad_y, y_hi + pad_y), resolution)
 
 
 def receiver_texel(frame: MapFrame, points: np.ndarray) -> float:
