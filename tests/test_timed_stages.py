@@ -1,19 +1,21 @@
 """What a map method's timed stages hold (the time axis compares algorithms): fitting the maps' frame to
 the shaded points is part of a build's work and falls inside one of its timed stages, for every map
 method; the cell size reported as ``info["texel_size"]`` is a diagnostic and falls outside them. Each is
-checked by making the function slow (a sleep of ``DELAY``) and reading the build's stage seconds."""
+checked on a virtual clock: the stages read it (``methods.interface``'s ``time``), and only the function
+under test advances it, by ``DELAY``; so a build's stage seconds are DELAY per call inside a stage and
+exactly 0 outside, whatever the machine's load."""
 
 import sys
-import time
+from types import SimpleNamespace
 
 import pytest
 
-from methods import shadow_maps
+from methods import interface, shadow_maps
 from methods.run import build_method, prepare
 from methods.scene_file import load_scene
 from conftest import SCENES
 
-DELAY = 0.2  # seconds: far above the builds' own time at 24x24 (a few ms), so either way is unambiguous
+DELAY = 1000.0  # virtual seconds a call of the function under test adds to the stages' clock
 
 MAP_METHODS = {  # id -> (method, build parameters)
     "pcf": ("pcf", {"resolution": 32}),
@@ -33,11 +35,14 @@ def prepared():
 
 
 def _slowed(monkeypatch, name):
-    """Every binding of ``methods.shadow_maps.<name>`` (the module's and each importer's) made DELAY slower."""
+    """The stages' clock made virtual, and every binding of ``methods.shadow_maps.<name>`` (the module's
+    and each importer's) advancing it by DELAY a call: nothing else moves it."""
     real = getattr(shadow_maps, name)
+    clock = SimpleNamespace(now=0.0)
+    monkeypatch.setattr(interface, "time", SimpleNamespace(perf_counter=lambda: clock.now))
 
     def slow(*args, **kwargs):
-        time.sleep(DELAY)
+        clock.now += DELAY
         return real(*args, **kwargs)
 
     for module in list(sys.modules.values()):
@@ -58,9 +63,9 @@ def test_fitting_the_frame_is_timed_and_the_texel_diagnostic_is_not(prepared, ca
     with monkeypatch.context() as m:
         _slowed(m, "fit_frame")
         seconds, _ = _build_seconds(prepared, method, params)
-        assert seconds >= DELAY, f"{method}: fit_frame ran outside the build's timed stages"
+        assert seconds == DELAY, f"{method}: fit_frame ran {seconds / DELAY:g} times inside the timed stages, not once"
     with monkeypatch.context() as m:
         _slowed(m, "receiver_texel")
         seconds, obj = _build_seconds(prepared, method, params)
-        assert seconds < DELAY, f"{method}: the texel-size diagnostic ran inside a timed stage"
+        assert seconds == 0.0, f"{method}: the texel-size diagnostic ran inside a timed stage"
         assert obj.info["texel_size"] > 0
