@@ -100,13 +100,17 @@ def check_rates(t, tables, store):
     rays = marginal.loc[("point_sampling", "rendering", "rays")]
     assert (rays["work"], rays["work at marginal size"]) == (4 * _shaded_points("fig15", 16),
                                                               4 * _shaded_points("fig15", 24))
-    if rays["s at marginal size"] > rays["s"]:  # (a shared machine can time the larger render faster)
+    if rays["s at marginal size"] > rays["s"]:
         rate = (rays["work at marginal size"] - rays["work"]) / (rays["s at marginal size"] - rays["s"])
         assert rays["marginal (M/s)"] * 1e6 == pytest.approx(rate, rel=1e-12)
         assert rays["fixed s"] == pytest.approx(rays["s"] - rays["work"] / rate, rel=1e-9, abs=1e-12)
+    else:  # a shared machine can time the larger render faster: then no rate is claimed
+        assert pd.isna(rays["marginal (M/s)"]) and pd.isna(rays["fixed s"])
     pt = marginal.loc[("path_traced", "rendering", "rays")]
-    if pd.notna(pt["marginal (M/s)"]):
+    if pd.notna(pt["marginal (M/s)"]):  # the path tracer against its own marginal rate
         assert pt["marginal / path tracer's marginal rays/s"] == pytest.approx(1.0)
+    else:
+        assert marginal["marginal / path tracer's marginal rays/s"].isna().all()
 
 
 def check_store_parity(t, tables, store):
