@@ -298,7 +298,8 @@ def depth_bias(frame: MapFrame, p: np.ndarray, normal: np.ndarray, s, depth: np.
     """``DepthBias`` ``bias`` (or a number: the slope rule) at points p with
     normals ``normal`` and planar depths ``depth`` seen from E(s). Its one
     implementation is the kernels' (``kernels.depth_maps.Frame.depth_bias``);
-    this evaluates it for numpy callers (the polygonal shadow map)."""
+    this evaluates it for numpy callers (the tests and studies; the
+    polygonal shadow map takes ``larger_end_bias``)."""
     from .kernels.depth_maps import depth_bias as kernel_bias
 
     return kernel_bias(frame, p, normal, float(s), depth, bias)

@@ -71,8 +71,7 @@ from .multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ...registry import register
 from ...segments import Segments, blocks
 from ...shading import Shading, shade_point_samples, shade_segments
-from ...shadow_maps import BIAS_PARAMS, SELF_TEST, DepthBias, fit_frame, receiver_texel
-from ...shadow_maps import larger_end_bias
+from ...shadow_maps import BIAS_PARAMS, SELF_TEST, DepthBias, fit_frame, larger_end_bias, receiver_texel
 from ...visibility import shadow_ray_visibility
 
 # Share of critical points without a partner in the other map above which
