@@ -48,7 +48,10 @@ def save_tight(fig, path: Path, dpi: float) -> None:
 def method_colours(methods) -> dict[str, str]:
     """One colour per method, the same in every plot of the report; the
     path tracer is black, as the curve every method must beat."""
-    palette = [f"C{i}" for i in range(10)] + ["#8c564b", "#bcbd22", "#17becf", "#7f7f7f"]
+    # matplotlib's ten, then tab20's light shades of them (the four extras here used to be C5, C8, C9 and C7
+    # again, so the 11th to 14th method shared a colour with another: view interpolation with the PSM)
+    palette = [f"C{i}" for i in range(10)] + ["#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94",
+                                               "#f7b6d2", "#dbdb8d", "#9edae5"]
     others = [m for m in sorted(set(methods)) if m != SPEEDUP_BASE]
     out = {m: palette[i % len(palette)] for i, m in enumerate(others)}
     out[SPEEDUP_BASE] = "black"

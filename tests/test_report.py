@@ -576,3 +576,18 @@ def test_section_text_is_escaped_on_the_page_and_only_relative_links_link():
         Section("a b", "t")
     with pytest.raises(ValueError, match="share the id 'x'"):
         unique_ids([Section("x", "one"), Section("y", "two", children=[Section("x", "three")])])
+
+
+def test_every_registered_method_has_a_colour_of_its_own():
+    """The report's plots tell methods apart by colour: every method the registry has (both light kinds)
+    gets a distinct one, the path tracer black."""
+    import matplotlib.colors
+
+    from methods.registry import available
+    from reports.plots import method_colours
+
+    methods = sorted(set(available("line")) | set(available("polygon")))
+    colours = method_colours(methods)
+    rgb = [matplotlib.colors.to_hex(colours[m]) for m in methods]
+    assert len(set(rgb)) == len(methods), dict(zip(methods, rgb))
+    assert colours["path_traced"] == "black"
