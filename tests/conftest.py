@@ -36,7 +36,7 @@ SHARED_STORES = ("smoke_store",)
 def pytest_collection_modifyitems(config, items):
     for item in items:
         shared = [name for name in SHARED_STORES if name in getattr(item, "fixturenames", ())]
-        item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.module.__name__))
+        item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.nodeid.split("::")[0]))
 
 # Timed samples of 1 ms instead of 0.2 s (bench/timing.py): the tests check what a run stores and
 # computes, never how fast it is (speed belongs in the benchmarks), and every matrix a test runs would
