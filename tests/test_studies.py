@@ -236,7 +236,8 @@ def test_store_parity_names_a_changed_cell_and_fails(tiny_store, tmp_path, capsy
     (["work-counts", "--scene", "no_such_scene"], ["--scene no_such_scene", "scenes/"]),
     (["work-counts", "--scene", "nothing/here.toml"], ["--scene nothing/here.toml", "no such scene file"]),
     (["methods-table", "--scenes", "fig15", "--method", "exact:points"], ["--method exact:points", "key=value"]),
-    (["truth-estimators", "--spp", "100"], ["--spp 100", "multiple of 32"]),
+    (["truth-estimators", "--spp", "100"], ["--spp 100", "32 times a power of 4"]),
+    (["truth-estimators", "--spp", "256"], ["--spp 256", "32 times a power of 4"]),  # 8 a replicate: refused first
     (["multijitter-bias", "--spp", "320"], ["--spp 320", "cube"]),
     (["work-counts", "--csv", "no/such/folder/t.csv"], ["--csv no/such/folder/t.csv", "no such folder"]),
     (["store-parity", "nowhere", "nowhere"], ["BEFORE nowhere", "not a result folder"]),

@@ -7,8 +7,10 @@ about 0.1% of pixels beyond |t| = 4.
 
     penumbra study truth-estimators [--scenes fig15 fig18b fig19d] [--sizes 64 128] [--spp 2048]
 
-``--spp`` must be a multiple of 32 (the independent estimator's replicates;
-the stratified one's 16 divide it)."""
+``--spp`` must be 32 times a power of 4 (32, 128, 512, 2048, ...): the
+independent estimator's 32 replicates, each of a square power of two of
+samples for the stratified sampler (the stratified estimator's 16
+replicates divide it)."""
 
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ def _arguments(p):
     p.add_argument("--scenes", nargs="+", default=["fig15", "fig18b", "fig19d"],
                    help="scene names in scenes/ or scene files")
     p.add_argument("--sizes", nargs="+", type=image_side, default=[64, 128], help="square image sizes")
-    p.add_argument("--spp", type=int, default=2048, help="samples per pixel, a multiple of 32 (default 2048)")
+    p.add_argument("--spp", type=int, default=2048, help="samples per pixel, 32 times a power of 4: 32, 128, 512, 2048 (default), ...")
 
 
 @study("truth-estimators", "the truth estimators' RMSE against exact clipping beside the RMSE they claim",
@@ -42,9 +44,10 @@ def truth_estimators(args) -> StudyOutput:
     from reference.stats import pixel_test
     from reference.truth import render_truth
 
-    if args.spp <= 0 or args.spp % 32:
-        raise StudyError(f"--spp {args.spp}: must be a positive multiple of 32 (the independent estimator's "
-                         "replicates)")
+    per = args.spp // 32
+    if args.spp <= 0 or args.spp % 32 or per & (per - 1) or round(per ** 0.5) ** 2 != per:
+        raise StudyError(f"--spp {args.spp}: must be 32 times a power of 4 (32, 128, 512, 2048, ...): the "
+                         "independent estimator's 32 replicates, each a square power of two of stratified samples")
     paths = [scene_path(name) for name in args.scenes]
     rows = []
     for size in args.sizes:
