@@ -160,20 +160,20 @@ def fit_frame(light, points: np.ndarray, resolution: int, occluders: np.ndarray 
     points, so it keeps a superset of those vertices, and far fewer than
     all of them (a floor's far corners are not between anything and the
     light, and including them would waste the maps' resolution)."""
-    from .kernels.depth_maps import frame_extents, frame_sums
+    from .kernels.depth_maps import frame_extents, frame_points, frame_sums
 
     u = light.axis
     centre = 0.5 * (light.end0 + light.end1)
+    x = frame_points(points)  # on the device once, for both kernels
     # the points' side of the light: the mean of their unit perpendiculars from its line (a kernel's sums)
-    mean = frame_sums(points, centre, u) / len(points) if len(points) else np.zeros(3)
+    mean = frame_sums(x, centre, u) / len(points) if len(points) else np.zeros(3)
     if np.linalg.norm(mean) < 1e-9:  # no preferred side: any perpendicular
         a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         mean = np.cross(u, a)
     w = mean / np.linalg.norm(mean)
     e = np.cross(w, u)
     # per end, the extreme tangents of the points ahead within MAX_TAN (a kernel's min and max)
-    views = [frame_extents(points, end, u, e, w, MIN_DEPTH * light.length, MAX_TAN)
-             for end in (light.end0, light.end1)]
+    views = frame_extents(x, (light.end0, light.end1), u, e, w, MIN_DEPTH * light.length, MAX_TAN)
     kept = [v[0] for v in views]
     x_lo, x_hi = min(v[1] for v in views), max(v[2] for v in views)
     y_lo, y_hi = min(v[3] for v in views), max(v[4] for v in views)

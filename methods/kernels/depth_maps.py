@@ -218,15 +218,25 @@ def _block_points(fr, x, nrm, own_dr, p0: int, lanes: int, s_dr, bias_dr):
     return p, xp, np_, own_p, col, row, depth, ins, fr.depth_bias(xp, np_, s_dr, depth, bias_dr)
 
 
-def frame_sums(points: np.ndarray, centre: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """``shadow_maps.fit_frame``'s preferred side: the sum over ``points`` of
-    the unit vectors from the light's line (its ``centre`` and unit
-    ``axis``) to each point, perpendicular to the line (0 for a point on the
-    line), one lane a point, three reductions."""
+def frame_points(points: np.ndarray):
+    """``points`` on the device once, for ``frame_sums`` and ``frame_extents`` (None for no points)."""
     _, dr = backend()
     if len(points) == 0:
+        return None
+    x = upload(points, "v3")
+    dr.eval(x)
+    return x
+
+
+def frame_sums(x, centre: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """``shadow_maps.fit_frame``'s preferred side: the sum over the points
+    ``x`` (``frame_points``) of the unit vectors from the light's line (its
+    ``centre`` and unit ``axis``) to each point, perpendicular to the line
+    (0 for a point on the line), one lane a point, three reductions."""
+    _, dr = backend()
+    if x is None:
         return np.zeros(3)
-    x, c, u = upload(points, "v3"), opaque3(centre), opaque3(axis)
+    c, u = opaque3(centre), opaque3(axis)
     rel = x - c
     perp = rel - _dot(rel, u) * u
     unit = perp / dr.maximum(dr.sqrt(_dot(perp, perp)), 1e-300)
@@ -234,32 +244,35 @@ def frame_sums(points: np.ndarray, centre: np.ndarray, axis: np.ndarray) -> np.n
     return np.array([float(dr.sum(unit[k])[0]) for k in range(3)])
 
 
-def frame_extents(points: np.ndarray, end: np.ndarray, u: np.ndarray, e: np.ndarray, w: np.ndarray,
-                  min_depth: float, max_tan: float):
-    """``shadow_maps.fit_frame``'s view of ``points`` from one end of the
-    light (``end``; the frame's axes ``u``, ``e``, ``w``), one lane a point:
+def frame_extents(x, ends, u: np.ndarray, e: np.ndarray, w: np.ndarray, min_depth: float, max_tan: float):
+    """``shadow_maps.fit_frame``'s view of the points ``x``
+    (``frame_points``) from each of ``ends`` (the frame's axes ``u``,
+    ``e``, ``w``), one lane a point, every end in one kernel: per end
     ``(kept, x_min, x_max, y_min, y_max, depth_max)``, the tangents ``x =
     q.u / q.w`` and ``y = q.e / q.w`` (``q = p - end``) of the points ahead
     (depth ``q.w > min_depth``) within ``max_tan``, their count, and the
     largest depth of all the points. Min and max are exact in any order."""
     mi, dr = backend()
-    if len(points) == 0:
-        return 0, np.inf, -np.inf, np.inf, -np.inf, -np.inf
-    x = upload(points, "v3")
-    q = x - opaque3(end)
-    depth = _dot(q, opaque3(w))
-    ahead = depth > opaque(min_depth)
-    tx = _dot(q, opaque3(u)) / depth
-    ty = _dot(q, opaque3(e)) / depth
-    limit = opaque(max_tan)
-    keep = ahead & (dr.abs(tx) <= limit) & (dr.abs(ty) <= limit)
-    inf = opaque(np.inf)
-    lo_x, hi_x = dr.select(keep, tx, inf), dr.select(keep, tx, -inf)
-    lo_y, hi_y = dr.select(keep, ty, inf), dr.select(keep, ty, -inf)
-    dr.eval(lo_x, hi_x, lo_y, hi_y, keep, depth)
-    values = [float(dr.min(lo_x)[0]), float(dr.max(hi_x)[0]), float(dr.min(lo_y)[0]), float(dr.max(hi_y)[0]),
-              float(dr.max(depth)[0])]
-    return (_count_true(keep), *values)
+    if x is None:
+        return [(0, np.inf, -np.inf, np.inf, -np.inf, -np.inf) for _ in ends]
+    uu, ee, ww = opaque3(u), opaque3(e), opaque3(w)
+    limit, inf = opaque(max_tan), opaque(np.inf)
+    per_end = []
+    for end in ends:
+        q = x - opaque3(end)
+        depth = _dot(q, ww)
+        ahead = depth > opaque(min_depth)
+        tx = _dot(q, uu) / depth
+        ty = _dot(q, ee) / depth
+        keep = ahead & (dr.abs(tx) <= limit) & (dr.abs(ty) <= limit)
+        per_end.append((dr.select(keep, mi.UInt32(1), mi.UInt32(0)), dr.select(keep, tx, inf),
+                        dr.select(keep, tx, -inf), dr.select(keep, ty, inf), dr.select(keep, ty, -inf), depth))
+    dr.eval(per_end)  # one kernel for every end, then a reduction a value
+    out = []
+    for kept, lo_x, hi_x, lo_y, hi_y, depth in per_end:
+        out.append((int(dr.sum(kept)[0]), float(dr.min(lo_x)[0]), float(dr.max(hi_x)[0]), float(dr.min(lo_y)[0]),
+                    float(dr.max(hi_y)[0]), float(dr.max(depth)[0])))
+    return out
 
 
 def _count_true(mask) -> int:
