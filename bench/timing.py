@@ -6,7 +6,9 @@ A *run* is one call of a function that returns ``(value, stage_records)``
 ``.seconds``). ``sampled(run, samples)``:
 
 1. one **cold** run (drjit's JIT compilation and caches: reported apart);
-2. one **warm-up** run, whose time calibrates the *iterations*: the number
+2. one **warm-up** run (skipped where the cold run compiled and loaded no
+   kernel, ``made_no_kernels``: that run was warm, and calibrates; the
+   stages then say ``calibrated_on: "cold"``), whose time calibrates the *iterations*: the number
    of runs a sample loops so that one sample is at least ``min_seconds``
    (default ``min_sample_seconds()``: 0.2 s, or ``PENUMBRA_MIN_SAMPLE_SECONDS``;
    the test suite sets 0.001, since it checks what is stored, not how fast) of
@@ -73,14 +75,27 @@ def min_sample_seconds(matrix_value: float | None = None) -> float:
 class Sampled:
     """What ``sampled`` measured: the cold run's records, per sample the
     seconds per run of each stage (in the cold run's stage order), the
-    iterations of each sample, and the last run's value and records (the
-    result a cell keeps)."""
+    iterations of each sample, the last run's value and records (the
+    result a cell keeps), and what calibrated the iterations: the
+    ``"warm-up"`` run, or the ``"cold"`` run where it made no kernel."""
 
     cold: list
     samples: list[list[float]] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     value: object = None
     last: list = field(default_factory=list)
+    calibration: str = "warm-up"
+
+
+def made_no_kernels(records) -> bool:
+    """Whether a run measured under ``methods.jit.tracking`` (every stage
+    record's ``jit`` filled) compiled no kernel and loaded none from the
+    cache on disk: its time is a warm run's, so it can calibrate the
+    samples in place of a warm-up. A record without that measure is unknown
+    (False)."""
+    jits = [getattr(r, "jit", None) or {} for r in records]
+    return bool(jits) and all("kernels_compiled" in j and not j["kernels_compiled"] and not j.get("kernels_loaded")
+                              for j in jits)
 
 
 def jit_tracking():
@@ -108,8 +123,11 @@ class _Timed:
                 cold = run()
         value, records = cold
         self.out = Sampled(cold=list(records), value=value, last=list(records))
-        value, records = run()  # warm-up: calibrates
-        self.out.value, self.out.last = value, list(records)
+        if made_no_kernels(records):
+            self.out.calibration = "cold"  # the cold run compiled and loaded nothing: it ran warm, and calibrates
+        else:
+            value, records = run()  # warm-up: calibrates
+            self.out.value, self.out.last = value, list(records)
         self.n = iterations_for(sum(r.seconds for r in records), min_seconds)
 
     def sample(self) -> None:
@@ -170,7 +188,7 @@ def stage_summaries(s: Sampled) -> list[dict]:
                     "warm_min": float(w.min()), "warm_max": float(w.max()),
                     "warm_ci": None if ci is None else [ci[1], ci[2]],
                     "samples": [float(x) for x in w] if per_stage is not None else [],
-                    "iterations": list(s.iterations),
+                    "iterations": list(s.iterations), "calibrated_on": s.calibration,
                     "bytes": int(last.bytes), "detail": last.detail, "work": work})
     return out
 

@@ -92,6 +92,46 @@ def test_a_given_cold_run_is_not_repeated():
     assert calls[0] == 1 + 3 and s.cold[0].seconds == 9.0
 
 
+@dataclass
+class JitRec(Rec):
+    jit: dict = field(default_factory=dict)
+
+
+def jit_run(cold_jit: dict, seconds=(0.02, 0.05)):
+    """A run whose first call's stage records carry ``cold_jit`` as their compilation measure (the cold run,
+    under methods.jit.tracking), later calls none; 20 ms the first call, 50 ms each later one."""
+    calls = [0]
+
+    def run():
+        t = seconds[min(calls[0], 1)]
+        jit = dict(cold_jit) if calls[0] == 0 else {}
+        calls[0] += 1
+        return calls[0], [JitRec("s0", t / 2, jit=jit), JitRec("s1", t / 2, jit=jit)]
+
+    return run, calls
+
+
+def test_a_cold_run_that_made_no_kernel_calibrates_in_place_of_a_warm_up():
+    run, calls = jit_run({"jit_seconds": 1e-4, "kernels_compiled": 0, "kernels_loaded": 0})
+    s = T.sampled(run, 3)
+    # no warm-up: the cold run's 20 ms calibrates 10 iterations (0.2 s); the samples then run 50 ms each
+    assert calls[0] == 1 + 3 * 10 and s.iterations == [10, 10, 10] and s.calibration == "cold"
+    assert all(x["calibrated_on"] == "cold" for x in T.stage_summaries(s))
+    assert s.value == calls[0]  # the value kept is the last sample's
+
+
+@pytest.mark.parametrize("cold_jit", [{"jit_seconds": 0.3, "kernels_compiled": 2, "kernels_loaded": 0},
+                                      {"jit_seconds": 0.1, "kernels_compiled": 0, "kernels_loaded": 1},
+                                      {}])  # compiled, loaded from disk, or not measured: a warm-up
+def test_a_cold_run_that_made_kernels_or_is_unmeasured_gets_a_warm_up(cold_jit):
+    run, calls = jit_run(cold_jit)
+    s = T.sampled(run, 3)
+    # the warm-up's 50 ms calibrates 4 iterations
+    assert calls[0] == 1 + 1 + 3 * 4 and s.iterations == [4, 4, 4] and s.calibration == "warm-up"
+    assert T.made_no_kernels([JitRec("s0", 0.1, jit=cold_jit)]) is False
+    assert T.made_no_kernels([]) is False
+
+
 def test_interleaved_takes_the_samples_in_turn():
     log = []
     a, _ = fake_run(0.1, log, "a")
