@@ -63,6 +63,13 @@ def main(argv: list[str] | None = None) -> int:
     except MethodFailure as exc:
         print(f"penumbra: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # the reader of the output went away (`penumbra methods | head`): what it read was all it wanted. Python
+        # would report the pipe again when it flushes stdout at exit, so stdout goes to /dev/null first
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:
         # a folder that turned unwritable, a full disk, a file where a folder was expected, ...
         where = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 else "") if exc.filename else ""

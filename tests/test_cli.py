@@ -1,5 +1,6 @@
 """The command line: files written, exit codes, messages."""
 
+import fcntl
 import json
 import subprocess
 import sys
@@ -94,6 +95,20 @@ def test_console_script_help():
     assert res.returncode == 0 and "result.npz" in res.stdout
     res = subprocess.run(cmd + ["render"], capture_output=True, text=True)
     assert res.returncode != 0
+
+
+def test_a_reader_that_stops_early_is_no_error():
+    """`penumbra methods | head -1`: the pipe closes under the listing; the command ends quietly with 0."""
+    exe = REPO / ".venv" / "bin" / "penumbra"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "cli.main"]
+    proc = subprocess.Popen(cmd + ["methods"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a one-page pipe (Linux's F_SETPIPE_SZ; set while the command still imports): the listing (~16 kB) cannot
+    # all be written before the reader goes, so the command certainly writes into a closed pipe
+    fcntl.fcntl(proc.stdout.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 4096)
+    assert proc.stdout.readline().startswith("exact:")
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=60) == 0 and "Broken pipe" not in err and "Traceback" not in err
 
 
 def test_reference_defaults_are_the_paper_matrixs_truth(tmp_path, monkeypatch):
