@@ -290,7 +290,7 @@ def _run_cells(matrix, out, force, run_id, executor) -> dict:
             progress.update(done, item=_short_label(c))
             return
         record = _base_record(run_id, matrix, c, plan.scene, plan.keys[c], codes[method], plan.truth_key,
-                              plan.spp, noise_floor)
+                              plan.spp, noise_floor, None if truth is None else float(truth.seconds))
         record.update(result["fields"], metrics_code=scoring)
         for phase, seconds in (record.get("phase_seconds") or {}).items():
             phases[phase] = phases.get(phase, 0.0) + seconds
@@ -374,7 +374,10 @@ def _scene_ready(plan: _ScenePlan, out: Path, executor):
     return plan.ready
 
 
-def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, noise_floor) -> dict:
+def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, noise_floor,
+                 truth_seconds: float | None = None) -> dict:
+    # truth_render_seconds: what the truth cost to render, here or by the run that cached it (the report's
+    # cluster projection reads it from the records, not from the cache)
     return {"identity": cell_identity(c, matrix), "key": key, "run_id": run_id, "matrix": matrix.name, "group": c.group,
             "scene": scene.name, "scene_path": c.scene_path, "scene_hash": scene.content_hash(),
             "image_size": [scene.camera.width, scene.camera.height], "pixels_total": scene.camera.width *
@@ -383,5 +386,6 @@ def _base_record(run_id, matrix, c: Cell, scene, key, code, truth_key, spp, nois
             "method": c.method, "params": c.params, "given_params": dict(c.given), "build_params": dict(c.build_params),
             "render_params": dict(c.render_params), "label": c.label(), "method_source": code[0],
             "code_files": code[1], "truth_key": truth_key, "truth_spp": spp, "truth_noise_floor": noise_floor,
+            "truth_render_seconds": truth_seconds,
             "truth_estimator": matrix.estimator if spp else None, "timing_repeats": matrix.repeats,
             "failure": None, "created": time.strftime("%Y-%m-%dT%H:%M:%S")}

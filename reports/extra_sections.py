@@ -336,18 +336,16 @@ def task_durations(records: list[dict], default_repeats: int = 3) -> dict:
     return dict(per_truth)
 
 
-def truth_seconds(cache: Path, keys) -> dict:
-    """Render seconds of the truths in the cache's manifest, by key ({} without one)."""
-    from methods.limits import read_json
-
-    try:
-        manifest = read_json(cache / "manifest.json")
-    except (OSError, ValueError):
-        return {}
-    if not isinstance(manifest, dict):
-        return {}
-    return {k: float(manifest[k]["seconds"]) for k in keys
-            if k and isinstance(manifest.get(k), dict) and isinstance(manifest[k].get("seconds"), (int, float))}
+def truth_seconds(records) -> dict:
+    """Render seconds of the records' truths, by truth key, as the records store them
+    (``truth_render_seconds``; a store written before they did has none)."""
+    out = {}
+    for r in records:
+        key, seconds = r.get("truth_key"), r.get("truth_render_seconds")
+        if key and key not in out and isinstance(seconds, (int, float)) and not isinstance(seconds, bool) \
+                and math.isfinite(seconds) and seconds >= 0:
+            out[key] = float(seconds)
+    return out
 
 
 def schedule(per_truth: dict, truths: dict, scale: int, workers: int) -> float:
@@ -371,17 +369,14 @@ def schedule(per_truth: dict, truths: dict, scale: int, workers: int) -> float:
     return end
 
 
-def cluster_projection(df: pd.DataFrame, view: StoreView, cache: Path | None = None) -> Section | None:
-    from infra.paths import truth_cache_dir
-
+def cluster_projection(df: pd.DataFrame, view: StoreView) -> Section | None:
     ids = set(df["key"]) if "key" in df else None
     records = [r for r in view.records if ids is None or r.get("key") in ids]
     records = [r for r in records if isinstance(r.get("stages"), list) and not r.get("failure")]
     if not records:
         return None
     per_truth = task_durations(records)
-    cache = Path(cache) if cache else truth_cache_dir()
-    truths = truth_seconds(cache, per_truth)
+    truths = {k: v for k, v in truth_seconds(records).items() if k in per_truth}
     cells = [c for cs in per_truth.values() for c in cs]
     work = sum(cells) + sum(truths.values())
     table = Table(["workers", "this matrix (s)", f"{SCALE}x matrix (s)", f"{SCALE}x work / workers (s)"])
@@ -394,8 +389,9 @@ def cluster_projection(df: pd.DataFrame, view: StoreView, cache: Path | None = N
             f"store: {len(cells)} build-group tasks ({sum(cells):.0f} s; a group's build stages once plus its "
             f"cells' renders, each one cold run and its warm repeats), longest {max(cells):.1f} s; "
             + (f"{len(truths)} of {len(keys)} truth renders ({sum(truths.values()):.0f} s, longest "
-               f"{max(truths.values()):.1f} s, from the truth cache's manifest, `{cache}`)" if truths else
-               f"truth renders not counted (none of the {len(keys)} in the truth cache's manifest, `{cache}`)")
+               f"{max(truths.values()):.1f} s, as the records store them)" if truths else
+               f"truth renders not counted (no record holds the render time of any of the {len(keys)}: a store "
+               "written before the records kept it)")
             + ". List scheduling, ready tasks first and the longest first; a scene's cells wait for its truth; no "
               "transfer or scheduling cost (Dask's is about a millisecond a task). The time cannot fall below "
               "work / workers, nor below the longest chain (a truth and its longest task).")

@@ -167,20 +167,35 @@ def test_cluster_projection_is_the_work_on_one_worker_and_the_longest_chain_on_m
     cells = [c for cs in per_truth.values() for c in cs]
     # one build group per (method, build parameters) of the scene at its size
     assert len(cells) == len({(r["method"], json.dumps(r["build_params"], sort_keys=True)) for r in records})
-    (_, t), = _build(xs.cluster_projection, store, cache=tmp_path / "no cache").tables
+    # the fixture's matrix has no truth: no record holds a truth's render time
+    assert all(r.get("truth_render_seconds") is None for r in records)
+    section = _build(xs.cluster_projection, store)
+    (_, t), = section.tables
     rows = {r[0]: r for r in t.rows}
     assert rows[1][1] == pytest.approx(sum(cells), rel=1e-12)  # one worker never idles
     assert rows[64][1] == pytest.approx(max(cells), rel=1e-12)  # more workers than tasks: the longest task
     assert rows[64][2] >= rows[64][3] - 1e-9  # never below work / workers
-    assert "truth renders not counted" in _build(xs.cluster_projection, store, cache=tmp_path / "none").text
-    # with a truth of 100 s in the cache, its cells wait for it: the chain is 100 s + the longest cell task
-    manifest = tmp_path / "cache" / "manifest.json"
-    manifest.parent.mkdir()
-    manifest.write_text(json.dumps({"k": {"seconds": 100.0}}))
-    truths = xs.truth_seconds(manifest.parent, ["k", "absent"])
-    assert truths == {"k": 100.0}
+    assert "truth renders not counted" in section.text
+    # records that hold their truth's 100 s: its cells wait for it, so the chain is 100 s + the longest cell task
+    stored = [{"truth_key": "k", "truth_render_seconds": 100.0}, {"truth_key": "k", "truth_render_seconds": 7.0},
+              {"truth_key": "absent"}, {"truth_key": "nan", "truth_render_seconds": float("nan")},
+              {"truth_key": None, "truth_render_seconds": 3.0}]
+    truths = xs.truth_seconds(stored)
+    assert truths == {"k": 100.0}  # a key's first record; none without a finite time or a key
     assert xs.schedule({"k": cells}, truths, 1, 64) == pytest.approx(100.0 + max(cells), rel=1e-12)
     assert xs.schedule({"k": cells}, truths, 1, 1) == pytest.approx(100.0 + sum(cells), rel=1e-12)
+
+
+def test_records_keep_their_truths_render_time(smoke_store):
+    """The runner stores in every cell's record the render seconds of the truth it was scored against (the
+    report's cluster projection reads them there, not from the truth cache): on the smoke store, the same
+    seconds as its truth cache's manifest holds for each key."""
+    manifest = json.loads((smoke_store.parent / "cache" / "manifest.json").read_text())
+    with_truth = [r for r in _records(smoke_store) if r.get("truth_key")]
+    assert with_truth
+    for r in with_truth:
+        assert r["truth_render_seconds"] == manifest[r["truth_key"]]["seconds"] > 0
+    assert xs.truth_seconds(with_truth) == {r["truth_key"]: manifest[r["truth_key"]]["seconds"] for r in with_truth}
 
 
 def test_pcf_filter_sizes_mark_the_lowest_error_of_each_row(store):
