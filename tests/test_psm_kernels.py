@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from methods.kernels import download
-from methods.kernels.psm import DeviceLines, DeviceMap, cell_directions, multilevel_hits, row_segments, step2_counts
+from methods.kernels import backend
+from methods.kernels.psm import (DeviceLines, DeviceMap, cell_directions, count_changes, multilevel_hits,
+                                  primitive_runs, row_segments, step2_counts)
 from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.raycast import RayCaster
 from methods.segments import blocks
@@ -123,6 +125,87 @@ def test_step2_counts_match_a_loop_over_the_cells(rng, with_own):
     dmap = DeviceMap(mlm)
     for lanes in (1 << 21, 7):
         assert np.array_equal(step2_counts(dmap, cell, limit, own, lanes=lanes), expect)
+
+
+def _tied_map(rng, r, mean, triangles=6):
+    """A fake map of ``r x r`` cells whose depths take a few values (equal
+    depth gaps: the ties the ranking must break in record order), some
+    cells empty."""
+    mlm = _fake_map(rng, r * r, mean)
+    mlm.depth = rng.integers(1, 6, len(mlm.depth)) * 0.25
+    mlm.triangle = rng.integers(0, triangles, len(mlm.depth)).astype(np.int32)
+    return mlm
+
+
+def _oracle_count_changes(mlm, r, step):
+    """Written out: each cell (not in the border column on the neighbour's
+    side) with more records than its neighbour, its records ranked by their
+    smallest relative depth gap to the neighbour's (largest first, ties in
+    record order), the first ``extra`` kept."""
+    cells, recs = [], []
+    for row in range(r):
+        for col in range(1, r) if step < 0 else range(r - 1):
+            c, nb = row * r + col, row * r + col + step
+            own = range(mlm.offsets[c], mlm.offsets[c + 1])
+            other = range(mlm.offsets[nb], mlm.offsets[nb + 1])
+            extra = len(own) - len(other)
+            if extra <= 0:
+                continue
+            gap = {k: min((abs(mlm.depth[k] - mlm.depth[j]) / max(abs(mlm.depth[k]), 1e-300) for j in other),
+                          default=np.inf) for k in own}
+            for k in sorted(own, key=lambda k: -gap[k])[:extra]:  # sorted is stable: ties in record order
+                cells.append(c)
+                recs.append(k)
+    return np.array(cells, dtype=np.int64), np.array(recs, dtype=np.int64)
+
+
+@pytest.mark.parametrize("step", [-1, 1])
+def test_count_changes_match_a_loop_over_the_cells(rng, step):
+    r = 17
+    mlm = _tied_map(rng, r, 1.8)
+    expect_cells, expect_recs = _oracle_count_changes(mlm, r, step)
+    assert len(expect_recs) > 100
+    cell, rec, grown = count_changes(DeviceMap(mlm), r, step)
+    assert np.array_equal(cell, expect_cells) and np.array_equal(rec, expect_recs)
+    assert grown == len(np.unique(expect_cells))
+
+
+def test_primitive_runs_match_a_loop_over_the_records(rng):
+    r = 13
+    mlm = _tied_map(rng, r, 2.2, triangles=9)  # a triangle recurs along a row, with gaps and within a cell
+    first, last = {}, {}
+    for c in range(r * r):
+        for k in range(mlm.offsets[c], mlm.offsets[c + 1]):
+            key = (c // r, int(mlm.triangle[k]))
+            first.setdefault(key, k)  # cells and records in increasing order: the first seen is the first
+            last[key] = k
+    got_first, got_last = primitive_runs(DeviceMap(mlm), r)
+    assert np.array_equal(got_first, [first[k] for k in sorted(first)])
+    assert np.array_equal(got_last, [last[k] for k in sorted(last)])
+
+
+def test_critical_point_kernels_compile_once_for_every_resolution(rng):
+    """The resolution and the record count are kernel parameters, not
+    literals: a second map of another size launches only kernels the first
+    launched (Dr.Jit's kernel history, as ``test_kernel_reuse``)."""
+    _, dr = backend()
+
+    def launched(r):
+        dmap = DeviceMap(_tied_map(rng, r, 1.5))
+        before = dr.flag(dr.JitFlag.KernelHistory)
+        dr.kernel_history()
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            for step in (-1, 1):
+                count_changes(dmap, r, step)
+            primitive_runs(dmap, r)
+            history = dr.kernel_history()
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, before)
+        return {str(e["hash"]) for e in history if e.get("type") == dr.KernelType.JIT}
+
+    first = launched(19)
+    assert first and launched(23) <= first
 
 
 def _oracle_segments(lines, row_offsets, row, p0, p1, limit, own, count0):

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .multilevel_map import MultiLevelMap
+from ...kernels.psm import count_changes, primitive_runs, record_values
 from ...segments import blocks, expand_ranges
 from ...shadow_maps import MIN_DEPTH, MapFrame
 from ...work import count
@@ -69,75 +70,47 @@ def _concat(parts: list[dict]) -> dict:
 # ---------------------------------------------------------------- sampled
 
 
-def sampled_runs(mlm: MultiLevelMap, frame: MapFrame) -> dict:
+def _points_of(mlm: MultiLevelMap, frame: MapFrame, dmap, row, kind, col, rec) -> dict:
+    """The critical points at records ``rec`` (numpy indices): their depth
+    and triangle read on the device, their 3-D point from the map."""
+    depth, tri = record_values(dmap, rec)
+    return {"row": row.astype(np.int64), "kind": np.asarray(kind, dtype=np.int64), "col": col, "depth": depth,
+            "tri": tri if tri is not None else np.full(len(rec), -1, dtype=np.int64),
+            "point": mlm.points(frame, rec)}
+
+
+def sampled_runs(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
     """Per row and primitive: the entering edge (first cell of its run) and
-    the leaving edge (one past its last cell). Needs triangle ids. Reads
-    every cell's list (``texel_reads``: R x R)."""
+    the leaving edge (one past its last cell), in (row, primitive) order
+    (``kernels.psm.primitive_runs``, on ``dmap``, the map's ``DeviceMap``).
+    Needs triangle ids. Reads every cell's list (``texel_reads``: R x R)."""
     r = frame.resolution
     count(texel_reads=r * r)
-    cell = np.repeat(np.arange(r * r), mlm.counts)
-    row, col = cell // r, cell % r
-    tri = mlm.triangle.astype(np.int64)
-    order = np.lexsort((col, tri, row))
-    rec = order  # record index of each (row, primitive, column) entry
-    row, col, tri, depth = row[order], col[order], tri[order], mlm.depth[order]
-    if row.size == 0:
+    if mlm.records == 0:
         return _empty_points()
-    first = np.ones(row.size, dtype=bool)
-    first[1:] = (row[1:] != row[:-1]) | (tri[1:] != tri[:-1])
-    last = np.ones(row.size, dtype=bool)
-    last[:-1] = first[1:]
-    return {
-        "row": np.concatenate([row[first], row[last]]),
-        "kind": np.concatenate([np.full(first.sum(), ENTER), np.full(last.sum(), LEAVE)]),
-        "col": np.concatenate([col[first].astype(np.float64), col[last] + 1.0]),
-        "depth": np.concatenate([depth[first], depth[last]]),
-        "tri": np.concatenate([tri[first], tri[last]]),
-        "point": mlm.points(frame, np.concatenate([rec[first], rec[last]])),  # for the diagnostics only
-    }
+    first, last = primitive_runs(dmap, r)
+    rec = np.concatenate([first, last])
+    cell = np.searchsorted(mlm.offsets, rec, side="right") - 1
+    kind = np.concatenate([np.full(len(first), ENTER), np.full(len(last), LEAVE)])
+    col = (cell % r).astype(np.float64) + kind  # a leaving edge is one past its last cell
+    return _points_of(mlm, frame, dmap, cell // r, kind, col, rec)
 
 
-def _new_records(mlm: MultiLevelMap, cells: np.ndarray, neighbours: np.ndarray, extra: np.ndarray):
-    """For each cell with ``extra`` more elements than its neighbour cell:
-    the ``extra`` records of the cell farthest (relative depth) from every
-    record of the neighbour. Returns ``(which cell, record)`` pairs."""
-    offsets, counts, depth = mlm.offsets, mlm.counts, mlm.depth
-    owner, rec = expand_ranges(offsets[cells], counts[cells])
-    pair, other = expand_ranges(offsets[neighbours][owner], counts[neighbours][owner])
-    gap = np.full(len(rec), np.inf)
-    if pair.size:
-        rel = np.abs(depth[rec[pair]] - depth[other]) / np.maximum(np.abs(depth[rec[pair]]), 1e-300)
-        np.minimum.at(gap, pair, rel)
-    order = np.lexsort((-gap, owner))
-    owner, rec = owner[order], rec[order]
-    start = np.searchsorted(owner, owner, side="left")
-    keep = (np.arange(len(owner)) - start) < extra[owner]
-    return owner[keep], rec[keep]
-
-
-def sampled_counts(mlm: MultiLevelMap, frame: MapFrame) -> dict:
-    """The report's critical points: where a row's element count changes.
-    Every cell's count comes from the offsets; the lists read
-    (``texel_reads``) are those of each cell that grows and of its
-    neighbour, two per such cell."""
+def sampled_counts(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
+    """The report's critical points: where a row's element count changes
+    (``kernels.psm.count_changes``, on ``dmap``, the map's ``DeviceMap``):
+    a cell with ``extra`` more elements than its left (right) neighbour
+    gives ``extra`` entering (leaving) points, its records farthest in
+    relative depth from every record of the neighbour. Every cell's count
+    comes from the offsets; the lists read (``texel_reads``) are those of
+    each cell that grows and of its neighbour, two per such cell."""
     r = frame.resolution
-    n = mlm.counts.reshape(r, r)
     parts = []
     for kind, step in ((ENTER, -1), (LEAVE, 1)):  # neighbour on the left / on the right
-        cols = np.arange(1, r) if step < 0 else np.arange(0, r - 1)
-        grow = n[:, cols] - n[:, cols + step]
-        rows, k = np.nonzero(grow > 0)
-        c = cols[k]
-        cells = rows * r + c
-        count(texel_reads=2 * len(cells))
-        owner, rec = _new_records(mlm, cells, cells + step, grow[rows, k])
-        parts.append({
-            "row": rows[owner].astype(np.int64), "kind": np.full(len(rec), kind, dtype=np.int64),
-            "col": (c[owner] + (0.0 if kind == ENTER else 1.0)).astype(np.float64),
-            "depth": mlm.depth[rec],
-            "tri": mlm.triangle[rec].astype(np.int64) if mlm.triangle is not None else np.full(len(rec), -1),
-            "point": mlm.points(frame, rec),
-        })
+        cell, rec, grown = count_changes(dmap, r, step)
+        count(texel_reads=2 * grown)
+        col = (cell % r).astype(np.float64) + (0.0 if kind == ENTER else 1.0)
+        parts.append(_points_of(mlm, frame, dmap, cell // r, np.full(len(rec), kind), col, rec))
     return _concat(parts)
 
 

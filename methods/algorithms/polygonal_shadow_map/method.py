@@ -187,11 +187,14 @@ class PolygonalShadowMap(Method):
         with ctx.stage("polygonal s.m.") as st:
             if self.frame is None:
                 self.frame = fitted()
+            # what the kernels read of the maps, on the device (the critical points here, Step 2's cells in
+            # the render)
+            self.device_maps = ({0.0: DeviceMap(self.map0), 1.0: DeviceMap(self.map1)} if self.map0 is not None
+                                else {})
             if p["critical_points"] == "sampled":
-                if p["pairing"] == "report":
-                    cp0, cp1 = sampled_counts(self.map0, self.frame), sampled_counts(self.map1, self.frame)
-                else:
-                    cp0, cp1 = sampled_runs(self.map0, self.frame), sampled_runs(self.map1, self.frame)
+                points = sampled_counts if p["pairing"] == "report" else sampled_runs
+                cp0 = points(self.map0, self.frame, self.device_maps[0.0])
+                cp1 = points(self.map1, self.frame, self.device_maps[1.0])
             else:
                 seg = scanline_segments(scene.triangles, self.frame)
                 cp0 = scanline_points(seg, self.frame, 0.0, p["pairing"])
@@ -205,10 +208,8 @@ class PolygonalShadowMap(Method):
             for k in ("row", "kind", "tri"):
                 self.lines[k] = self.lines[k].astype(np.int32)
             self.row_offsets = _row_offsets(self.lines["row"], r)
-            # what the render's kernels read, on the device (Step 2's map cells, Step 3's lines)
+            # what the render's kernels read, on the device (Step 3's lines)
             self.device_lines = DeviceLines(self.lines, self.row_offsets, ENTER)
-            self.device_maps = ({0.0: DeviceMap(self.map0), 1.0: DeviceMap(self.map1)} if self.map0 is not None
-                                else {})
             st.bytes = sum(a.nbytes for a in self.lines.values()) + self.row_offsets.nbytes
             if self.row_segments is not None:
                 st.bytes += sum(a.nbytes for a in self.row_segments.values()) + self.segment_offsets.nbytes
