@@ -159,15 +159,21 @@ def _oracle_count_changes(mlm, r, step):
     return np.array(cells, dtype=np.int64), np.array(recs, dtype=np.int64)
 
 
-@pytest.mark.parametrize("step", [-1, 1])
-def test_count_changes_match_a_loop_over_the_cells(rng, step):
+@pytest.mark.parametrize("with_ids", [False, True])
+def test_count_changes_match_a_loop_over_the_cells(rng, with_ids):
     r = 17
     mlm = _tied_map(rng, r, 1.8)
-    expect_cells, expect_recs = _oracle_count_changes(mlm, r, step)
-    assert len(expect_recs) > 100
-    cell, rec, grown = count_changes(DeviceMap(mlm), r, step)
-    assert np.array_equal(cell, expect_cells) and np.array_equal(rec, expect_recs)
-    assert grown == len(np.unique(expect_cells))
+    if not with_ids:
+        mlm.triangle = None
+    kind, cell, rec, depth, tri = count_changes(DeviceMap(mlm), r)
+    for k, step in ((0, -1), (1, 1)):  # entering points first, then leaving ones
+        expect_cells, expect_recs = _oracle_count_changes(mlm, r, step)
+        assert len(expect_recs) > 100
+        mine = kind == k
+        assert np.array_equal(cell[mine], expect_cells) and np.array_equal(rec[mine], expect_recs)
+    assert np.all(np.diff(kind) >= 0)
+    assert np.array_equal(depth, mlm.depth[rec])
+    assert tri is None if not with_ids else np.array_equal(tri, mlm.triangle[rec])
 
 
 def test_primitive_runs_match_a_loop_over_the_records(rng):
@@ -179,9 +185,12 @@ def test_primitive_runs_match_a_loop_over_the_records(rng):
             key = (c // r, int(mlm.triangle[k]))
             first.setdefault(key, k)  # cells and records in increasing order: the first seen is the first
             last[key] = k
-    got_first, got_last = primitive_runs(DeviceMap(mlm), r)
-    assert np.array_equal(got_first, [first[k] for k in sorted(first)])
-    assert np.array_equal(got_last, [last[k] for k in sorted(last)])
+    kind, cell, rec, depth, tri = primitive_runs(DeviceMap(mlm), r)
+    expect = [first[k] for k in sorted(first)] + [last[k] for k in sorted(last)]
+    assert np.array_equal(rec, expect)
+    assert np.array_equal(kind, [0] * len(first) + [1] * len(last))
+    assert np.array_equal(cell, np.searchsorted(mlm.offsets, rec, side="right") - 1)
+    assert np.array_equal(depth, mlm.depth[rec]) and np.array_equal(tri, mlm.triangle[rec])
 
 
 def test_critical_point_kernels_compile_once_for_every_resolution(rng):
@@ -196,8 +205,7 @@ def test_critical_point_kernels_compile_once_for_every_resolution(rng):
         dr.kernel_history()
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         try:
-            for step in (-1, 1):
-                count_changes(dmap, r, step)
+            count_changes(dmap, r)
             primitive_runs(dmap, r)
             history = dr.kernel_history()
         finally:

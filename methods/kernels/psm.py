@@ -156,20 +156,8 @@ class DeviceMap:
         self.depth = upload(mlm.depth)
         self.triangle = None if mlm.triangle is None else upload(mlm.triangle, "i32")
         self.records = int(mlm.offsets[-1])
-        dr.eval(self.offsets, self.depth, self.triangle)
-
-
-def record_values(dmap: DeviceMap, rec: np.ndarray):
-    """Some records' depth (float64) and triangle (int64, None without ids),
-    gathered on the device: numpy ``(depth, triangle)``."""
-    mi, dr = backend()
-    if len(rec) == 0:
-        return np.zeros(0), None if dmap.triangle is None else np.zeros(0, np.int64)
-    idx = upload(rec, "u32")
-    depth = dr.gather(mi.Float64, dmap.depth, idx)
-    tri = None if dmap.triangle is None else dr.gather(mi.Int32, dmap.triangle, idx)
-    dr.eval(depth, tri)
-    return download(depth), None if tri is None else download(tri).astype(np.int64)
+        self.record_cell = _record_cells(self.offsets, len(mlm.offsets) - 1, self.records)
+        dr.eval(self.offsets, self.depth, self.triangle, self.record_cell)
 
 
 class DeviceLines:
@@ -371,129 +359,156 @@ def row_segments(dl: DeviceLines, row: np.ndarray, p0: np.ndarray, p1: np.ndarra
 # ---------------------------------------------------------------- critical points (sampled)
 
 
-def _record_cells(dmap: DeviceMap, cells: int):
-    """The cell of every record (``UInt32``): one lane a cell, a loop over
-    its records writing the cell's index."""
+def _record_cells(offsets, cells: int, records: int):
+    """The cell of every record (``UInt32``) from a map's ``offsets``: one
+    lane a cell, a loop over its records writing the cell's index."""
     mi, dr = backend()
-    out = dr.zeros(mi.UInt32, max(dmap.records, 1))
+    out = dr.zeros(mi.UInt32, max(records, 1))
     c = dr.arange(mi.UInt32, cells)
-    lo = dr.gather(mi.UInt32, dmap.offsets, c)
-    hi = dr.gather(mi.UInt32, dmap.offsets, c + 1)
+    lo = dr.gather(mi.UInt32, offsets, c)
+    hi = dr.gather(mi.UInt32, offsets, c + 1)
 
     def body(k):
         dr.scatter(out, c, k)
         return (k + 1,)
 
     dr.while_loop((lo,), lambda k: k < hi, body)
-    dr.eval(out)
     return out
 
 
 def primitive_runs(dmap: DeviceMap, resolution: int):
     """Per row and primitive, its first and last record along the row
-    (``critical_points.sampled_runs``): every record's key ``(row, triangle,
-    column)`` packed in a ``UInt64`` (12, 40 and 12 bits), sorted by a
-    stable ``dr.argsort`` (the records are cell-major, so ties keep record
-    order, as numpy's ``lexsort``), and a record is first (last) where the
-    key's ``(row, triangle)`` differs from the previous (next) one. Returns
-    numpy ``(first, last)``: record indices, each in key order."""
+    (``critical_points.sampled_runs``; the map needs triangle ids): every
+    record's key ``(row, triangle, column)`` packed in a ``UInt64`` (12, 40
+    and 12 bits), sorted by a stable ``dr.argsort`` (the records are
+    cell-major, so ties keep record order, as numpy's ``lexsort``); a
+    record is first (last) where the key's ``(row, triangle)`` differs from
+    the previous (next) one. Returns numpy ``(kind, cell, record, depth,
+    triangle)``: the firsts (kind 0) in key order, then the lasts (1)."""
     mi, dr = backend()
     n = dmap.records
     if n == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        empty = np.zeros(0, np.int64)
+        return empty, empty, empty, np.zeros(0), empty
     r_u = opaque(resolution, "u32")
-    cell = _record_cells(dmap, resolution * resolution)
-    row = cell // r_u
-    col = cell - row * r_u
+    row = dmap.record_cell // r_u
+    col = dmap.record_cell - row * r_u
     tri = mi.UInt64(mi.UInt32(dmap.triangle))
     key = (mi.UInt64(row) << 52) | (tri << 12) | mi.UInt64(col)
     dr.eval(key)
     order = dr.argsort(key)
     group = dr.gather(mi.UInt64, key, order) >> 12
     dr.eval(order, group)
-    i = dr.arange(mi.UInt32, n)
+    # one lane a (kind, sorted position): kind 0 asks whether it starts a group, 1 whether it ends one
     n_u = opaque(n, "u32")
-    prev = dr.gather(mi.UInt64, group, i - 1, i > 0)
-    nxt = dr.gather(mi.UInt64, group, i + 1, i + 1 < n_u)
-    first = (i == 0) | (group != prev)
-    last = (i + 1 == n_u) | (group != nxt)
-    dr.eval(first, last)
-    rec_first = dr.gather(mi.UInt32, order, dr.compress(first))
-    rec_last = dr.gather(mi.UInt32, order, dr.compress(last))
-    dr.eval(rec_first, rec_last)
-    return download(rec_first).astype(np.int64), download(rec_last).astype(np.int64)
+    lane = dr.arange(mi.UInt32, 2 * n)
+    leave = lane >= n_u
+    i = dr.select(leave, lane - n_u, lane)
+    edge = dr.select(leave, i + 1 == n_u, i == 0)
+    j = dr.select(leave, i + 1, i - 1)
+    ends = edge | (dr.gather(mi.UInt64, group, i) != dr.gather(mi.UInt64, group, j, ~edge))
+    dr.eval(ends)
+    sel = dr.compress(ends)  # the firsts, then the lasts, each in key order
+    is_leave = sel >= n_u
+    rec = dr.gather(mi.UInt32, order, dr.select(is_leave, sel - n_u, sel))
+    cell = dr.gather(mi.UInt32, dmap.record_cell, rec)
+    depth = dr.gather(mi.Float64, dmap.depth, rec)
+    tri = dr.gather(mi.Int32, dmap.triangle, rec)
+    dr.eval(is_leave, rec, cell, depth, tri)
+    return (download(is_leave).astype(np.int64), download(cell).astype(np.int64), download(rec).astype(np.int64),
+            download(depth), download(tri).astype(np.int64))
 
 
-def count_changes(dmap: DeviceMap, resolution: int, step: int):
-    """The report's critical points of one kind (``critical_points.sampled_counts``):
-    the cells with more elements than their neighbour ``step`` (-1: left,
-    +1: right) and, per such cell, its ``extra`` records farthest in
-    relative depth from every record of the neighbour (ties in record
-    order). Three kernels: (A) one lane a cell, the count difference,
-    compressed to the cells that grow; (B) one lane a record of those cells,
-    its gap ``min |d - d'| / max(|d|, 1e-300)`` over the neighbour's records
-    (float64, numpy's operations); (C) one lane a record, its rank in its
-    cell by (gap descending, record order), scattered to its cell's slots
-    when below ``extra``. Returns numpy ``(cell, record)`` in (cell, rank)
-    order."""
+def count_changes(dmap: DeviceMap, resolution: int):
+    """The report's critical points (``critical_points.sampled_counts``):
+    the cells with more elements than their left neighbour (entering) or
+    their right one (leaving) and, per such cell, its ``extra`` records
+    farthest in relative depth from every record of the neighbour (ties in
+    record order). (A) One lane a (kind, cell): the counts of the cell and
+    its neighbour, its ``extra`` (0 in the border column on the
+    neighbour's side), then every (kind, cell)'s first output slot by
+    ``dr.prefix_sum`` and the (kind, cell)s that grow by ``dr.compress``.
+    (B) One lane a growing (kind, cell), a loop over its records: each
+    record's gap ``min |d - d'| / max(|d|, 1e-300)`` over the neighbour's
+    records (float64, numpy's operations) and its rank in the cell by (gap
+    descending, record order), the gaps of the others recomputed (a cell
+    holds a few records); a record whose rank is below ``extra`` goes to
+    slot ``first + rank``. Returns numpy ``(kind, cell, record, depth,
+    triangle)`` in (kind, cell, rank) order (``triangle`` None without
+    ids)."""
     mi, dr = backend()
     r = resolution
-    r_u = opaque(r, "u32")
-    # (A) the cells that grow, in cell order (a border column has no neighbour on that side)
-    c = dr.arange(mi.UInt32, r * r)
+    n_cells = r * r
+    empty = np.zeros(0, np.int64)
+    none = (empty, empty, empty, np.zeros(0), None if dmap.triangle is None else empty)
+    if dmap.records == 0:
+        return none
+    r_u, cells_u = opaque(r, "u32"), opaque(n_cells, "u32")
+    # (A) one lane a (kind, cell): kind 0 (entering) against the left neighbour, kind 1 (leaving) the right one
+    lane = dr.arange(mi.UInt32, 2 * n_cells)
+    leave = lane >= cells_u
+    c = dr.select(leave, lane - cells_u, lane)
     col = c - (c // r_u) * r_u
-    valid = col > 0 if step < 0 else col + 1 < r_u
-    nb = dr.select(valid, c - 1 if step < 0 else c + 1, c)
-    n_c = mi.Int32(dr.gather(mi.UInt32, dmap.offsets, c + 1) - dr.gather(mi.UInt32, dmap.offsets, c))
-    n_nb = mi.Int32(dr.gather(mi.UInt32, dmap.offsets, nb + 1) - dr.gather(mi.UInt32, dmap.offsets, nb))
-    grows = valid & (n_c > n_nb)
-    dr.eval(grows, n_c, n_nb)
-    sel = dr.compress(grows)
-    m = dr.width(sel)
+    valid = dr.select(leave, col + 1 < r_u, col > 0)
+    nb = dr.select(leave, c + 1, c - 1)
+    n_c = dr.gather(mi.UInt32, dmap.offsets, c + 1) - dr.gather(mi.UInt32, dmap.offsets, c)
+    n_nb = dr.gather(mi.UInt32, dmap.offsets, nb + 1, valid) - dr.gather(mi.UInt32, dmap.offsets, nb, valid)
+    extra = dr.select(valid & (n_c > n_nb), n_c - n_nb, 0)
+    dr.eval(extra)
+    slot0 = dr.prefix_sum(extra)
+    grows = dr.compress(extra > 0)
+    m = dr.width(grows)
     if m == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), 0
-    cells = dr.gather(mi.UInt32, c, sel)
-    size = mi.UInt32(dr.gather(mi.Int32, n_c, sel))
-    extra = mi.UInt32(dr.gather(mi.Int32, n_c - n_nb, sel))
-    rec_start = dr.prefix_sum(size)  # the grown cells' records, consecutive, one lane each
-    out_start = dr.prefix_sum(extra)
-    dr.eval(cells, size, extra, rec_start, out_start)
-    total, n_out = int(download(size).sum()), int(download(extra).sum())
-    # each record lane's owner: a 1 at every cell's first lane, summed
-    mark = dr.zeros(mi.UInt32, total)
-    dr.scatter(mark, mi.UInt32(1), rec_start)
-    owner = dr.cumsum(mark) - 1
-    dr.eval(owner)
-    e = dr.arange(mi.UInt32, total)
-    cell = dr.gather(mi.UInt32, cells, owner)
-    first_lane = dr.gather(mi.UInt32, rec_start, owner)
-    rec = dr.gather(mi.UInt32, dmap.offsets, cell) + (e - first_lane)
-    other = cell - 1 if step < 0 else cell + 1
-    d = dr.gather(mi.Float64, dmap.depth, rec)
-    scale = dr.maximum(dr.abs(d), opaque(1e-300))
+        return none
+    last_lane = opaque(2 * n_cells - 1, "u32")
+    total = dr.gather(mi.UInt32, slot0, last_lane) + dr.gather(mi.UInt32, extra, last_lane)
+    dr.eval(slot0, total)
+    n_out = int(download(total)[0])
+    # (B) one lane a growing (kind, cell)
+    kc = grows
+    leave = kc >= cells_u
+    cell = dr.select(leave, kc - cells_u, kc)
+    nb = dr.select(leave, cell + 1, cell - 1)
+    lo, hi = dr.gather(mi.UInt32, dmap.offsets, cell), dr.gather(mi.UInt32, dmap.offsets, cell + 1)
+    nlo, nhi = dr.gather(mi.UInt32, dmap.offsets, nb), dr.gather(mi.UInt32, dmap.offsets, nb + 1)
+    ext = dr.gather(mi.UInt32, extra, kc)
+    first = dr.gather(mi.UInt32, slot0, kc)
+    tiny = opaque(1e-300)
+    out_kc, out_rec = dr.zeros(mi.UInt32, n_out), dr.zeros(mi.UInt32, n_out)
+    out_depth = dr.zeros(mi.Float64, n_out)
+    out_tri = None if dmap.triangle is None else dr.zeros(mi.Int32, n_out)
 
-    def gap_body(k, gap):
-        rel = dr.abs(d - dr.gather(mi.Float64, dmap.depth, k)) / scale
-        return k + 1, dr.minimum(gap, rel)
+    def gap_of(i):
+        d = dr.gather(mi.Float64, dmap.depth, i)
+        scale = dr.maximum(dr.abs(d), tiny)
 
-    lo = dr.gather(mi.UInt32, dmap.offsets, other)
-    hi = dr.gather(mi.UInt32, dmap.offsets, other + 1)
-    _, gap = dr.while_loop((lo, dr.full(mi.Float64, dr.inf, total)), lambda k, g: k < hi, gap_body)
-    dr.eval(gap, rec)
-    # (C) rank by (gap descending, lane order) within the cell
-    end_lane = first_lane + dr.gather(mi.UInt32, size, owner)
+        def body(k, gap):
+            return k + 1, dr.minimum(gap, dr.abs(d - dr.gather(mi.Float64, dmap.depth, k)) / scale)
 
-    def rank_body(j, rank):
-        g = dr.gather(mi.Float64, gap, j)
-        before = (g > gap) | ((g == gap) & (j < e))
-        return j + 1, rank + dr.select(before, mi.UInt32(1), mi.UInt32(0))
+        _, gap = dr.while_loop((mi.UInt32(nlo), dr.full(mi.Float64, dr.inf, m)), lambda k, g: k < nhi, body)
+        return d, gap
 
-    _, rank = dr.while_loop((first_lane, dr.zeros(mi.UInt32, total)), lambda j, k: j < end_lane, rank_body)
-    keep = rank < dr.gather(mi.UInt32, extra, owner)
-    slot = dr.gather(mi.UInt32, out_start, owner) + rank
-    out_rec = dr.zeros(mi.UInt32, max(n_out, 1))
-    out_cell = dr.zeros(mi.UInt32, max(n_out, 1))
-    dr.scatter(out_rec, rec, slot, keep)
-    dr.scatter(out_cell, cell, slot, keep)
-    dr.eval(out_rec, out_cell)
-    return download(out_cell)[:n_out].astype(np.int64), download(out_rec)[:n_out].astype(np.int64), m
+    def record(i):
+        d, gap = gap_of(i)
+
+        def rank_body(j, rank):
+            _, g = gap_of(j)
+            before = (g > gap) | ((g == gap) & (j < i))
+            return j + 1, rank + dr.select(before, mi.UInt32(1), mi.UInt32(0))
+
+        _, rank = dr.while_loop((mi.UInt32(lo), dr.zeros(mi.UInt32, m)), lambda j, k: j < hi, rank_body)
+        keep = rank < ext
+        slot = first + rank
+        dr.scatter(out_kc, kc, slot, keep)
+        dr.scatter(out_rec, i, slot, keep)
+        dr.scatter(out_depth, d, slot, keep)
+        if out_tri is not None:
+            dr.scatter(out_tri, dr.gather(mi.Int32, dmap.triangle, i, keep), slot, keep)
+        return (i + 1,)
+
+    dr.while_loop((mi.UInt32(lo),), lambda i: i < hi, record)
+    dr.eval(out_kc, out_rec, out_depth, out_tri)
+    kc = download(out_kc).astype(np.int64)
+    kind = kc // n_cells
+    tri = None if out_tri is None else download(out_tri).astype(np.int64)
+    return kind, kc - kind * n_cells, download(out_rec).astype(np.int64), download(out_depth), tri

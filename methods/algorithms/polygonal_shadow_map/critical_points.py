@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .multilevel_map import MultiLevelMap
-from ...kernels.psm import count_changes, primitive_runs, record_values
+from ...kernels.psm import count_changes, primitive_runs
 from ...segments import blocks, expand_ranges
 from ...shadow_maps import MIN_DEPTH, MapFrame
 from ...work import count
@@ -53,12 +53,6 @@ PAIR_BLOCK = 1 << 22
 VERTEX_SNAP = 1e-12
 
 
-def _empty_points() -> dict:
-    z = np.zeros(0)
-    return {"row": z.astype(np.int64), "kind": z.astype(np.int64), "col": z, "depth": z,
-            "tri": z.astype(np.int64), "point": np.zeros((0, 3))}
-
-
 def _take(cp: dict, index) -> dict:
     return {k: v[index] for k, v in cp.items()}
 
@@ -70,11 +64,12 @@ def _concat(parts: list[dict]) -> dict:
 # ---------------------------------------------------------------- sampled
 
 
-def _points_of(mlm: MultiLevelMap, frame: MapFrame, dmap, row, kind, col, rec) -> dict:
-    """The critical points at records ``rec`` (numpy indices): their depth
-    and triangle read on the device, their 3-D point from the map."""
-    depth, tri = record_values(dmap, rec)
-    return {"row": row.astype(np.int64), "kind": np.asarray(kind, dtype=np.int64), "col": col, "depth": depth,
+def _points(mlm: MultiLevelMap, frame: MapFrame, kind, cell, rec, depth, tri) -> dict:
+    """The critical points of the kernels' ``(kind, cell, record, depth,
+    triangle)``: an entering point on its cell's left edge, a leaving one
+    on its right edge; the 3-D point from the map."""
+    r = frame.resolution
+    return {"row": cell // r, "kind": kind, "col": (cell % r).astype(np.float64) + kind, "depth": depth,
             "tri": tri if tri is not None else np.full(len(rec), -1, dtype=np.int64),
             "point": mlm.points(frame, rec)}
 
@@ -84,16 +79,8 @@ def sampled_runs(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
     the leaving edge (one past its last cell), in (row, primitive) order
     (``kernels.psm.primitive_runs``, on ``dmap``, the map's ``DeviceMap``).
     Needs triangle ids. Reads every cell's list (``texel_reads``: R x R)."""
-    r = frame.resolution
-    count(texel_reads=r * r)
-    if mlm.records == 0:
-        return _empty_points()
-    first, last = primitive_runs(dmap, r)
-    rec = np.concatenate([first, last])
-    cell = np.searchsorted(mlm.offsets, rec, side="right") - 1
-    kind = np.concatenate([np.full(len(first), ENTER), np.full(len(last), LEAVE)])
-    col = (cell % r).astype(np.float64) + kind  # a leaving edge is one past its last cell
-    return _points_of(mlm, frame, dmap, cell // r, kind, col, rec)
+    count(texel_reads=frame.resolution ** 2)
+    return _points(mlm, frame, *primitive_runs(dmap, frame.resolution))
 
 
 def sampled_counts(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
@@ -101,17 +88,17 @@ def sampled_counts(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
     (``kernels.psm.count_changes``, on ``dmap``, the map's ``DeviceMap``):
     a cell with ``extra`` more elements than its left (right) neighbour
     gives ``extra`` entering (leaving) points, its records farthest in
-    relative depth from every record of the neighbour. Every cell's count
-    comes from the offsets; the lists read (``texel_reads``) are those of
-    each cell that grows and of its neighbour, two per such cell."""
+    relative depth from every record of the neighbour; entering points
+    first, each kind in cell order. Reads (``texel_reads``) every cell's
+    element count (R x R, from the offsets; both kinds compare the same
+    counts) and the lists of each cell that grows and of its neighbour
+    (two per such cell and kind)."""
     r = frame.resolution
-    parts = []
-    for kind, step in ((ENTER, -1), (LEAVE, 1)):  # neighbour on the left / on the right
-        cell, rec, grown = count_changes(dmap, r, step)
-        count(texel_reads=2 * grown)
-        col = (cell % r).astype(np.float64) + (0.0 if kind == ENTER else 1.0)
-        parts.append(_points_of(mlm, frame, dmap, cell // r, np.full(len(rec), kind), col, rec))
-    return _concat(parts)
+    kind, cell, rec, depth, tri = count_changes(dmap, r)
+    key = kind * (r * r) + cell
+    grown = int(np.count_nonzero(key[1:] != key[:-1])) + (1 if len(key) else 0)  # a cell's points are consecutive
+    count(texel_reads=r * r + 2 * grown)
+    return _points(mlm, frame, kind, cell, rec, depth, tri)
 
 
 # ---------------------------------------------------------------- scan-line
