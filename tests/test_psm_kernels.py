@@ -176,16 +176,19 @@ def test_count_changes_match_a_loop_over_the_cells(rng, with_ids):
     assert tri is None if not with_ids else np.array_equal(tri, mlm.triangle[rec])
 
 
-def test_primitive_runs_match_a_loop_over_the_records(rng):
+@pytest.mark.parametrize("triangles", [9, 1 << 30])  # a 32-bit key, and a 64-bit one (row and triangle bits > 32)
+def test_primitive_runs_match_a_loop_over_the_records(rng, triangles):
     r = 13
-    mlm = _tied_map(rng, r, 2.2, triangles=9)  # a triangle recurs along a row, with gaps and within a cell
+    mlm = _tied_map(rng, r, 2.2, triangles=9)
+    # a triangle recurs along a row, with gaps and within a cell; large ids use the key's high bits
+    mlm.triangle = (mlm.triangle * (triangles // 9)).astype(np.int32)
     first, last = {}, {}
     for c in range(r * r):
         for k in range(mlm.offsets[c], mlm.offsets[c + 1]):
             key = (c // r, int(mlm.triangle[k]))
             first.setdefault(key, k)  # cells and records in increasing order: the first seen is the first
             last[key] = k
-    kind, cell, rec, depth, tri = primitive_runs(DeviceMap(mlm), r)
+    kind, cell, rec, depth, tri = primitive_runs(DeviceMap(mlm), r, triangles)
     expect = [first[k] for k in sorted(first)] + [last[k] for k in sorted(last)]
     assert np.array_equal(rec, expect)
     assert np.array_equal(kind, [0] * len(first) + [1] * len(last))
@@ -206,7 +209,7 @@ def test_critical_point_kernels_compile_once_for_every_resolution(rng):
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         try:
             count_changes(dmap, r)
-            primitive_runs(dmap, r)
+            primitive_runs(dmap, r, 100)
             history = dr.kernel_history()
         finally:
             dr.set_flag(dr.JitFlag.KernelHistory, before)

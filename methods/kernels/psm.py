@@ -376,28 +376,30 @@ def _record_cells(offsets, cells: int, records: int):
     return out
 
 
-def primitive_runs(dmap: DeviceMap, resolution: int):
+def primitive_runs(dmap: DeviceMap, resolution: int, triangles: int):
     """Per row and primitive, its first and last record along the row
-    (``critical_points.sampled_runs``; the map needs triangle ids): every
-    record's key ``(row, triangle, column)`` packed in a ``UInt64`` (12, 40
-    and 12 bits), sorted by a stable ``dr.argsort`` (the records are
-    cell-major, so ties keep record order, as numpy's ``lexsort``); a
-    record is first (last) where the key's ``(row, triangle)`` differs from
-    the previous (next) one. Returns numpy ``(kind, cell, record, depth,
-    triangle)``: the firsts (kind 0) in key order, then the lasts (1)."""
+    (``critical_points.sampled_runs``; the map needs triangle ids, below
+    ``triangles``): every record's key ``(row, triangle)`` packed in an
+    integer (``UInt32`` where both fit, else ``UInt64``) and sorted by a
+    stable ``dr.argsort``, so that each key's records stay in record order,
+    i.e. by column (the records are cell-major), as numpy's ``lexsort`` by
+    (row, triangle, column); a record is first (last) where the key differs
+    from the previous (next) one. Returns numpy ``(kind, cell, record,
+    depth, triangle)``: the firsts (kind 0) in key order, then the lasts
+    (1)."""
     mi, dr = backend()
     n = dmap.records
     if n == 0:
         empty = np.zeros(0, np.int64)
         return empty, empty, empty, np.zeros(0), empty
-    r_u = opaque(resolution, "u32")
-    row = dmap.record_cell // r_u
-    col = dmap.record_cell - row * r_u
-    tri = mi.UInt64(mi.UInt32(dmap.triangle))
-    key = (mi.UInt64(row) << 52) | (tri << 12) | mi.UInt64(col)
+    tri_bits = max(1, int(triangles - 1).bit_length())
+    wide = tri_bits + max(1, int(resolution - 1).bit_length()) > 32
+    key_t = mi.UInt64 if wide else mi.UInt32
+    row = key_t(dmap.record_cell // opaque(resolution, "u32"))
+    key = (row << key_t(opaque(tri_bits, "u32"))) | key_t(mi.UInt32(dmap.triangle))
     dr.eval(key)
     order = dr.argsort(key)
-    group = dr.gather(mi.UInt64, key, order) >> 12
+    group = dr.gather(key_t, key, order)
     dr.eval(order, group)
     # one lane a (kind, sorted position): kind 0 asks whether it starts a group, 1 whether it ends one
     n_u = opaque(n, "u32")
@@ -406,7 +408,7 @@ def primitive_runs(dmap: DeviceMap, resolution: int):
     i = dr.select(leave, lane - n_u, lane)
     edge = dr.select(leave, i + 1 == n_u, i == 0)
     j = dr.select(leave, i + 1, i - 1)
-    ends = edge | (dr.gather(mi.UInt64, group, i) != dr.gather(mi.UInt64, group, j, ~edge))
+    ends = edge | (dr.gather(key_t, group, i) != dr.gather(key_t, group, j, ~edge))
     dr.eval(ends)
     sel = dr.compress(ends)  # the firsts, then the lasts, each in key order
     is_leave = sel >= n_u

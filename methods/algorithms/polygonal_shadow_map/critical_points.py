@@ -74,13 +74,14 @@ def _points(mlm: MultiLevelMap, frame: MapFrame, kind, cell, rec, depth, tri) ->
             "point": mlm.points(frame, rec)}
 
 
-def sampled_runs(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:
+def sampled_runs(mlm: MultiLevelMap, frame: MapFrame, dmap, triangles: int) -> dict:
     """Per row and primitive: the entering edge (first cell of its run) and
     the leaving edge (one past its last cell), in (row, primitive) order
-    (``kernels.psm.primitive_runs``, on ``dmap``, the map's ``DeviceMap``).
-    Needs triangle ids. Reads every cell's list (``texel_reads``: R x R)."""
+    (``kernels.psm.primitive_runs``, on ``dmap``, the map's ``DeviceMap``;
+    ``triangles``: the scene's count). Needs triangle ids. Reads every
+    cell's list (``texel_reads``: R x R)."""
     count(texel_reads=frame.resolution ** 2)
-    return _points(mlm, frame, *primitive_runs(dmap, frame.resolution))
+    return _points(mlm, frame, *primitive_runs(dmap, frame.resolution, triangles))
 
 
 def sampled_counts(mlm: MultiLevelMap, frame: MapFrame, dmap) -> dict:

@@ -192,9 +192,12 @@ class PolygonalShadowMap(Method):
             self.device_maps = ({0.0: DeviceMap(self.map0), 1.0: DeviceMap(self.map1)} if self.map0 is not None
                                 else {})
             if p["critical_points"] == "sampled":
-                points = sampled_counts if p["pairing"] == "report" else sampled_runs
-                cp0 = points(self.map0, self.frame, self.device_maps[0.0])
-                cp1 = points(self.map1, self.frame, self.device_maps[1.0])
+                if p["pairing"] == "report":
+                    cp0, cp1 = (sampled_counts(m, self.frame, self.device_maps[s])
+                                for m, s in ((self.map0, 0.0), (self.map1, 1.0)))
+                else:
+                    cp0, cp1 = (sampled_runs(m, self.frame, self.device_maps[s], scene.triangle_count)
+                                for m, s in ((self.map0, 0.0), (self.map1, 1.0)))
             else:
                 seg = scanline_segments(scene.triangles, self.frame)
                 cp0 = scanline_points(seg, self.frame, 0.0, p["pairing"])
