@@ -12,7 +12,8 @@ import pytest
 
 from methods.kernels import download
 from methods.kernels import backend
-from methods.kernels.psm import (DeviceLines, DeviceMap, cell_directions, count_changes, multilevel_hits,
+from methods.kernels.psm import (DeviceLines, DeviceMap, cancel_coincident, cell_directions, count_changes,
+                                  multilevel_hits,
                                   primitive_runs, row_segments, step2_counts)
 from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.raycast import RayCaster
@@ -196,6 +197,29 @@ def test_primitive_runs_match_a_loop_over_the_records(rng, triangles):
     assert np.array_equal(depth, mlm.depth[rec]) and np.array_equal(tri, mlm.triangle[rec])
 
 
+def test_cancel_coincident_matches_a_loop_over_the_groups(rng):
+    """Scan-line points of one row at one point to the bit (0.0 and -0.0
+    differ) cancel min(enter, leave) of each kind, lowest triangle first
+    (ties: lowest index); written out with a dictionary."""
+    n = 3000
+    pool = rng.normal(size=(40, 3))
+    pool[0] = [0.0, 0.5, 1.0]
+    pool[1] = [-0.0, 0.5, 1.0]
+    point = pool[rng.integers(0, len(pool), n)]
+    row, kind, tri = rng.integers(0, 5, n), rng.integers(0, 2, n), rng.integers(0, 30, n)
+    groups = {}
+    for i in range(n):
+        groups.setdefault((int(row[i]), point[i].tobytes()), []).append(i)
+    expect = []
+    for members in groups.values():
+        by_kind = [sorted((m for m in members if kind[m] == k), key=lambda m: (tri[m], m)) for k in (0, 1)]
+        cancel = min(len(by_kind[0]), len(by_kind[1]))
+        expect += by_kind[0][cancel:] + by_kind[1][cancel:]
+    got = cancel_coincident(row, kind, tri, point)
+    assert len(got) < n - 500  # many cancel
+    assert np.array_equal(got, sorted(expect))
+
+
 def test_critical_point_kernels_compile_once_for_every_resolution(rng):
     """The resolution and the record count are kernel parameters, not
     literals: a second map of another size launches only kernels the first
@@ -210,6 +234,9 @@ def test_critical_point_kernels_compile_once_for_every_resolution(rng):
         try:
             count_changes(dmap, r)
             primitive_runs(dmap, r, 100)
+            m = 7 * r  # scan-line points, as many as the map's size suggests
+            cancel_coincident(rng.integers(0, r, m), rng.integers(0, 2, m), rng.integers(0, 9, m),
+                              rng.integers(0, 3, (m, 3)) * 0.5)
             history = dr.kernel_history()
         finally:
             dr.set_flag(dr.JitFlag.KernelHistory, before)

@@ -514,3 +514,63 @@ def count_changes(dmap: DeviceMap, resolution: int):
     kind = kc // n_cells
     tri = None if out_tri is None else download(out_tri).astype(np.int64)
     return kind, kc - kind * n_cells, download(out_rec).astype(np.int64), download(out_depth), tri
+
+
+# ---------------------------------------------------------------- critical points (scan-line)
+
+
+def cancel_coincident(row: np.ndarray, kind: np.ndarray, tri: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The scan-line points that survive the element count
+    (``critical_points.scanline_points``, pairing = report): points of one
+    row at the same 3-D point to the bit form a group, and its ``min(enter,
+    leave)`` lowest-triangle points of each kind cancel (a shared mesh edge,
+    where the count does not change). The points are sorted by ``(x, y, z
+    bits, row, kind, triangle)`` with stable ``dr.argsort`` passes, least
+    significant first (ties in index order, as numpy's ``lexsort``); one lane
+    a sorted point loops over its group (a few points) for the counts and
+    its rank among its kind. Returns the survivors' indices, increasing."""
+    mi, dr = backend()
+    n = len(row)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    # (row, kind, triangle) in one word, sorted first: the point's bits sorted after it make each
+    # (row, point) group contiguous (groups in any order), within it by (kind, triangle, index)
+    words = [mi.UInt64(upload(row, "u32")) << 33 | mi.UInt64(upload(kind, "u32")) << 32 |
+             mi.UInt64(upload(tri, "u32"))]
+    words += [dr.reinterpret_array(mi.UInt64, upload(np.ascontiguousarray(point[:, k]))) for k in (2, 1, 0)]
+    dr.eval(*words)
+    perm = dr.arange(mi.UInt32, n)
+    for w in words:  # least significant first
+        perm = dr.gather(mi.UInt32, perm, dr.argsort(dr.gather(type(w), w, perm)))
+        dr.eval(perm)
+    sorted_words = [dr.gather(type(w), w, perm) for w in words]
+    dr.eval(*sorted_words)
+    p = dr.arange(mi.UInt32, n)
+    n_u = opaque(n, "u32")
+    edge = p == 0
+    differs = edge
+    row_bits = opaque(33, "u32")
+    differs |= dr.gather(mi.UInt64, sorted_words[0], p - 1, ~edge) >> row_bits != sorted_words[0] >> row_bits
+    for w in sorted_words[1:]:  # the group: the row and the point's bits
+        differs |= dr.gather(type(w), w, p - 1, ~edge) != w
+    dr.eval(differs)
+    starts = dr.compress(differs)
+    groups = opaque(dr.width(starts), "u32")
+    gid = dr.cumsum(mi.UInt32(differs)) - 1
+    lo = dr.gather(mi.UInt32, starts, gid)
+    hi = dr.select(gid + 1 < groups, dr.gather(mi.UInt32, starts, gid + 1, gid + 1 < groups), n_u)
+    kind_bit = opaque(32, "u32")
+    my_kind = mi.UInt32(sorted_words[0] >> kind_bit) & 1
+
+    def body(q, enter, leave, rank):
+        k = mi.UInt32(dr.gather(mi.UInt64, sorted_words[0], q) >> kind_bit) & 1
+        one, zero = mi.UInt32(1), mi.UInt32(0)
+        return (q + 1, enter + dr.select(k == 0, one, zero), leave + dr.select(k != 0, one, zero),
+                rank + dr.select((k == my_kind) & (q < p), one, zero))
+
+    z = dr.zeros(mi.UInt32, n)
+    _, enter, leave, rank = dr.while_loop((mi.UInt32(lo), z, z, z), lambda q, *_: q < hi, body)
+    survive = dr.zeros(mi.Bool, n)
+    dr.scatter(survive, rank >= dr.minimum(enter, leave), perm)
+    dr.eval(survive)
+    return download(dr.compress(survive)).astype(np.int64)

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .multilevel_map import MultiLevelMap
-from ...kernels.psm import count_changes, primitive_runs
+from ...kernels.psm import cancel_coincident, count_changes, primitive_runs
 from ...segments import blocks, expand_ranges
 from ...shadow_maps import MIN_DEPTH, MapFrame
 from ...work import count
@@ -216,18 +216,8 @@ def scanline_points(seg: dict, frame: MapFrame, s: float, pairing: str) -> dict:
     cp = _take(cp, np.concatenate([enter["real"], leave["real"]]))
     if pairing == "primitive" or len(cp["row"]) == 0:
         return cp
-    # element counts: a leaving and an entering point at one place cancel
-    key = np.concatenate([cp["row"][:, None], np.ascontiguousarray(cp["point"]).view(np.int64)], axis=1)
-    _, group = np.unique(key, axis=0, return_inverse=True)
-    group = group.ravel()
-    n_enter = np.bincount(group, weights=cp["kind"] == ENTER).astype(np.int64)
-    n_leave = np.bincount(group, weights=cp["kind"] == LEAVE).astype(np.int64)
-    cancel = np.minimum(n_enter, n_leave)
-    order = np.lexsort((cp["tri"], cp["kind"], group))
-    g, kind = group[order], cp["kind"][order]
-    start = np.searchsorted(g * 2 + kind, g * 2 + kind, side="left")
-    survive = (np.arange(len(order)) - start) >= cancel[g]
-    return _take(cp, np.sort(order[survive]))
+    # element counts: a leaving and an entering point at one place cancel (kernels.psm.cancel_coincident)
+    return _take(cp, cancel_coincident(cp["row"], cp["kind"], cp["tri"], cp["point"]))
 
 
 def segment_coordinates(seg: dict, frame: MapFrame) -> dict:
