@@ -104,6 +104,15 @@ def test_max_layers_keeps_the_nearest_hits():
         assert np.array_equal(two.depth[two.offsets[k]:two.offsets[k] + n], full.depth[full.offsets[k]:full.offsets[k] + n])
 
 
+@pytest.mark.parametrize("storage", ["records", "compact"])
+def test_device_map_holds_the_maps_depths_and_cells(storage):
+    mlm = render_multilevel_map(RayCaster(TRIANGLES), FRAME, 0.3, storage=storage, with_ids=storage == "records")
+    dmap = DeviceMap(mlm)
+    assert mlm.records > FRAME.resolution ** 2
+    assert np.array_equal(download(dmap.depth), mlm.depth)
+    assert np.array_equal(download(dmap.record_cell), np.repeat(np.arange(FRAME.resolution ** 2), mlm.counts))
+
+
 def _fake_map(rng, cells, mean):
     counts = rng.poisson(mean, cells)
     offsets = np.zeros(cells + 1, dtype=np.int64)

@@ -148,12 +148,17 @@ class DeviceMap:
     """What the critical points (``primitive_runs``, ``count_changes``) and
     Step 2 read of a multi-level map, on the device: ``offsets``
     (``UInt32``, ``R*R + 1``), every record's planar depth (``Float64``,
-    the map's own decoded values) and triangle (``Int32``, or None)."""
+    the map's own decoded values), triangle (``Int32``, or None) and cell
+    (``record_cell``, ``UInt32``)."""
 
     def __init__(self, mlm):
         mi, dr = backend()
         self.offsets = upload(mlm.offsets, "u32")
-        self.depth = upload(mlm.depth)
+        stored = getattr(mlm, "depth_stored", None)
+        if stored is not None and stored.dtype == np.float32:  # records layout: widened on the device, exactly
+            self.depth = mi.Float64(upload(stored, "f32"))
+        else:
+            self.depth = upload(mlm.depth)
         self.triangle = None if mlm.triangle is None else upload(mlm.triangle, "i32")
         self.records = int(mlm.offsets[-1])
         self.record_cell = _record_cells(self.offsets, len(mlm.offsets) - 1, self.records)
