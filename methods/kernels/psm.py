@@ -149,7 +149,7 @@ class DeviceMap:
     Step 2 read of a multi-level map, on the device: ``offsets``
     (``UInt32``, ``R*R + 1``), every record's planar depth (``Float64``,
     the map's own decoded values), triangle (``Int32``, or None) and cell
-    (``record_cell``, ``UInt32``)."""
+    (``record_cell``, ``UInt32``, when asked for)."""
 
     def __init__(self, mlm):
         mi, dr = backend()
@@ -161,8 +161,17 @@ class DeviceMap:
             self.depth = upload(mlm.depth)
         self.triangle = None if mlm.triangle is None else upload(mlm.triangle, "i32")
         self.records = int(mlm.offsets[-1])
-        self.record_cell = _record_cells(self.offsets, len(mlm.offsets) - 1, self.records)
-        dr.eval(self.offsets, self.depth, self.triangle, self.record_cell)
+        self._record_cell = None
+        dr.eval(self.offsets, self.depth, self.triangle)
+
+    @property
+    def record_cell(self):
+        """Every record's cell (``UInt32``), made on first use (``primitive_runs``)."""
+        if self._record_cell is None:
+            _, dr = backend()
+            self._record_cell = _record_cells(self.offsets, dr.width(self.offsets) - 1, self.records)
+            dr.eval(self._record_cell)
+        return self._record_cell
 
 
 class DeviceLines:
@@ -431,13 +440,14 @@ def count_changes(dmap: DeviceMap, resolution: int):
     the cells with more elements than their left neighbour (entering) or
     their right one (leaving) and, per such cell, its ``extra`` records
     farthest in relative depth from every record of the neighbour (ties in
-    record order). (A) One lane a (kind, cell): the counts of the cell and
-    its neighbour, its ``extra`` (0 in the border column on the
-    neighbour's side), then every (kind, cell)'s first output slot by
-    ``dr.prefix_sum`` and the (kind, cell)s that grow by ``dr.compress``.
-    (B) One lane a growing (kind, cell), a loop over its records: each
-    record's gap ``min |d - d'| / max(|d|, 1e-300)`` over the neighbour's
-    records (float64, numpy's operations) and its rank in the cell by (gap
+    record order). (A) One lane a cell: the counts of the cell and its two
+    neighbours, each kind's ``extra`` (0 in the border column on the
+    neighbour's side), and ``dr.compress`` to the cells that grow (a few
+    thousand of R x R); their output slots are the running sums of their
+    extras, all entering points first (numpy over those cells). (B) One
+    lane a growing cell, per kind a loop over its records: each record's
+    gap ``min |d - d'| / max(|d|, 1e-300)`` over the neighbour's records
+    (float64, numpy's operations) and its rank in the cell by (gap
     descending, record order), the gaps of the others recomputed (a cell
     holds a few records); a record whose rank is below ``extra`` goes to
     slot ``first + rank``. Returns numpy ``(kind, cell, record, depth,
@@ -445,80 +455,79 @@ def count_changes(dmap: DeviceMap, resolution: int):
     ids)."""
     mi, dr = backend()
     r = resolution
-    n_cells = r * r
     empty = np.zeros(0, np.int64)
     none = (empty, empty, empty, np.zeros(0), None if dmap.triangle is None else empty)
     if dmap.records == 0:
         return none
-    r_u, cells_u = opaque(r, "u32"), opaque(n_cells, "u32")
-    # (A) one lane a (kind, cell): kind 0 (entering) against the left neighbour, kind 1 (leaving) the right one
-    lane = dr.arange(mi.UInt32, 2 * n_cells)
-    leave = lane >= cells_u
-    c = dr.select(leave, lane - cells_u, lane)
+    r_u = opaque(r, "u32")
+    # (A) one lane a cell
+    c = dr.arange(mi.UInt32, r * r)
     col = c - (c // r_u) * r_u
-    valid = dr.select(leave, col + 1 < r_u, col > 0)
-    nb = dr.select(leave, c + 1, c - 1)
-    n_c = dr.gather(mi.UInt32, dmap.offsets, c + 1) - dr.gather(mi.UInt32, dmap.offsets, c)
-    n_nb = dr.gather(mi.UInt32, dmap.offsets, nb + 1, valid) - dr.gather(mi.UInt32, dmap.offsets, nb, valid)
-    extra = dr.select(valid & (n_c > n_nb), n_c - n_nb, 0)
-    dr.eval(extra)
-    slot0 = dr.prefix_sum(extra)
-    grows = dr.compress(extra > 0)
-    m = dr.width(grows)
+    has_left, has_right = col > 0, col + 1 < r_u
+    o_c, o_next = dr.gather(mi.UInt32, dmap.offsets, c), dr.gather(mi.UInt32, dmap.offsets, c + 1)
+    n_c = o_next - o_c
+    n_left = o_c - dr.gather(mi.UInt32, dmap.offsets, c - 1, has_left)
+    n_right = dr.gather(mi.UInt32, dmap.offsets, c + 2, has_right) - o_next
+    extras = (dr.select(has_left & (n_c > n_left), n_c - n_left, 0),
+              dr.select(has_right & (n_c > n_right), n_c - n_right, 0))
+    grows = (extras[0] > 0) | (extras[1] > 0)
+    dr.eval(*extras, grows)
+    cell = dr.compress(grows)
+    m = dr.width(cell)
     if m == 0:
         return none
-    last_lane = opaque(2 * n_cells - 1, "u32")
-    total = dr.gather(mi.UInt32, slot0, last_lane) + dr.gather(mi.UInt32, extra, last_lane)
-    dr.eval(slot0, total)
-    n_out = int(download(total)[0])
-    # (B) one lane a growing (kind, cell)
-    kc = grows
-    leave = kc >= cells_u
-    cell = dr.select(leave, kc - cells_u, kc)
-    nb = dr.select(leave, cell + 1, cell - 1)
+    ext = [dr.gather(mi.UInt32, e, cell) for e in extras]
+    dr.eval(*ext)
+    ext_np = [download(e).astype(np.int64) for e in ext]
+    total0 = int(ext_np[0].sum())
+    n_out = total0 + int(ext_np[1].sum())
+    first = [np.cumsum(e) - e + base for e, base in zip(ext_np, (0, total0))]  # each kind's slots, in cell order
+    first = [upload(f, "u32") for f in first]
+    # (B) one lane a growing cell
     lo, hi = dr.gather(mi.UInt32, dmap.offsets, cell), dr.gather(mi.UInt32, dmap.offsets, cell + 1)
-    nlo, nhi = dr.gather(mi.UInt32, dmap.offsets, nb), dr.gather(mi.UInt32, dmap.offsets, nb + 1)
-    ext = dr.gather(mi.UInt32, extra, kc)
-    first = dr.gather(mi.UInt32, slot0, kc)
     tiny = opaque(1e-300)
-    out_kc, out_rec = dr.zeros(mi.UInt32, n_out), dr.zeros(mi.UInt32, n_out)
+    out_cell, out_rec = dr.zeros(mi.UInt32, n_out), dr.zeros(mi.UInt32, n_out)
     out_depth = dr.zeros(mi.Float64, n_out)
     out_tri = None if dmap.triangle is None else dr.zeros(mi.Int32, n_out)
+    for kind, nb in ((0, cell - 1), (1, cell + 1)):
+        nlo, nhi = dr.gather(mi.UInt32, dmap.offsets, nb), dr.gather(mi.UInt32, dmap.offsets, nb + 1)
+        grown = ext[kind] > 0
+        nlo, nhi = dr.select(grown, nlo, 0), dr.select(grown, nhi, 0)  # the other kind's cells: no loop
 
-    def gap_of(i):
-        d = dr.gather(mi.Float64, dmap.depth, i)
-        scale = dr.maximum(dr.abs(d), tiny)
+        def gap_of(i, nlo=nlo, nhi=nhi):
+            d = dr.gather(mi.Float64, dmap.depth, i)
+            scale = dr.maximum(dr.abs(d), tiny)
 
-        def body(k, gap):
-            return k + 1, dr.minimum(gap, dr.abs(d - dr.gather(mi.Float64, dmap.depth, k)) / scale)
+            def body(k, gap):
+                return k + 1, dr.minimum(gap, dr.abs(d - dr.gather(mi.Float64, dmap.depth, k)) / scale)
 
-        _, gap = dr.while_loop((mi.UInt32(nlo), dr.full(mi.Float64, dr.inf, m)), lambda k, g: k < nhi, body)
-        return d, gap
+            _, gap = dr.while_loop((mi.UInt32(nlo), dr.full(mi.Float64, dr.inf, m)), lambda k, g: k < nhi, body)
+            return d, gap
 
-    def record(i):
-        d, gap = gap_of(i)
+        def record(i, gap_of=gap_of, kind=kind):
+            d, gap = gap_of(i)
 
-        def rank_body(j, rank):
-            _, g = gap_of(j)
-            before = (g > gap) | ((g == gap) & (j < i))
-            return j + 1, rank + dr.select(before, mi.UInt32(1), mi.UInt32(0))
+            def rank_body(j, rank):
+                _, g = gap_of(j)
+                before = (g > gap) | ((g == gap) & (j < i))
+                return j + 1, rank + dr.select(before, mi.UInt32(1), mi.UInt32(0))
 
-        _, rank = dr.while_loop((mi.UInt32(lo), dr.zeros(mi.UInt32, m)), lambda j, k: j < hi, rank_body)
-        keep = rank < ext
-        slot = first + rank
-        dr.scatter(out_kc, kc, slot, keep)
-        dr.scatter(out_rec, i, slot, keep)
-        dr.scatter(out_depth, d, slot, keep)
-        if out_tri is not None:
-            dr.scatter(out_tri, dr.gather(mi.Int32, dmap.triangle, i, keep), slot, keep)
-        return (i + 1,)
+            _, rank = dr.while_loop((mi.UInt32(lo), dr.zeros(mi.UInt32, m)), lambda j, k: j < hi, rank_body)
+            keep = rank < ext[kind]
+            slot = first[kind] + rank
+            dr.scatter(out_cell, cell, slot, keep)
+            dr.scatter(out_rec, i, slot, keep)
+            dr.scatter(out_depth, d, slot, keep)
+            if out_tri is not None:
+                dr.scatter(out_tri, dr.gather(mi.Int32, dmap.triangle, i, keep), slot, keep)
+            return (i + 1,)
 
-    dr.while_loop((mi.UInt32(lo),), lambda i: i < hi, record)
-    dr.eval(out_kc, out_rec, out_depth, out_tri)
-    kc = download(out_kc).astype(np.int64)
-    kind = kc // n_cells
+        dr.while_loop((dr.select(grown, lo, hi),), lambda i: i < hi, record)
+    dr.eval(out_cell, out_rec, out_depth, out_tri)
+    kind = (np.arange(n_out) >= total0).astype(np.int64)
     tri = None if out_tri is None else download(out_tri).astype(np.int64)
-    return kind, kc - kind * n_cells, download(out_rec).astype(np.int64), download(out_depth), tri
+    return (kind, download(out_cell).astype(np.int64), download(out_rec).astype(np.int64), download(out_depth),
+            tri)
 
 
 # ---------------------------------------------------------------- critical points (scan-line)
