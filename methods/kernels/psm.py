@@ -1,6 +1,7 @@
 """Kernels of the polygonal shadow map: its multi-level maps' ray casting
-(``multilevel_hits``) and its Steps 2-3 per point (``step2_counts``,
-``row_crossings``).
+(``multilevel_hits``), its critical points (``count_changes``,
+``primitive_runs``, ``cancel_coincident``) and its Steps 2-3 per point
+(``step2_counts``, ``row_crossings``).
 
 Multi-level map (``multilevel_hits``): lanes are the map's cells still
 hitting something, one layer of hits per kernel. The cells' ray directions
@@ -26,6 +27,16 @@ point: a first kernel counts them per point, ``dr.prefix_sum`` gives each
 point its place, a second kernel writes them; sorting them by ``s`` and
 turning them into lit segments (Step 4) stays numpy (README "Kernels":
 measured).
+
+Critical points (the build's ``polygonal s.m.`` stage): the report's
+element-count changes (``count_changes``: one lane a cell, then one lane a
+growing cell over its few records), a primitive's runs along a row
+(``primitive_runs``: a stable ``dr.argsort`` of the records by (row,
+triangle)) and the scan-line mode's cancellation of coincident points
+(``cancel_coincident``: stable sorts by the points' bits), each the same
+points in the same order as the numpy code it replaced (integer work and
+the same float64 operations: ``tests/test_psm_kernels.py`` checks them
+against loops written out).
 """
 
 from __future__ import annotations

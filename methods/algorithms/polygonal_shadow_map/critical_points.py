@@ -32,6 +32,12 @@ How map-0 and map-1 points become critical lines (``pairing``):
 
 Columns are continuous, in cells: an entering point sits on its cell's
 left edge, a leaving one on its cell's right edge.
+
+The sampled points and the scan-line cancellation are Dr.Jit kernels
+(``kernels.psm``); the scan-line cuts and the pairing are numpy (README
+"Kernels": their projections are numpy's matrix products, which no kernel
+reproduces to the bit, and the pairing's greedy rounds are a few hundred
+candidates).
 """
 
 from __future__ import annotations

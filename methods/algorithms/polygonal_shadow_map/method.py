@@ -41,11 +41,14 @@ rays towards the linear light": ``fallback_rays`` jittered strata of the
 light, each visible when its shadow ray is unoccluded) or ``exact`` (exact
 clipping, a labelled oracle). The fallback share is in ``info``.
 
-Kernels (``methods.kernels.psm``): the maps' ray casting, Step 2's count
-of the records in front (sampled mode) and Steps 3-4 (crossings, their
-order along the light, the running count and the lit segments) run as
-Dr.Jit code; Step 1's projections, the critical points and their pairing,
-and the scan-line mode's Step 2 stay numpy (not hot, README "Kernels").
+Kernels (``methods.kernels.psm``): the maps' ray casting, the sampled
+critical points (``count_changes``, ``primitive_runs``, on the maps'
+``DeviceMap``), the scan-line mode's count cancellation
+(``cancel_coincident``), Step 2's count of the records in front (sampled
+mode) and Steps 3-4 (crossings, their order along the light, the running
+count and the lit segments) run as Dr.Jit code; Step 1's projections, the
+pairing of the critical points, the scan-line mode's row-plane cuts and
+its Step 2 stay numpy (README "Kernels").
 Work: ``pair_tests`` = Step 2's point-record pairs + Step 3's point-line
 tests, ``crossings``, and ``texel_reads`` = one map cell a point for Step 2
 (the untimed end-1 diagnostic is not counted).
