@@ -63,10 +63,6 @@ def _take(cp: dict, index) -> dict:
     return {k: v[index] for k, v in cp.items()}
 
 
-def _concat(parts: list[dict]) -> dict:
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-
-
 # ---------------------------------------------------------------- sampled
 
 
