@@ -203,29 +203,36 @@ def clip_visible_segments(light: Light, x: np.ndarray, triangles: np.ndarray, ow
                           sphere_cull: bool = True, chunk_pairs: int = 1 << 20,
                           spheres: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Segments, dict]:
     """Exact clipping of the points ``x``: each point by every triangle
-    (``lists`` None) or by its own candidate list (``lists = (start [P],
-    count [P], ids)``: the triangles ``ids[start[p] : start[p] + count[p]]``,
-    the light buffer's sector lists), bounding-sphere cull (``sphere_cull``)
-    then the pair test of each survivor, then the union of the occluding
-    intervals: the kernels of ``methods.kernels.clipping``, one lane a
-    point, in blocks of at most ``chunk_pairs`` point x candidate pairs (at
-    least one point, at most ``LANES``). Each survivor of the cull is one
-    ``pair_tests`` count. Returns the visible segments and the pair counts."""
+    (``lists`` None) or by its own candidate list: ``lists = (start [P],
+    count [P], ids)``, the triangles ``ids[start[p] : start[p] + count[p]]``,
+    or a ``methods.kernels.clipping.SectorLists`` (the light buffer's sector
+    lists, each point's sector found in the kernel); bounding-sphere cull
+    (``sphere_cull``) then the pair test of each survivor, then the union of
+    the occluding intervals: the kernels of ``methods.kernels.clipping``,
+    one lane a point, in blocks of at most ``chunk_pairs`` point x candidate
+    pairs (at least one point, at most ``LANES``). Each survivor of the cull
+    is one ``pair_tests`` count. Returns the visible segments and the counts:
+    ``candidate_pairs`` (the survivors, tested), ``occluding_pairs`` and
+    ``visited`` (the candidates the loop visited, culled ones included)."""
     points = len(x)
-    if len(triangles) == 0 or (lists is not None and len(lists[2]) == 0):  # nothing can occlude
-        return Segments.full(points), {"candidate_pairs": 0, "occluding_pairs": 0}
+    by_sector = isinstance(lists, kernel.SectorLists)
+    listed = 0 if lists is None else lists.longest if by_sector else len(lists[2])
+    if len(triangles) == 0 or (lists is not None and listed == 0):  # nothing can occlude
+        return Segments.full(points), {"candidate_pairs": 0, "occluding_pairs": 0, "visited": 0}
     if spheres is None:
         spheres = bounding_spheres(triangles)
     # the in-plane mask once per triangle (methods.in_plane), read by the pair test
     tris = kernel.Triangles(triangles, spheres[0], spheres[1], ~light_line_in_plane(light, triangles))
     lf, x_dr, own_dr = _light_frame(light), upload(x, "v3"), upload(_own(own_triangle), "u32")
     longest = len(triangles)
-    lists_dr = None
-    if lists is not None:
+    lists_dr = lists
+    if by_sector:
+        longest = lists.longest
+    elif lists is not None:
         longest = int(lists[1].max()) if points else 0
         lists_dr = (upload(lists[0], "u32"), upload(lists[1], "u32"), upload(lists[2], "u32"))
     block = min(LANES, max(1, chunk_pairs // max(1, longest)))
-    parts, occluding, tested = [], 0, 0
+    parts, occluding, tested, visited = [], 0, 0, 0
     for p0 in range(0, points, block):
         lanes = min(block, points - p0)
         hits, pairs = kernel.clip_block(lf, tris, x_dr, own_dr, p0, lanes, lists_dr, sphere_cull,
@@ -234,8 +241,9 @@ def clip_visible_segments(light: Light, x: np.ndarray, triangles: np.ndarray, ow
         parts.append((p0, Segments(seg_point, t0, t1, lanes)))
         occluding += hits.found
         tested += pairs
+        visited += hits.visited
     count(pair_tests=tested)
-    return concatenate(parts, points), {"candidate_pairs": tested, "occluding_pairs": occluding}
+    return concatenate(parts, points), {"candidate_pairs": tested, "occluding_pairs": occluding, "visited": visited}
 
 
 def exact_visible_segments(light: Light, x: np.ndarray, triangles: np.ndarray, own_triangle: np.ndarray,

@@ -12,7 +12,13 @@ projection contains the axis).
 
 The clipping of each point by its sector's list is exact clipping's kernel
 (``methods.clipping.clip_visible_segments``: one lane a point, a loop over
-its list); the sector lists themselves are built in numpy (O(S + T))."""
+its list); the lane finds the point's sector itself
+(``methods.kernels.clipping.SectorLists``: ``angles``' formula, Dr.Jit's
+atan2 within a few ulps of numpy's, which ``ANGLE_SLACK`` covers), so the
+render forms no per-point array in numpy (at 512^2 the numpy sector lookup
+was a quarter of the stage: OpenBLAS's threaded matrix-vector products of
+``angles`` alone 16 ms on 197 k points against 0.1 ms on 49 k). The
+sector lists themselves are built in numpy (O(S + T))."""
 
 from __future__ import annotations
 
@@ -20,6 +26,7 @@ import numpy as np
 
 from ..clipping import bounding_spheres, clip_visible_segments
 from ..interface import MAX_CHUNK_PAIRS, Context, Method, Param
+from ..kernels.clipping import SectorLists
 from ..registry import register
 from ..segments import expand_ranges
 from ..shading import Shading, shade_segments
@@ -111,18 +118,16 @@ class LightBuffer(Method):
 
     def render(self, ctx: Context, sphere_cull: bool, chunk_pairs: int) -> Shading:
         scene, gb = ctx.scene, ctx.gbuffer
-        sectors = self.build_params["sectors"]
         with ctx.stage(self.render_stage) as stage:
-            sector = np.minimum((angles(scene.light, gb.position) / (2 * np.pi / sectors)).astype(np.int64),
-                                sectors - 1)
-            # each point's candidates: its sector's list, clipped by the exact clipping's kernel
+            # each point's candidates: its sector's list, the sector found in the lane (SectorLists:
+            # the formula of angles() above), clipped by the exact clipping's kernel
             # (methods.clipping.clip_visible_segments: one lane a point, its loop over the list)
-            start, listed = self.offsets[sector], np.diff(self.offsets)[sector]
+            _, e1, e2 = axis_frame(scene.light)
+            lists = SectorLists(self.offsets, self.candidates, scene.light.end0, e1, e2)
             visible, counts = clip_visible_segments(scene.light, gb.position, scene.triangles, gb.triangle,
-                                                    (start, listed, self.candidates), sphere_cull, chunk_pairs,
-                                                    (self.centre, self.radius))
+                                                    lists, sphere_cull, chunk_pairs, (self.centre, self.radius))
             stage.bytes = visible.nbytes
-            stage.detail = {"sector_pairs": int(listed.sum()), "clipped_pairs": counts["candidate_pairs"],
+            stage.detail = {"sector_pairs": counts["visited"], "clipped_pairs": counts["candidate_pairs"],
                             "occluding_pairs": counts["occluding_pairs"]}
         # the shared shading apart, so that Table 2's comparison can be made on the visibility work alone
         with ctx.stage("shading") as stage:

@@ -25,7 +25,10 @@ in-plane mask (``methods.in_plane.light_line_in_plane``) is computed once
 per triangle, outside the kernel (O(T) numpy at the boundary), and read by
 the pair test. Scene-dependent numbers are opaque, so one compiled kernel
 serves every scene; the kernel is compiled once for the exact method's
-"every triangle" loop and once for the light buffer's lists.
+"every triangle" loop, once for per-point lists given per point, and once
+for the light buffer's sector lists (``SectorLists``: each lane finds its
+sector about the light's axis and reads its list's bounds from the CSR
+offsets, so no per-point array is formed in numpy).
 
 The union of each point's intervals (``union_complement``) is the next
 kernels, with no sort (its docstring; README "Kernels" for the options
@@ -190,11 +193,13 @@ _hint = {"hits_per_point": 4.0}
 class Hits:
     """Occluding intervals on the device, in no particular order: ``point``
     (index within the block), ``lo``, ``hi`` (light parameters, unclipped),
-    ``found`` of them; ``per_point`` counts them per point (``[lanes]``)."""
+    ``found`` of them; ``per_point`` counts them per point (``[lanes]``);
+    ``visited``, where the block's loop gave it, the candidates its lanes
+    visited (the loop's trips summed over the lanes, culled ones included)."""
 
-    def __init__(self, point, tri, lo, hi, found: int, per_point, lanes: int):
+    def __init__(self, point, tri, lo, hi, found: int, per_point, lanes: int, visited: int | None = None):
         self.point, self.tri, self.lo, self.hi = point, tri, lo, hi
-        self.found, self.per_point, self.lanes = found, per_point, lanes
+        self.found, self.per_point, self.lanes, self.visited = found, per_point, lanes, visited
 
 
 class HitBuffer:
@@ -223,24 +228,79 @@ class HitBuffer:
     def arrays(self) -> tuple:
         return self.counter, self.point, self.tri, self.lo, self.hi
 
-    def hits(self, found: int, per_point, lanes: int) -> Hits:
-        return Hits(self.point, self.tri, self.lo, self.hi, found, per_point, lanes)
+    def hits(self, found: int, per_point, lanes: int, visited: int | None = None) -> Hits:
+        return Hits(self.point, self.tri, self.lo, self.hi, found, per_point, lanes, visited)
+
+
+class SectorLists:
+    """The light buffer's candidate lists on the device, looked up in the
+    kernel: CSR ``offsets [S+1]`` and triangle ``ids`` by angular sector
+    about the light's axis (``methods.algorithms.light_buffer.sector_lists``),
+    and the axis frame (``origin``, the light's ``end0``; ``e1, e2``, the
+    unit vectors across the axis, ``light_buffer.axis_frame``). A point's
+    list is its sector's, the sector computed in the lane as the light
+    buffer's numpy ``angles`` computes it: ``phi = atan2(rel . e2, rel . e1)``
+    wrapped to ``[0, 2 pi)`` (``np.mod``'s ``phi + 2 pi`` below 0), sector
+    ``min(floor(phi / (2 pi / S)), S - 1)``. Dr.Jit's ``atan2`` is within a
+    few ulps of numpy's (not always the same bits), so a point within that of
+    a sector boundary may get the neighbouring sector; the lists' angular
+    slack (``light_buffer.ANGLE_SLACK``, 1e-9) puts every triangle that can
+    occlude it in both, so the clipping's result is the same. ``longest``:
+    the longest list (bounds a block's pairs and its hit buffer)."""
+
+    def __init__(self, offsets: np.ndarray, ids: np.ndarray, origin, e1, e2):
+        mi, dr = backend()
+        sectors = len(offsets) - 1
+        self.sectors = sectors
+        self.longest = int(np.diff(offsets).max()) if sectors else 0
+        self.offsets, self.ids = upload(offsets, "u32"), upload(ids, "u32")
+        dr.eval(self.offsets, self.ids)
+        self.origin, self.e1, self.e2 = opaque3(origin), opaque3(e1), opaque3(e2)
+        self.width = opaque(2 * np.pi / sectors)
+        self.last = opaque(sectors - 1, "u32")
+
+    def sector(self, x):
+        """Each lane's sector (``UInt32``) for points ``x`` (``Vector3d``)."""
+        mi, dr = backend()
+        rel = x - self.origin
+        phi = dr.atan2(_dot(rel, self.e2), _dot(rel, self.e1))
+        phi = dr.select(phi < 0.0, phi + 2 * np.pi, phi)  # np.mod(phi, 2 pi) for phi in [-pi, pi]
+        return dr.minimum(mi.UInt32(phi / self.width), self.last)
+
+    def lookup(self, x):
+        """``(first, count)`` of each lane's list in ``ids``."""
+        mi, dr = backend()
+        s = self.sector(x)
+        first = dr.gather(mi.UInt32, self.offsets, s)
+        return first, dr.gather(mi.UInt32, self.offsets, s + 1) - first
+
+
+def sectors_of(lists: SectorLists, x: np.ndarray) -> np.ndarray:
+    """The kernel's sector of each point ``x [P, 3]``, as numpy (for tests)."""
+    s = lists.sector(upload(x, "v3"))
+    _, dr = backend()
+    dr.eval(s)
+    return download(s).astype(np.int64)
 
 
 def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: int, lists=None,
                sphere_cull: bool = True, test_pairs: bool = True, capacity: int | None = None,
                longest: int | None = None):
     """One kernel, one lane a point (points ``p0 .. p0 + lanes - 1`` of
-    ``x_dr``): the loop over the point's candidates (every triangle, or
+    ``x_dr``): the loop over the point's candidates (every triangle;
     ``lists = (start, count, ids)`` on the device: the point's list is
-    ``ids[start : start + count]``), the sphere cull (``sphere_cull``) and
+    ``ids[start : start + count]``; or a ``SectorLists``, whose lookup the
+    lane makes), the sphere cull (``sphere_cull``) and
     the pair test of each survivor (``test_pairs``; without it every
     survivor is emitted, with an empty interval); ``longest``, the longest
     list, bounds the hit buffer. Returns ``(Hits, pairs)``
-    with ``pairs`` the number of pairs that survived the cull (tested)."""
+    with ``pairs`` the number of pairs that survived the cull (tested);
+    ``Hits.visited`` is the candidates visited (the loop's trips)."""
     mi, dr = backend()
+    by_sector = isinstance(lists, SectorLists)
     if longest is None:  # the longest candidate list
-        longest = tris.count if lists is None else int(download(dr.max(lists[1]))[0]) if lanes else 0
+        longest = tris.count if lists is None else lists.longest if by_sector else \
+            int(download(dr.max(lists[1]))[0]) if lanes else 0
     # the buffer: hits <= lanes x longest; sized by the hits per point seen last (a hint, no effect on the result)
     capacity = capacity or min(lanes * longest, int(lanes * _hint["hits_per_point"])) + 1024
     while True:
@@ -251,15 +311,18 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
         pad = dr.select(near, 2.0 * h, 0.0)
         mx, vx = _dot(m, xp), _dot(v, xp)
         t_foot = along / lf.length
-        if lists is not None:
-            first, n = dr.gather(mi.UInt32, lists[0], pg), dr.gather(mi.UInt32, lists[1], pg)
+        ids = None
+        if by_sector:  # the lane's sector, its list
+            (first, n), ids = lists.lookup(xp), lists.ids
+        elif lists is not None:
+            first, n, ids = dr.gather(mi.UInt32, lists[0], pg), dr.gather(mi.UInt32, lists[1], pg), lists[2]
         else:
             first, n = mi.UInt32(0), opaque(tris.count, "u32")
         buffer = HitBuffer(mi, dr, capacity, p)
         emit_hit = buffer.emit
 
         def body(k, pairs, hits):
-            tri = dr.gather(mi.UInt32, lists[2], first + k) if lists is not None else k
+            tri = dr.gather(mi.UInt32, ids, first + k) if ids is not None else k
             test = tri != ownp
             if sphere_cull:
                 c = dr.gather(mi.Vector3d, tris.centre, tri)
@@ -287,14 +350,15 @@ def clip_block(lf: LightFrame, tris: Triangles, x_dr, own_dr, p0: int, lanes: in
 
         state = (mi.UInt32(0), dr.zeros(mi.UInt32, lanes), dr.zeros(mi.UInt32, lanes))
         _, pairs, per_point = dr.while_loop(state, lambda k, *_: k < n, body)
-        dr.eval(*buffer.arrays(), pairs, per_point)
+        dr.eval(*buffer.arrays(), pairs, per_point, *((n,) if ids is not None else ()))
         found = int(download(buffer.counter)[0])
         if found <= capacity:
             break
         capacity = found + 1024  # more than the buffer holds: this block again, with room for them all
     _hint["hits_per_point"] = max(4.0, 1.25 * found / max(1, lanes))
     pairs_total = int(download(pairs).sum(dtype=np.int64))
-    return buffer.hits(found, per_point, lanes), pairs_total
+    visited = int(download(n).sum(dtype=np.int64)) if ids is not None else lanes * tris.count
+    return buffer.hits(found, per_point, lanes, visited), pairs_total
 
 
 def union_complement(hits: Hits):
