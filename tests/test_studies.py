@@ -205,6 +205,20 @@ def test_every_study_runs_on_a_tiny_input(name, tiny_store, tmp_path, capsys, mo
     CHECKS[name](tables[first], tables, tiny_store)
 
 
+def test_rates_measures_each_methods_two_sizes_one_after_the_other(tmp_path, monkeypatch):
+    """``--marginal``: a method's renders at the larger size follow its own at ``--size`` before the next method
+    renders at all (a load change then weighs on both sizes of a method alike)."""
+    import methods.run
+
+    renders, real = [], methods.run.render_method
+    monkeypatch.setattr(methods.run, "render_method", lambda method, prepared, params: (
+        renders.append((type(method).__name__, prepared.gbuffer.count)), real(method, prepared, params))[1])
+    assert cli.main(["study", "rates", *studies()["rates"].tiny, "--json", str(tmp_path / "r.json")]) == 0
+    order = [k for i, k in enumerate(renders) if i == 0 or renders[i - 1] != k]  # runs of one (method, size)
+    assert len(order) == 4 and [m for m, _ in order][::2] == [m for m, _ in order][1::2]  # a, a, b, b
+    assert order[0][1] < order[1][1] and order[2][1] < order[3][1]  # each: --size, then the larger size
+
+
 class _Tables:
     """A study output's table ids, as ``csv_paths`` needs them, read back from the JSON."""
 

@@ -17,8 +17,10 @@ not a test: these machines are shared and noisy.
 A rate over a whole stage mixes the stage's fixed cost (tracing the
 kernels in Python, launching them, the transfers at the boundary) with its
 cost per unit of work, and at 256x256 the fixed part can be most of a
-stage. ``--marginal SIZE`` renders every method again at SIZE x SIZE (more
-points, so more of every render count) and adds the table ``marginal``:
+stage. ``--marginal SIZE`` renders every method again at SIZE x SIZE, right
+after its render at ``--size`` (so that a change of the machine's load
+weighs on both of its sizes alike; more points, so more of every render
+count) and adds the table ``marginal``:
 per render stage and count, the *marginal* rate ``(work at SIZE - work at
 --size) / (seconds at SIZE - seconds at --size)`` (the cost of one more
 unit), and the fixed seconds it leaves at ``--size`` (``seconds - work /
@@ -80,7 +82,10 @@ def rates(args) -> StudyOutput:
         return harness.stage_summaries(harness.sampled(
             lambda: render_method(method, prepared, dict(render_params)), args.repeats, min_seconds))
 
-    stage_rows, renders, pt_rate, at_size = [], [], None, {}
+    # the larger size's render of each method is measured right after its render at --size (not all of them a
+    # minute later), so that a change of the machine's load weighs on both of a method's sizes alike
+    big = prepare(base.with_resolution(args.marginal, args.marginal)) if args.marginal is not None else None
+    stage_rows, renders, pt_rate, at_size, at_big = [], [], None, {}, {}
     for name, params in specs:
         setting = ",".join(f"{k}={v}" for k, v in params.items())
         with harness.jit_tracking():
@@ -90,6 +95,11 @@ def rates(args) -> StudyOutput:
             continue
         render_stages = measured(prepared, method, render_params)
         at_size[(name, setting)] = render_stages
+        if big is not None:
+            large, large_params, _, _ = build_method(name, big, params)
+            if large is not None:
+                at_big[(name, setting)] = measured(big, large, large_params)
+            del large  # its maps, before the next method's
         rows = [{"name": r.name, "kind": "build", "cold": r.seconds, "cold_jit": r.jit, "warm_median": None,
                  "warm_ci": None, "rates": harness.stage_rates(r.work.as_dict(), r.seconds, None)}
                 for r in build_records]
@@ -123,27 +133,26 @@ def rates(args) -> StudyOutput:
             f"warm median of {args.repeats}, each >= {min_seconds:g} s"]
     foot = [f"path tracer's rays/s: {pt_rate / 1e6:.2f} M/s" if pt_rate else "no path_traced run: no rays/s to compare"]
     tables = [("stages", pd.DataFrame(stage_rows)), ("renders", pd.DataFrame(summary))]
-    if args.marginal is not None:
-        big = prepare(base.with_resolution(args.marginal, args.marginal))
-        marginal = _marginal_rows(specs, at_size, big, measured, build_method)
+    if big is not None:
+        marginal = _marginal_rows(specs, at_size, at_big)
         tables.append(("marginal", pd.DataFrame(marginal)))
         head.append(f"marginal rates: {args.size}x{args.size} ({prepared.gbuffer.count} points) against "
                     f"{args.marginal}x{args.marginal} ({big.gbuffer.count} points)")
     return StudyOutput(tables, head=head, foot=foot)
 
 
-def _marginal_rows(specs, at_size, big, measured, build_method) -> list[dict]:
-    """Per render stage and count of each method measured at both sizes: the marginal rate and the fixed
-    seconds it leaves at the smaller size; the path tracer's marginal rays/s (its last render's) beside."""
+def _marginal_rows(specs, at_size, at_big) -> list[dict]:
+    """Per render stage and count of each method measured at both sizes (``at_size``, ``at_big``: its render
+    stages' summaries by (method, setting)): the marginal rate and the fixed seconds it leaves at the smaller
+    size; the path tracer's marginal rays/s (its last render's) beside."""
     from methods.work import COUNTS
 
     rows, pt_marginal = [], None
     for name, params in specs:
         setting = ",".join(f"{k}={v}" for k, v in params.items())
-        if (name, setting) not in at_size:
+        if (name, setting) not in at_size or (name, setting) not in at_big:
             continue
-        method, render_params, _, _ = build_method(name, big, params)
-        large = {st["name"]: st for st in measured(big, method, render_params)}
+        large = {st["name"]: st for st in at_big[(name, setting)]}
         for st in at_size[(name, setting)]:
             other = large.get(st["name"])
             if other is None:
