@@ -14,7 +14,7 @@ from methods.kernels import download
 from methods.kernels import backend
 from methods.kernels.psm import (DeviceLines, DeviceMap, cancel_coincident, cell_directions, count_changes,
                                   multilevel_hits,
-                                  primitive_runs, row_segments, step2_counts)
+                                  primitive_runs, row_segments, step1_project, step2_counts)
 from methods.algorithms.polygonal_shadow_map.multilevel_map import render_multilevel_map
 from methods.raycast import RayCaster
 from methods.segments import blocks
@@ -79,6 +79,25 @@ def test_multilevel_hits_match_brute_force_intersection():
 
 def test_cell_directions_are_the_frames_to_the_bit():
     assert np.array_equal(download(cell_directions(FRAME)), FRAME.cell_directions())
+
+
+def test_step1_project_is_map_frame_project_to_the_bit(rng):
+    """Step 1's kernel against ``MapFrame.project`` at both ends, every bit
+    (signs of zeros, inf and nan included). Its dot products follow the
+    order of numpy's BLAS here (OpenBLAS's ``dgemv_t``, ``_gemv_dot``): a
+    BLAS that sums in another order fails this test, and the PSM's outputs
+    would then differ from the numpy code's by an ulp in the projections."""
+    tilted = MapFrame(np.array([0.03, 0.02, 2.5]), *np.linalg.qr(rng.normal(size=(3, 3)))[0].T, 0.4,
+                      (-0.9, 0.8), (-0.85, 0.95), 23)
+    # an axis-aligned frame at the origin: products of exact zeros of both signs, a point at the light (0/0)
+    axes = MapFrame(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0]),
+                    np.array([0.0, 0.0, -1.0]), 0.0, (-0.9, 0.8), (-0.85, 0.95), 23)
+    grid = np.array(np.meshgrid(*[[-1.0, -0.0, 0.0, 1.0]] * 3)).reshape(3, -1).T
+    for frame, points in ((FRAME, rng.normal(size=(20000, 3)) * 3.0), (tilted, rng.normal(size=(20000, 3))),
+                          (axes, grid)):
+        numpy_parts = (*frame.project(points, 0.0), *frame.project(points, 1.0)[:2])
+        for a, b in zip(numpy_parts, step1_project(frame, points)):
+            assert np.array_equal(a.view(np.int64), b.view(np.int64))
 
 
 def test_multilevel_hits_are_invariant_under_the_block_size():

@@ -1,7 +1,8 @@
 """Kernels of the polygonal shadow map: its multi-level maps' ray casting
 (``multilevel_hits``), its critical points (``count_changes``,
-``primitive_runs``, ``cancel_coincident``) and its Steps 2-3 per point
-(``step2_counts``, ``row_crossings``).
+``primitive_runs``, ``cancel_coincident``), Step 1's projections
+(``step1_project``) and its Steps 2-3 per point (``step2_counts``,
+``row_crossings``).
 
 Multi-level map (``multilevel_hits``): lanes are the map's cells still
 hitting something, one layer of hits per kernel. The cells' ray directions
@@ -599,3 +600,43 @@ def cancel_coincident(row: np.ndarray, kind: np.ndarray, tri: np.ndarray, point:
     dr.scatter(survive, rank >= dr.minimum(enter, leave), perm)
     dr.eval(survive)
     return download(dr.compress(survive)).astype(np.int64)
+
+
+def _gemv_dot(q, v):
+    """``q . v`` as numpy's ``[n, 3] @ [3]`` gives it here (OpenBLAS's
+    ``dgemv_t`` kernel for three columns, ``y = 0 + (q0 v0 + q1 v1 + q2
+    v2)`` as GCC contracts it): ``fma(q2, v2, fma(q0, v0, q1 v1))``, then a
+    zero's sign made positive (``0 + t``). Bit for bit numpy's on every one
+    of 2.4 M products tested (fig18b and fig20 at 256^2 and 512^2, random
+    normals; ``tests/test_psm_kernels.py``)."""
+    _, dr = backend()
+    t = dr.fma(q.z, v.z, dr.fma(q.x, v.x, q.y * v.y))
+    return dr.select(t == 0.0, 0.0, t)
+
+
+def step1_project(frame, position: np.ndarray):
+    """Step 1: every point's ``(col0, row0, depth0, col1, row1)`` in the
+    maps of E(0) and E(1), ``MapFrame.project`` at both ends in one kernel
+    (the same float64 operations in the same order, the light's ends
+    computed by numpy as there, the dot products in numpy's BLAS order:
+    ``_gemv_dot``). One upload of the points, no numpy temporaries (their
+    BLAS calls ran threaded at 512^2 and grew faster than the points)."""
+    mi, dr = backend()
+    n = len(position)
+    if n == 0:
+        return tuple(np.zeros(0) for _ in range(5))
+    x = upload(position, "v3")
+    u, e, w = (opaque3(v) for v in (frame.u, frame.e, frame.w))
+    x0, y0 = opaque(frame.x_range[0]), opaque(frame.y_range[0])
+    x_span = opaque(frame.x_range[1] - frame.x_range[0])
+    y_span = opaque(frame.y_range[1] - frame.y_range[0])
+    res = opaque(float(frame.resolution))
+    out = []
+    for s in (0.0, 1.0):
+        q = x - opaque3(frame.light_position(s))
+        depth = _gemv_dot(q, w)
+        col = (_gemv_dot(q, u) / depth - x0) / x_span * res
+        row = (_gemv_dot(q, e) / depth - y0) / y_span * res
+        out += [col, row] if s else [col, row, depth]
+    dr.eval(*out)
+    return tuple(download(a) for a in out)

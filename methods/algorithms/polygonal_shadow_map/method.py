@@ -46,7 +46,8 @@ critical points (``count_changes``, ``primitive_runs``, on the maps'
 ``DeviceMap``), the scan-line mode's count cancellation
 (``cancel_coincident``), Step 2's count of the records in front (sampled
 mode) and Steps 3-4 (crossings, their order along the light, the running
-count and the lit segments) run as Dr.Jit code; Step 1's projections, the
+count and the lit segments) run as Dr.Jit code, and so do Step 1's
+projections (``step1_project``, numpy's to the bit) and depth bias; the
 pairing of the critical points, the scan-line mode's row-plane cuts and
 its Step 2 stay numpy (README "Kernels").
 Work: ``pair_tests`` = Step 2's point-record pairs + Step 3's point-line
@@ -69,7 +70,7 @@ from .critical_points import (ENTER, MODES, PAIRINGS, crossed_line_pairs, in_vie
                               pair_by_primitive, sampled_counts, sampled_runs, scanline_count_in_front,
                               scanline_points, scanline_segments, segment_coordinates)
 from ...interface import MAX_CHUNK_PAIRS, Context, Method, Param, ParameterError
-from ...kernels.psm import DeviceLines, DeviceMap, row_segments, step2_counts
+from ...kernels.psm import DeviceLines, DeviceMap, row_segments, step1_project, step2_counts
 from .multilevel_map import STORAGES, MultiLevelMap, render_multilevel_map
 from ...registry import register
 from ...segments import Segments, blocks
@@ -320,8 +321,7 @@ class PolygonalShadowMap(Method):
         self._texel_reads = 0  # multi-level map cells whose lists Step 2 reads
         with ctx.stage(self.render_stage) as stage:
             # Step 1: positions in both maps
-            c0, row0, z = frame.project(gb.position, 0.0)
-            c1, row1, _ = frame.project(gb.position, 1.0)
+            c0, row0, z, c1, row1 = step1_project(frame, gb.position)  # MapFrame.project at both ends
             inside = frame.in_range(c0, row0, z) & frame.in_range(c1, row1, z)
             ok = np.nonzero(inside)[0]
             p0, p1, zp = c0[ok], c1[ok], z[ok]
