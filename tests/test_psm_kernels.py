@@ -81,12 +81,22 @@ def test_cell_directions_are_the_frames_to_the_bit():
     assert np.array_equal(download(cell_directions(FRAME)), FRAME.cell_directions())
 
 
-def test_step1_project_is_map_frame_project_to_the_bit(rng):
-    """Step 1's kernel against ``MapFrame.project`` at both ends, every bit
-    (signs of zeros, inf and nan included). Its dot products follow the
-    order of numpy's BLAS here (OpenBLAS's ``dgemv_t``, ``_gemv_dot``): a
-    BLAS that sums in another order fails this test, and the PSM's outputs
-    would then differ from the numpy code's by an ulp in the projections."""
+def _ulps(a, b):
+    """Units in the last place between float64 arrays of finite values (the same sign or zero)."""
+    ia, ib = a.view(np.int64), b.view(np.int64)
+    ia = np.where(ia < 0, np.int64(-(2 ** 63)) - ia, ia)  # ordered as integers across the sign
+    ib = np.where(ib < 0, np.int64(-(2 ** 63)) - ib, ib)
+    return np.abs(ia - ib)
+
+
+def test_step1_project_is_map_frame_project_within_an_ulp_or_two(rng):
+    """Step 1's kernel against ``MapFrame.project`` at both ends and against the same projections in
+    extended precision (``np.longdouble``, an independent computation). Each is a few float64 roundings of
+    the exact value, so the kernel is within 4 ulps of numpy's (its dot products follow OpenBLAS's
+    ``dgemv_t`` order, bit for bit numpy's on the machine it was written on, but numpy's BLAS picks its
+    kernel by CPU, so no test may ask for its bits) and within 4 ulps of the extended one where the
+    quotient is well conditioned; zeros, infinities and NaNs (a point at the light: 0/0) fall where
+    numpy's do."""
     tilted = MapFrame(np.array([0.03, 0.02, 2.5]), *np.linalg.qr(rng.normal(size=(3, 3)))[0].T, 0.4,
                       (-0.9, 0.8), (-0.85, 0.95), 23)
     # an axis-aligned frame at the origin: products of exact zeros of both signs, a point at the light (0/0)
@@ -96,8 +106,32 @@ def test_step1_project_is_map_frame_project_to_the_bit(rng):
     for frame, points in ((FRAME, rng.normal(size=(20000, 3)) * 3.0), (tilted, rng.normal(size=(20000, 3))),
                           (axes, grid)):
         numpy_parts = (*frame.project(points, 0.0), *frame.project(points, 1.0)[:2])
-        for a, b in zip(numpy_parts, step1_project(frame, points)):
-            assert np.array_equal(a.view(np.int64), b.view(np.int64))
+        kernel_parts = step1_project(frame, points)
+        for a, b in zip(numpy_parts, kernel_parts):
+            finite = np.isfinite(a)
+            assert np.array_equal(finite, np.isfinite(b)) and np.array_equal(np.isnan(a), np.isnan(b))
+            assert np.array_equal(a[~finite & ~np.isnan(a)], b[~finite & ~np.isnan(b)])  # the same infinities
+            assert np.array_equal(a == 0, b == 0)
+            same_sign = finite & (np.sign(a) == np.sign(b))
+            assert same_sign[finite & (a != 0)].all()
+            assert _ulps(a[same_sign], b[same_sign]).max(initial=0) <= 4
+        # extended precision: the projection as MapFrame.project defines it, each rounding float64's
+        if frame is not axes:
+            L = np.longdouble
+            for s, parts in ((0.0, kernel_parts[:3]), (1.0, kernel_parts[3:])):
+                q = points.astype(L) - frame.light_position(s).astype(L)
+                depth = q @ frame.w.astype(L)
+                col = ((q @ frame.u.astype(L)) / depth - L(frame.x_range[0])) / L(frame.x_range[1] - frame.x_range[0]) \
+                    * L(frame.resolution)
+                row = ((q @ frame.e.astype(L)) / depth - L(frame.y_range[0])) / L(frame.y_range[1] - frame.y_range[0]) \
+                    * L(frame.resolution)
+                # conditioned: |depth| away from 0 and the column not a near-cancellation of two large terms
+                ok = (np.abs(depth) > 1e-3) & (np.abs(col) > 1e-3 * np.abs((q @ frame.u.astype(L)) / depth)) \
+                    & (np.abs(row) > 1e-3 * np.abs((q @ frame.e.astype(L)) / depth))
+                for got, want in zip(parts, (col, row, depth)):
+                    rel = np.abs(got[ok].astype(L) - want[ok]) / np.abs(want[ok])
+                    # a few roundings of 1.1e-16 each, amplified at most ~1e3 by the cancellation the mask admits
+                    assert rel.max(initial=0) <= 2e-12
 
 
 def test_multilevel_hits_are_invariant_under_the_block_size():

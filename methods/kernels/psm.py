@@ -607,8 +607,10 @@ def _gemv_dot(q, v):
     ``dgemv_t`` kernel for three columns, ``y = 0 + (q0 v0 + q1 v1 + q2
     v2)`` as GCC contracts it): ``fma(q2, v2, fma(q0, v0, q1 v1))``, then a
     zero's sign made positive (``0 + t``). Bit for bit numpy's on every one
-    of 2.4 M products tested (fig18b and fig20 at 256^2 and 512^2, random
-    normals; ``tests/test_psm_kernels.py``)."""
+    of 2.4 M products tested on the machine it was written on (fig18b and
+    fig20 at 256^2 and 512^2, random normals); numpy's BLAS picks its kernel
+    by CPU, so elsewhere it may differ from numpy's by an ulp
+    (``tests/test_psm_kernels.py`` bounds it)."""
     _, dr = backend()
     t = dr.fma(q.z, v.z, dr.fma(q.x, v.x, q.y * v.y))
     return dr.select(t == 0.0, 0.0, t)

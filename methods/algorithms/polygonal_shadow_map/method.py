@@ -47,7 +47,7 @@ critical points (``count_changes``, ``primitive_runs``, on the maps'
 (``cancel_coincident``), Step 2's count of the records in front (sampled
 mode) and Steps 3-4 (crossings, their order along the light, the running
 count and the lit segments) run as Dr.Jit code, and so do Step 1's
-projections (``step1_project``, numpy's to the bit) and depth bias; the
+projections (``step1_project``, numpy's to the ulp) and depth bias; the
 pairing of the critical points, the scan-line mode's row-plane cuts and
 its Step 2 stay numpy (README "Kernels").
 Work: ``pair_tests`` = Step 2's point-record pairs + Step 3's point-line
