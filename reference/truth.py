@@ -150,7 +150,7 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
                              f"this lane layout; see reference/truth.py); use one of {list(VALIDATED_SAMPLERS)}")
     batches = replicate_count(spp, DEFAULT_REPLICATES[estimator] if batches is None else batches)
     per = spp // batches
-    if estimator == "independent" and sampler == "stratified" and (per & (per - 1) or round(per ** 0.5) ** 2 != per):
+    if estimator == "independent" and sampler == "stratified" and not square_power_of_two(per):
         raise ParameterError(f"sampler 'stratified' needs spp / replicates ({per}) to be a square power of two "
                              "(4, 16, 64, ...): Mitsuba rounds other counts")
     mi = mitsuba()
@@ -180,6 +180,12 @@ def render_truth(scene: Scene, spp: int, seed: int = 0, sampler: str = DEFAULT_S
                 "sampler": sampler if estimator == "independent" else "independent",
                 "light_sampling": light_sampling("line", light_model, lobe_sampling)}
     return Truth(mean, var, hit, spp, time.perf_counter() - start, settings, resolution)
+
+
+def square_power_of_two(n: int) -> bool:
+    """Whether ``n`` is 1, 4, 16, 64, ...: the per-replicate sample counts Mitsuba's ``stratified`` sampler
+    takes as they are (it rounds others)."""
+    return n >= 1 and not n & (n - 1) and round(n ** 0.5) ** 2 == n
 
 
 def opaque_point(mi, p):

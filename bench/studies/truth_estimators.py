@@ -42,10 +42,9 @@ def truth_estimators(args) -> StudyOutput:
     from methods.run import prepare, run_method
     from methods.scene_file import load_scene
     from reference.stats import pixel_test
-    from reference.truth import render_truth
+    from reference.truth import render_truth, square_power_of_two
 
-    per = args.spp // 32
-    if args.spp <= 0 or args.spp % 32 or per & (per - 1) or round(per ** 0.5) ** 2 != per:
+    if args.spp <= 0 or args.spp % 32 or not square_power_of_two(args.spp // 32):
         raise StudyError(f"--spp {args.spp}: must be 32 times a power of 4 (32, 128, 512, 2048, ...): the "
                          "independent estimator's 32 replicates, each a square power of two of stratified samples")
     paths = [scene_path(name) for name in args.scenes]
