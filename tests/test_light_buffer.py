@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from methods.algorithms.light_buffer import ANGLE_SLACK, angles, axis_frame, sector_lists
+from methods.algorithms.light_buffer import ANGLE_SLACK, axis_frame, sector_lists
 from methods.clipping import clip_visible_segments, occluded_intervals
 from methods.kernels import clipping as kernel
 from methods.run import prepare, run_method
@@ -11,6 +11,14 @@ from methods.scene import Light
 from methods.scene_file import load_scene, scene_from_dict
 from conftest import SCENES, add_decoy
 from test_scene_file import REPORT_SCENES
+
+
+def angles(light, points: np.ndarray) -> np.ndarray:
+    """The numpy oracle of the light buffer's sector angle (the render finds it in the kernel's lane,
+    ``methods.kernels.clipping.SectorLists``): the angle around the light's axis in [0, 2 pi)."""
+    _, e1, e2 = axis_frame(light)
+    rel = points - light.end0
+    return np.mod(np.arctan2(rel @ e2, rel @ e1), 2 * np.pi)
 
 
 @pytest.fixture(scope="module", params=REPORT_SCENES)

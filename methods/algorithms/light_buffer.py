@@ -13,11 +13,13 @@ projection contains the axis).
 The clipping of each point by its sector's list is exact clipping's kernel
 (``methods.clipping.clip_visible_segments``: one lane a point, a loop over
 its list); the lane finds the point's sector itself
-(``methods.kernels.clipping.SectorLists``: ``angles``' formula, Dr.Jit's
-atan2 within a few ulps of numpy's, which ``ANGLE_SLACK`` covers), so the
-render forms no per-point array in numpy (at 512^2 the numpy sector lookup
-was a quarter of the stage: OpenBLAS's threaded matrix-vector products of
-``angles`` alone 16 ms on 197 k points against 0.1 ms on 49 k). The
+(``methods.kernels.clipping.SectorLists``: its angle about the axis,
+``atan2`` in ``axis_frame``'s (e1, e2), wrapped to [0, 2 pi); Dr.Jit's
+atan2 is within a few ulps of numpy's, which ``ANGLE_SLACK`` covers), so
+the render forms no per-point array in numpy (at 512^2 the numpy sector
+lookup was a quarter of the stage: OpenBLAS's threaded matrix-vector
+products alone 16 ms on 197 k points against 0.1 ms on 49 k; the numpy
+formula is the tests' oracle now, ``tests/test_light_buffer.py``). The
 sector lists themselves are built in numpy (O(S + T))."""
 
 from __future__ import annotations
@@ -43,13 +45,6 @@ def axis_frame(light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     e1 = np.cross(u, a)
     e1 /= np.linalg.norm(e1)
     return u, e1, np.cross(u, e1)
-
-
-def angles(light, points: np.ndarray) -> np.ndarray:
-    """Angle around the light's axis in [0, 2 pi)."""
-    _, e1, e2 = axis_frame(light)
-    rel = points - light.end0
-    return np.mod(np.arctan2(rel @ e2, rel @ e1), 2 * np.pi)
 
 
 def sector_spans(px: np.ndarray, py: np.ndarray, sectors: int) -> tuple[np.ndarray, np.ndarray]:

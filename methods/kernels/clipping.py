@@ -238,8 +238,8 @@ class SectorLists:
     about the light's axis (``methods.algorithms.light_buffer.sector_lists``),
     and the axis frame (``origin``, the light's ``end0``; ``e1, e2``, the
     unit vectors across the axis, ``light_buffer.axis_frame``). A point's
-    list is its sector's, the sector computed in the lane as the light
-    buffer's numpy ``angles`` computes it: ``phi = atan2(rel . e2, rel . e1)``
+    list is its sector's, the sector computed in the lane (the numpy formula
+    is ``tests/test_light_buffer.py``'s oracle): ``phi = atan2(rel . e2, rel . e1)``
     wrapped to ``[0, 2 pi)`` (``np.mod``'s ``phi + 2 pi`` below 0), sector
     ``min(floor(phi / (2 pi / S)), S - 1)``. Dr.Jit's ``atan2`` is within a
     few ulps of numpy's (not always the same bits), so a point within that of
